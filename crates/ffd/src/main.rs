@@ -1,0 +1,66 @@
+//! `ffd` — the ffhand daemon and command-line tool.
+//!
+//! Exit status: 0 success, 1 a domain answer that is a failure (no IK solution), 2 bad input
+//! or usage. Errors go to stderr as one line.
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+mod args;
+mod kin;
+
+/// The ffhand daemon and command-line tool: kinematics of the four-fingered hand.
+#[derive(Debug, Parser)]
+#[command(name = "ffd", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Closed-form kinematics of one finger (eq. 1, Theorems 1–3).
+    Kin(kin::KinArgs),
+}
+
+/// A failure with its exit status: 1 for a domain answer, 2 for bad input.
+#[derive(Debug)]
+pub struct CliError {
+    /// Process exit status.
+    pub status: u8,
+    /// One line for stderr.
+    pub message: String,
+}
+
+impl CliError {
+    /// Bad input or usage (exit 2).
+    pub fn input(message: impl Into<String>) -> Self {
+        Self {
+            status: 2,
+            message: message.into(),
+        }
+    }
+
+    /// A well-formed question whose answer is a failure (exit 1).
+    pub fn domain(message: impl Into<String>) -> Self {
+        Self {
+            status: 1,
+            message: message.into(),
+        }
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Kin(args) => kin::run(args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("ffd: {}", e.message);
+            ExitCode::from(e.status)
+        }
+    }
+}

@@ -1,0 +1,271 @@
+//! Theorem 2: closed-form inverse kinematics for a contact point and normal with q1 fixed.
+
+use std::fmt;
+
+use crate::joints::{FingerJoints, Joint};
+use crate::math::{Vec3, wrap_angle};
+use crate::model::{Finger, LimitViolation};
+
+/// Tolerance of the joint-limit checks on IK candidates (rad or mm): round-off only.
+pub const IK_LIMIT_TOL: f64 = 1e-9;
+
+/// Why no IK candidate exists. Ranked by how far the best candidate got, so the reason given
+/// is the most specific one: reach in the (X, Z) plane, then orientation (Theorem 1), then
+/// reach in the finger plane, then the joint limits.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum IkError {
+    /// The contact normal is zero or not finite.
+    BadNormal,
+    /// The point or q1 is not finite.
+    BadPoint,
+    /// The point is too close to the q2 axis: D = √(p_x² + (p_z − q1)²) < |Z45| (eq. 16).
+    OutOfReachAxis {
+        /// D, mm.
+        distance_mm: f64,
+        /// |Z45|, mm.
+        min_mm: f64,
+    },
+    /// Neither q2 root satisfies Theorem 1: the pad cannot face the normal within θ̄.
+    Orientation,
+    /// The point is out of reach in the plane of joints 3 and 4 for every q2 root: the q4
+    /// equation Y34·cos q4 − X34·sin q4 = r·c34 − h·s34 − Y45 has no solution.
+    OutOfReachPlane,
+    /// Geometric solutions exist, but each violates a joint limit; `joint` is the one the
+    /// first such candidate violates.
+    JointLimit {
+        /// The violated joint.
+        joint: Joint,
+        /// Its value in the candidate (mm or rad).
+        value: f64,
+    },
+    /// Geometric solutions exist within the joint ranges, but with |q3 + q4| > π/2.
+    Q34Limit {
+        /// q3 + q4 of the candidate, rad.
+        q34: f64,
+    },
+}
+
+impl IkError {
+    fn rank(&self) -> u8 {
+        match self {
+            IkError::BadNormal | IkError::BadPoint => 0,
+            IkError::OutOfReachAxis { .. } => 1,
+            IkError::Orientation => 2,
+            IkError::OutOfReachPlane => 3,
+            IkError::JointLimit { .. } | IkError::Q34Limit { .. } => 4,
+        }
+    }
+}
+
+impl fmt::Display for IkError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            IkError::BadNormal => write!(f, "the contact normal is zero or not finite"),
+            IkError::BadPoint => write!(f, "the contact point or q1 is not finite"),
+            IkError::OutOfReachAxis {
+                distance_mm,
+                min_mm,
+            } => write!(
+                f,
+                "out of reach: the point is {distance_mm:.3} mm from the q2 axis, closer than \
+                 |Z45| = {min_mm:.3} mm"
+            ),
+            IkError::Orientation => write!(
+                f,
+                "orientation impossible: at neither q2 root can the pad face the normal within \
+                 theta-bar (Theorem 1)"
+            ),
+            IkError::OutOfReachPlane => write!(
+                f,
+                "out of reach: no q4 puts the pad on the point with q3 + q4 = Q34(q2)"
+            ),
+            IkError::JointLimit { joint, value } => {
+                let unit = if joint.is_prismatic() { "mm" } else { "rad" };
+                write!(
+                    f,
+                    "joint limit: every solution violates a joint limit ({joint} = {value:.6} {unit})"
+                )
+            }
+            IkError::Q34Limit { q34 } => write!(
+                f,
+                "joint limit: every solution has |q3 + q4| = {:.6} rad > pi/2",
+                q34.abs()
+            ),
+        }
+    }
+}
+
+impl std::error::Error for IkError {}
+
+/// The IK candidates of Theorem 2 that satisfy the joint limits and Theorem 1: at most four
+/// (two q2 roots × two q4 roots), in a fixed order (q2 root −, +; then q4 root −, +).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct IkSolutions {
+    len: usize,
+    q: [FingerJoints; 4],
+}
+
+impl IkSolutions {
+    /// The candidates.
+    pub fn as_slice(&self) -> &[FingerJoints] {
+        &self.q[..self.len]
+    }
+
+    /// Number of candidates (1..=4 when returned by [`Finger::ik`]).
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// True when there is no candidate.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// The candidate nearest `reference` in the range-normalised joint distance
+    /// Σ_j ((q_j − ref_j)/range_j)² over q2..q5 (the first on ties).
+    pub fn nearest(&self, finger: &Finger, reference: &FingerJoints) -> Option<FingerJoints> {
+        let mut best: Option<(f64, FingerJoints)> = None;
+        for q in self.as_slice() {
+            let d = finger.normalised_distance(q, reference);
+            if best.is_none_or(|(bd, _)| d < bd) {
+                best = Some((d, *q));
+            }
+        }
+        best.map(|(_, q)| q)
+    }
+}
+
+impl Finger {
+    /// Range-normalised squared distance between two configurations over q2..q5.
+    pub fn normalised_distance(&self, a: &FingerJoints, b: &FingerJoints) -> f64 {
+        [Joint::Q2, Joint::Q3, Joint::Q4, Joint::Q5]
+            .iter()
+            .map(|&j| {
+                let r = self.limits.get(j).range().max(f64::MIN_POSITIVE);
+                ((a.get(j) - b.get(j)) / r).powi(2)
+            })
+            .sum()
+    }
+
+    /// Theorem 2 with the corrections of PAPER-NOTES items 4–6: every joint solution that puts
+    /// the 5th-frame origin on `p_base` with q1 fixed, the pad within θ̄ of the unit inward
+    /// normal `n_base` (Theorem 1), and every joint within its limits. Both in Σi0, mm.
+    ///
+    /// * q2 = ψ2 ± arccos(Z45/D), D = √(p_x² + (p_z − q1)²), ψ2 = atan2(p_x, q1 − p_z) (eq. 11, 16);
+    /// * q34 = Q34(q2) (Theorem 1), r = c2·p_x + s2·(p_z − q1), h = p_y − Z12;
+    /// * Y34·cos q4 − X34·sin q4 = r·c34 − h·s34 − Y45 → q4 = −β ± arccos(k/R),
+    ///   R = √(X34² + Y34²), β = atan2(X34, Y34) (eq. 12 without the division by c34);
+    /// * q3 = q34 − q4 (eq. 13); q5 = r·s34 + h·c34 − X34·cos q4 − Y34·sin q4 − X45 (eq. 14).
+    ///
+    /// For a finger without a base joint `q1` is ignored (0). `n_base` need not be unit.
+    pub fn ik(
+        &self,
+        q1: f64,
+        p_base: &Vec3,
+        n_base: &Vec3,
+        theta_bar: f64,
+    ) -> Result<IkSolutions, IkError> {
+        let k = &self.params;
+        let q1 = self.effective_q1(q1);
+        let n_norm = n_base.norm();
+        if !(n_norm.is_finite() && n_norm > 1e-12) {
+            return Err(IkError::BadNormal);
+        }
+        if !(q1.is_finite() && p_base.iter().all(|v| v.is_finite())) {
+            return Err(IkError::BadPoint);
+        }
+        let n = n_base / n_norm;
+        let mut out = IkSolutions {
+            len: 0,
+            q: [FingerJoints::default(); 4],
+        };
+        let mut worst = IkError::OutOfReachAxis {
+            distance_mm: 0.0,
+            min_mm: k.z45.abs(),
+        };
+        let mut note = |e: IkError| {
+            if e.rank() > worst.rank() {
+                worst = e;
+            }
+        };
+
+        let (px, pz) = (p_base.x, p_base.z - q1);
+        let d = px.hypot(pz);
+        if d < k.z45.abs() || d == 0.0 {
+            return Err(IkError::OutOfReachAxis {
+                distance_mm: d,
+                min_mm: k.z45.abs(),
+            });
+        }
+        let psi2 = px.atan2(-pz);
+        let alpha2 = (k.z45 / d).clamp(-1.0, 1.0).acos();
+        let roots_q2 = [wrap_angle(psi2 - alpha2), wrap_angle(psi2 + alpha2)];
+        let radius34 = k.x34.hypot(k.y34);
+        let beta = k.x34.atan2(k.y34);
+        let h = p_base.y - k.z12;
+
+        for (i2, &q2) in roots_q2.iter().enumerate() {
+            if i2 == 1 && alpha2 == 0.0 {
+                break; // a double root
+            }
+            if !self.q2_admissible(&n, theta_bar, q2) {
+                note(IkError::Orientation);
+                continue;
+            }
+            let q34 = self.q34_for_normal(&n, q2);
+            let (s2, c2) = q2.sin_cos();
+            let (s34, c34) = q34.sin_cos();
+            let r = c2 * px + s2 * pz;
+            let cos_arg = (r * c34 - h * s34 - k.y45) / radius34;
+            if cos_arg.abs() > 1.0 + 1e-12 {
+                note(IkError::OutOfReachPlane);
+                continue;
+            }
+            let alpha4 = cos_arg.clamp(-1.0, 1.0).acos();
+            for (i4, sign) in [-1.0, 1.0].into_iter().enumerate() {
+                if i4 == 1 && alpha4 == 0.0 {
+                    break;
+                }
+                let q4 = wrap_angle(-beta + sign * alpha4);
+                let q3 = q34 - q4;
+                let (s4, c4) = q4.sin_cos();
+                let q5 = r * s34 + h * c34 - k.x34 * c4 - k.y34 * s4 - k.x45;
+                let q = FingerJoints {
+                    q1,
+                    q2,
+                    q3,
+                    q4,
+                    q5,
+                };
+                match self.first_limit_violation(&q, IK_LIMIT_TOL) {
+                    None => {
+                        out.q[out.len] = q;
+                        out.len += 1;
+                    }
+                    Some(LimitViolation::Joint(joint)) => note(IkError::JointLimit {
+                        joint,
+                        value: q.get(joint),
+                    }),
+                    Some(LimitViolation::Q34) => note(IkError::Q34Limit { q34 }),
+                }
+            }
+        }
+        if out.len == 0 { Err(worst) } else { Ok(out) }
+    }
+
+    /// The IK candidate nearest `reference` (see [`IkSolutions::nearest`]); pass
+    /// [`Finger::middle_joints`] when there is no current posture.
+    pub fn ik_nearest(
+        &self,
+        q1: f64,
+        p_base: &Vec3,
+        n_base: &Vec3,
+        theta_bar: f64,
+        reference: &FingerJoints,
+    ) -> Result<FingerJoints, IkError> {
+        let sols = self.ik(q1, p_base, n_base, theta_bar)?;
+        Ok(sols
+            .nearest(self, reference)
+            .expect("ik returns at least one candidate"))
+    }
+}
