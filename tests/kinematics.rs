@@ -8,8 +8,8 @@ mod support;
 use std::f64::consts::{FRAC_PI_2, PI};
 
 use ffkin::{
-    DEFAULT_URDF, Finger, FingerJoints, FingerKind, HandModel, Joint, Mat3x5, Vec3,
-    joints_2_to_5, max_force_along,
+    DEFAULT_URDF, Finger, FingerJoints, FingerKind, HandModel, Joint, Mat3x5, Vec3, joints_2_to_5,
+    max_force_along,
 };
 use nalgebra::Vector3;
 use proptest::prelude::*;
@@ -67,7 +67,13 @@ fn admissible_joints(f: &Finger, unit: [f64; 5]) -> FingerJoints {
 }
 
 fn unit5() -> impl Strategy<Value = [f64; 5]> {
-    [0.0..=1.0f64, 0.0..=1.0f64, 0.0..=1.0f64, 0.0..=1.0f64, 0.0..=1.0f64]
+    [
+        0.0..=1.0f64,
+        0.0..=1.0f64,
+        0.0..=1.0f64,
+        0.0..=1.0f64,
+        0.0..=1.0f64,
+    ]
 }
 
 fn close(a: &Vec3, b: &Vector3<f64>, tol: f64) -> bool {
@@ -135,7 +141,7 @@ proptest! {
         let n = pad.z5 * alpha.cos() + pad.y5 * alpha.sin();
         let sols = f.ik(q.q1, &pad.p, &n, theta).map_err(|e| TestCaseError::fail(format!("{e} for {q:?}")))?;
         let found = sols.as_slice().iter().any(|c| {
-            (c.to_array().iter().zip(q.to_array()).all(|(a, b)| (a - b).abs() < 1e-6))
+            c.to_array().iter().zip(q.to_array()).all(|(a, b)| (a - b).abs() < 1e-6)
         });
         prop_assert!(found, "{q:?} not among {:?}", sols.as_slice());
         for c in sols.as_slice() {
@@ -272,7 +278,11 @@ fn model_holds_the_parameters_of_section_2_1() {
     let hand = &fixture().hand;
     for f in hand.fingers() {
         let k = &f.params;
-        let s = if f.kind == FingerKind::Standard { 1.0 } else { -1.0 };
+        let s = if f.kind == FingerKind::Standard {
+            1.0
+        } else {
+            -1.0
+        };
         assert_eq!((k.z12, k.x34, k.x45), (62.0, 61.5, 220.0));
         assert!((k.y34 - 24.0 * s).abs() < 1e-12 && (k.y45 + 24.0 * s).abs() < 1e-12);
         assert!((k.z45 + 13.9).abs() < 1e-12);
@@ -281,8 +291,22 @@ fn model_holds_the_parameters_of_section_2_1() {
             let l = f.limits.get(j);
             (l.lower.to_degrees().round(), l.upper.to_degrees().round())
         };
-        assert_eq!(deg(Joint::Q2), if s > 0.0 { (-26.0, 90.0) } else { (-90.0, 26.0) });
-        assert_eq!(deg(Joint::Q4), if s > 0.0 { (-94.0, 139.0) } else { (-139.0, 94.0) });
+        assert_eq!(
+            deg(Joint::Q2),
+            if s > 0.0 {
+                (-26.0, 90.0)
+            } else {
+                (-90.0, 26.0)
+            }
+        );
+        assert_eq!(
+            deg(Joint::Q4),
+            if s > 0.0 {
+                (-94.0, 139.0)
+            } else {
+                (-139.0, 94.0)
+            }
+        );
         let q5 = f.limits.get(Joint::Q5);
         assert_eq!((q5.lower, q5.upper), (-54.0, 0.0));
         if f.has_base_joint {
@@ -316,8 +340,18 @@ fn model_holds_the_parameters_of_section_2_1() {
 #[test]
 fn example3_initial_contacts_are_reachable() {
     let hand = &fixture().hand;
-    let points = [[76.0, -31.0, 27.0], [-72.0, -37.0, 27.0], [-52.0, -28.0, -49.0], [53.0, -24.0, -49.0]];
-    let normals = [[-0.99, 0.02, 0.12], [0.99, 0.06, 0.01], [0.44, 0.11, 0.89], [-0.75, 0.01, 0.66]];
+    let points = [
+        [76.0, -31.0, 27.0],
+        [-72.0, -37.0, 27.0],
+        [-52.0, -28.0, -49.0],
+        [53.0, -24.0, -49.0],
+    ];
+    let normals = [
+        [-0.99, 0.02, 0.12],
+        [0.99, 0.06, 0.01],
+        [0.44, 0.11, 0.89],
+        [-0.75, 0.01, 0.66],
+    ];
     let p_m = Vec3::new(10.0, 340.0, 63.0);
     for i in 0..4 {
         let f = hand.finger(i);
@@ -341,7 +375,11 @@ fn f_max_is_infinite_when_no_joint_resists() {
     assert!(limit.f_max_n.is_infinite() && limit.limiting_joint.is_none());
     let zero = max_force_along(&ffkin::Mat3x4::zeros(), &Vec3::x(), &f.tau_max());
     assert!(zero.f_max_n.is_infinite());
-    let none = max_force_along(&joints_2_to_5(&f.jacobian(&FingerJoints::default())), &Vec3::zeros(), &f.tau_max());
+    let none = max_force_along(
+        &joints_2_to_5(&f.jacobian(&FingerJoints::default())),
+        &Vec3::zeros(),
+        &f.tau_max(),
+    );
     assert!(none.f_max_n.is_infinite());
 }
 
@@ -379,13 +417,40 @@ fn ik_reasons_are_specific() {
     let f = fixture().hand.finger(0);
     let theta = ffkin::DEFAULT_THETA_BAR_RAD;
     let n = Vec3::new(-1.0, 0.0, 0.0);
-    assert!(matches!(f.ik(0.0, &Vec3::new(0.0, 300.0, 5.0), &n, theta), Err(IkError::OutOfReachAxis { .. })));
-    assert_eq!(f.ik(0.0, &Vec3::new(0.0, 300.0, 20.0), &Vec3::x(), theta), Err(IkError::Orientation));
-    assert_eq!(f.ik(0.0, &Vec3::new(200.0, 300.0, 13.9), &n, theta), Err(IkError::OutOfReachPlane));
-    assert!(matches!(f.ik(0.0, &Vec3::new(0.0, 300.0, 20.0), &Vec3::zeros(), theta), Err(IkError::BadNormal)));
-    assert!(matches!(f.ik(f64::NAN, &Vec3::new(0.0, 300.0, 20.0), &n, theta), Err(IkError::BadPoint)));
+    assert!(matches!(
+        f.ik(0.0, &Vec3::new(0.0, 300.0, 5.0), &n, theta),
+        Err(IkError::OutOfReachAxis { .. })
+    ));
+    assert_eq!(
+        f.ik(0.0, &Vec3::new(0.0, 300.0, 20.0), &Vec3::x(), theta),
+        Err(IkError::Orientation)
+    );
+    assert_eq!(
+        f.ik(0.0, &Vec3::new(200.0, 300.0, 13.9), &n, theta),
+        Err(IkError::OutOfReachPlane)
+    );
+    assert!(matches!(
+        f.ik(0.0, &Vec3::new(0.0, 300.0, 20.0), &Vec3::zeros(), theta),
+        Err(IkError::BadNormal)
+    ));
+    assert!(matches!(
+        f.ik(f64::NAN, &Vec3::new(0.0, 300.0, 20.0), &n, theta),
+        Err(IkError::BadPoint)
+    ));
     // q1 beyond its 110 mm travel: geometry is fine, the limit is not.
-    let q = FingerJoints { q1: 150.0, q2: 0.3, q3: 0.2, q4: 0.1, q5: -20.0 };
+    let q = FingerJoints {
+        q1: 150.0,
+        q2: 0.3,
+        q3: 0.2,
+        q4: 0.1,
+        q5: -20.0,
+    };
     let pad = f.fk(&q);
-    assert!(matches!(f.ik(150.0, &pad.p, &pad.z5, theta), Err(IkError::JointLimit { joint: Joint::Q1, .. })));
+    assert!(matches!(
+        f.ik(150.0, &pad.p, &pad.z5, theta),
+        Err(IkError::JointLimit {
+            joint: Joint::Q1,
+            ..
+        })
+    ));
 }

@@ -52,7 +52,8 @@ pub fn finger_chain(robot: &Robot, finger: usize) -> Vec<ChainJoint> {
         let j = by_child[link.as_str()];
         let [x, y, z] = j.origin.xyz.0;
         let [r, p, yaw] = j.origin.rpy.0;
-        let origin = Isometry3::from_parts(Translation3::new(x * MM, y * MM, z * MM), rpy(r, p, yaw));
+        let origin =
+            Isometry3::from_parts(Translation3::new(x * MM, y * MM, z * MM), rpy(r, p, yaw));
         let axis = Unit::new_normalize(Vector3::from(j.axis.xyz.0));
         let k = j
             .name
@@ -86,9 +87,10 @@ pub fn link_poses(chain: &[ChainJoint], q: [f64; 5]) -> Vec<(String, Isometry3<f
     for j in chain {
         let motion = match &j.motion {
             Motion::Fixed => Isometry3::identity(),
-            Motion::Revolute(axis, k) => {
-                Isometry3::from_parts(Translation3::identity(), UnitQuaternion::from_axis_angle(axis, q[k - 1]))
-            }
+            Motion::Revolute(axis, k) => Isometry3::from_parts(
+                Translation3::identity(),
+                UnitQuaternion::from_axis_angle(axis, q[k - 1]),
+            ),
             Motion::Prismatic(axis, k) => Isometry3::from_parts(
                 Translation3::from(axis.into_inner() * q[k - 1]),
                 UnitQuaternion::identity(),
@@ -119,9 +121,16 @@ pub fn pad_in_base(chain: &[ChainJoint], finger: usize, q: [f64; 5]) -> Isometry
 
 /// Potential energy of the links beyond joint 1 in gravity `g_base` (m/s², base frame),
 /// N·mm: U = −Σ m_k·g·c_k with the centres of mass from the URDF's `<inertial>` origins.
-pub fn potential_energy(robot: &Robot, chain: &[ChainJoint], finger: usize, q: [f64; 5], g_base: Vector3<f64>) -> f64 {
+pub fn potential_energy(
+    robot: &Robot,
+    chain: &[ChainJoint],
+    finger: usize,
+    q: [f64; 5],
+    g_base: Vector3<f64>,
+) -> f64 {
     let base = base_pose(chain, finger);
-    let links: HashMap<&str, &urdf_rs::Link> = robot.links.iter().map(|l| (l.name.as_str(), l)).collect();
+    let links: HashMap<&str, &urdf_rs::Link> =
+        robot.links.iter().map(|l| (l.name.as_str(), l)).collect();
     let mut u = 0.0;
     for (name, pose) in link_poses(chain, q) {
         let l = links[name.as_str()]; // A link without <inertial> has mass 0 here.
@@ -144,7 +153,9 @@ pub fn edit_link(urdf: &str, link: &str, f: impl FnOnce(&str) -> String) -> Stri
 }
 
 fn edit_element(urdf: &str, open: &str, close: &str, f: impl FnOnce(&str) -> String) -> String {
-    let start = urdf.find(open).unwrap_or_else(|| panic!("{open} not in URDF"));
+    let start = urdf
+        .find(open)
+        .unwrap_or_else(|| panic!("{open} not in URDF"));
     let end = start + urdf[start..].find(close).expect("closing tag") + close.len();
     format!("{}{}{}", &urdf[..start], f(&urdf[start..end]), &urdf[end..])
 }

@@ -4,8 +4,7 @@ use std::path::PathBuf;
 
 use clap::{Args, Subcommand};
 use ffkin::{
-    DEFAULT_THETA_BAR_RAD, Finger, FingerJoints, FingerKind, HandModel, Joint, Vec3,
-    joints_2_to_5,
+    DEFAULT_THETA_BAR_RAD, Finger, FingerJoints, FingerKind, HandModel, Joint, Vec3, joints_2_to_5,
 };
 use serde_json::{Value, json};
 
@@ -111,10 +110,10 @@ pub fn run(args: KinArgs) -> Result<(), CliError> {
             near,
         )?,
         KinCommand::Jacobian { finger, q } => {
-            let j = hand.finger(finger.into()).jacobian(&FingerJoints::from_array(q));
-            let rows: Vec<Vec<f64>> = (0..3)
-                .map(|r| j.row(r).iter().copied().collect())
-                .collect();
+            let j = hand
+                .finger(finger.into())
+                .jacobian(&FingerJoints::from_array(q));
+            let rows: Vec<Vec<f64>> = (0..3).map(|r| j.row(r).iter().copied().collect()).collect();
             json!({ "jacobian": rows })
         }
         KinCommand::Fmax {
@@ -136,8 +135,7 @@ pub fn run(args: KinArgs) -> Result<(), CliError> {
         }
         KinCommand::Model => model_json(&hand),
     };
-    println!("{out}");
-    Ok(())
+    crate::print_json(&out)
 }
 
 fn ik(
@@ -159,7 +157,9 @@ fn ik(
     }
     let sols = finger
         .ik(q1, &Vec3::from(point), &n, theta_bar_deg.to_radians())
-        .map_err(|e| CliError::domain(format!("no IK solution for finger {}: {e}", finger.index)))?;
+        .map_err(|e| {
+            CliError::domain(format!("no IK solution for finger {}: {e}", finger.index))
+        })?;
     let reference = near
         .map(FingerJoints::from_array)
         .unwrap_or_else(|| finger.middle_joints());

@@ -94,7 +94,9 @@ pub enum ModelError {
         what: String,
     },
     /// A moving link carries a joint that the closed form does not model.
-    #[error("link {link}: child joint {joint} is not part of the finger chain the closed form models")]
+    #[error(
+        "link {link}: child joint {joint} is not part of the finger chain the closed form models"
+    )]
     UnexpectedChild {
         /// Link name.
         link: String,

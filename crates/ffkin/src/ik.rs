@@ -3,7 +3,7 @@
 use std::fmt;
 
 use crate::joints::{FingerJoints, Joint};
-use crate::math::{Vec3, wrap_angle};
+use crate::math::Vec3;
 use crate::model::{Finger, LimitViolation};
 
 /// Tolerance of the joint-limit checks on IK candidates (rad or mm): round-off only.
@@ -98,7 +98,8 @@ impl fmt::Display for IkError {
 impl std::error::Error for IkError {}
 
 /// The IK candidates of Theorem 2 that satisfy the joint limits and Theorem 1: at most four
-/// (two q2 roots × two q4 roots), in a fixed order (q2 root −, +; then q4 root −, +).
+/// (two q2 roots × two q4 roots), in a fixed order (q2 = ψ2 − α2, ψ2 + α2; within each,
+/// q4 = −α4 − β, +α4 − β).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct IkSolutions {
     len: usize,
@@ -190,53 +191,58 @@ impl Finger {
         };
 
         let (px, pz) = (p_base.x, p_base.z - q1);
-        let d = px.hypot(pz);
+        let d = (px * px + pz * pz).sqrt();
         if d < k.z45.abs() || d == 0.0 {
             return Err(IkError::OutOfReachAxis {
                 distance_mm: d,
                 min_mm: k.z45.abs(),
             });
         }
-        let psi2 = px.atan2(-pz);
-        let alpha2 = (k.z45 / d).clamp(-1.0, 1.0).acos();
-        let roots_q2 = [wrap_angle(psi2 - alpha2), wrap_angle(psi2 + alpha2)];
-        let radius34 = k.x34.hypot(k.y34);
-        let beta = k.x34.atan2(k.y34);
+        // q2 = ψ2 ± α2 with cos ψ2 = −pz/D, sin ψ2 = px/D, cos α2 = Z45/D (eq. 16): the
+        // sines and cosines of the roots by the angle-sum formulas, q2 by one atan2 each.
+        let (cos_psi, sin_psi) = (-pz / d, px / d);
+        let cos_a2 = (k.z45 / d).clamp(-1.0, 1.0);
+        let sin_a2 = (1.0 - cos_a2 * cos_a2).max(0.0).sqrt();
+        let radius34 = (k.x34 * k.x34 + k.y34 * k.y34).sqrt();
+        // β = atan2(X34, Y34): Y34·cos q4 − X34·sin q4 = R·cos(q4 + β).
+        let (cos_beta, sin_beta) = (k.y34 / radius34, k.x34 / radius34);
         let h = p_base.y - k.z12;
+        let cos_t = theta_bar.cos();
+        let cos2_theta = cos_t * cos_t;
 
-        for (i2, &q2) in roots_q2.iter().enumerate() {
-            if i2 == 1 && alpha2 == 0.0 {
+        for root2 in [-1.0, 1.0] {
+            if root2 > 0.0 && sin_a2 == 0.0 {
                 break; // a double root
             }
-            if !self.q2_admissible(&n, theta_bar, q2) {
+            let sa = root2 * sin_a2;
+            let c2 = cos_psi * cos_a2 - sin_psi * sa;
+            let s2 = sin_psi * cos_a2 + cos_psi * sa;
+            let q2 = s2.atan2(c2);
+            let Some((s34, c34)) = self.pad_orientation(&n, s2, c2, cos2_theta) else {
                 note(IkError::Orientation);
                 continue;
-            }
-            let q34 = self.q34_for_normal(&n, q2);
-            let (s2, c2) = q2.sin_cos();
-            let (s34, c34) = q34.sin_cos();
+            };
+            let q34 = s34.atan2(c34);
             let r = c2 * px + s2 * pz;
-            let cos_arg = (r * c34 - h * s34 - k.y45) / radius34;
-            if cos_arg.abs() > 1.0 + 1e-12 {
+            let cos_a4 = (r * c34 - h * s34 - k.y45) / radius34;
+            if cos_a4.abs() > 1.0 + 1e-12 {
                 note(IkError::OutOfReachPlane);
                 continue;
             }
-            let alpha4 = cos_arg.clamp(-1.0, 1.0).acos();
-            for (i4, sign) in [-1.0, 1.0].into_iter().enumerate() {
-                if i4 == 1 && alpha4 == 0.0 {
+            let cos_a4 = cos_a4.clamp(-1.0, 1.0);
+            let sin_a4 = (1.0 - cos_a4 * cos_a4).max(0.0).sqrt();
+            for root4 in [-1.0, 1.0] {
+                if root4 > 0.0 && sin_a4 == 0.0 {
                     break;
                 }
-                let q4 = wrap_angle(-beta + sign * alpha4);
+                // q4 = ±α4 − β.
+                let sa = root4 * sin_a4;
+                let c4 = cos_a4 * cos_beta + sa * sin_beta;
+                let s4 = sa * cos_beta - cos_a4 * sin_beta;
+                let q4 = s4.atan2(c4);
                 let q3 = q34 - q4;
-                let (s4, c4) = q4.sin_cos();
                 let q5 = r * s34 + h * c34 - k.x34 * c4 - k.y34 * s4 - k.x45;
-                let q = FingerJoints {
-                    q1,
-                    q2,
-                    q3,
-                    q4,
-                    q5,
-                };
+                let q = FingerJoints { q1, q2, q3, q4, q5 };
                 match self.first_limit_violation(&q, IK_LIMIT_TOL) {
                     None => {
                         out.q[out.len] = q;

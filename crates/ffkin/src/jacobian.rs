@@ -33,11 +33,7 @@ impl Finger {
         };
         let cols = [
             q1_col,
-            Vec3::new(
-                -(t.s2 * t.a - k.z45 * t.c2),
-                0.0,
-                t.c2 * t.a + k.z45 * t.s2,
-            ),
+            Vec3::new(-(t.s2 * t.a - k.z45 * t.c2), 0.0, t.c2 * t.a + k.z45 * t.s2),
             Vec3::new(t.c2 * t.h, -t.a, t.s2 * t.h),
             Vec3::new(t.c2 * da4, dh4, t.s2 * da4),
             pose.x5,

@@ -47,8 +47,8 @@ pub use jacobian::joints_2_to_5;
 pub use joints::{FingerJoints, Joint};
 pub use math::{Mat3, Mat3x4, Mat3x5, Vec2, Vec3, Vec4};
 pub use model::{
-    DEFAULT_THETA_BAR_RAD, DEFAULT_URDF, Finger, FingerKind, FingerLimits, HandModel,
-    JointLimit, LimitViolation, LinkInertial, LinkParams,
+    DEFAULT_THETA_BAR_RAD, DEFAULT_URDF, Finger, FingerKind, FingerLimits, HandModel, JointLimit,
+    LimitViolation, LinkInertial, LinkParams,
 };
 pub use orientation::Q2Intervals;
 pub use statics::{ForceLimit, max_force_along};

@@ -179,7 +179,11 @@ impl Finger {
     pub fn middle_joints(&self) -> FingerJoints {
         let m = |j: Joint| self.limits.get(j).middle();
         FingerJoints {
-            q1: if self.has_base_joint { m(Joint::Q1) } else { 0.0 },
+            q1: if self.has_base_joint {
+                m(Joint::Q1)
+            } else {
+                0.0
+            },
             q2: m(Joint::Q2),
             q3: m(Joint::Q3),
             q4: m(Joint::Q4),

@@ -81,13 +81,37 @@ impl Finger {
     #[inline]
     pub fn q2_admissible(&self, n_base: &Vec3, theta_bar: f64, q2: f64) -> bool {
         let (s2, c2) = q2.sin_cos();
-        let w = n_base.x * c2 + n_base.z * s2;
+        let cos_t = theta_bar.cos();
+        self.pad_orientation(n_base, s2, c2, cos_t * cos_t)
+            .is_some()
+    }
+
+    /// Theorem 1 at one q2 given by its sine and cosine: `None` when q2 is not admissible
+    /// (see [`Finger::q2_admissible`]), else (sin, cos) of q34 = Q34(q2), without any trig:
+    /// with ρ = √(w² + n_y²), cos φ34 = w/ρ and sin φ34 = n_y/ρ, so Q34 = ±π − φ34 (standard)
+    /// has (sin, cos) = (n_y/ρ, −w/ρ) and Q34 = −φ34 (mirrored) has (−n_y/ρ, w/ρ).
+    #[inline]
+    pub(crate) fn pad_orientation(
+        &self,
+        n: &Vec3,
+        s2: f64,
+        c2: f64,
+        cos2_theta: f64,
+    ) -> Option<(f64, f64)> {
+        let w = n.x * c2 + n.z * s2;
         let side = match self.kind {
             FingerKind::Standard => w <= ORIENTATION_TOL,
             FingerKind::Mirrored => w >= -ORIENTATION_TOL,
         };
-        let cos_t = theta_bar.cos();
-        side && w * w + n_base.y * n_base.y >= cos_t * cos_t - ORIENTATION_TOL
+        let rho2 = w * w + n.y * n.y;
+        if !side || rho2 < cos2_theta - ORIENTATION_TOL || rho2 == 0.0 {
+            return None;
+        }
+        let rho = rho2.sqrt();
+        Some(match self.kind {
+            FingerKind::Standard => (n.y / rho, -w / rho),
+            FingerKind::Mirrored => (-n.y / rho, w / rho),
+        })
     }
 
     /// The q2 intervals of Theorem 1, eq. (4) (φ2 = atan2(n_x, n_z), PAPER-NOTES item 3),

@@ -224,7 +224,9 @@ fn mount_pose(index: &Index<'_>, base: &str) -> Result<Iso3, ModelError> {
         let Some(j) = index.parent_joint.get(link) else {
             return Err(ModelError::BadMount {
                 link: base.into(),
-                what: format!("link {link} has no parent joint, so the base is not fixed to {ROOT_LINK}"),
+                what: format!(
+                    "link {link} has no parent joint, so the base is not fixed to {ROOT_LINK}"
+                ),
             });
         };
         if j.joint_type != JointType::Fixed {
@@ -296,7 +298,11 @@ fn check_joint(
     }
     let a = Vec3::from(j.axis.xyz.0);
     let norm = a.norm();
-    let found = if norm.is_finite() && norm > 0.0 { a / norm } else { a };
+    let found = if norm.is_finite() && norm > 0.0 {
+        a / norm
+    } else {
+        a
+    };
     let expected = Vec3::from(expected_axis);
     if !(norm.is_finite() && norm > 0.0) || (found - expected).norm() > DIRECTION_TOL {
         return Err(ModelError::WrongAxis {
@@ -325,7 +331,8 @@ fn check_origin_zero(j: &UrdfJoint, must_be_zero: [bool; 3]) -> Result<(), Model
 fn check_rpy_zero(j: &UrdfJoint) -> Result<(), ModelError> {
     let rpy = j.origin.rpy.0;
     let r = Rot3::from_euler_angles(rpy[0], rpy[1], rpy[2]);
-    if !rpy.iter().all(|v| v.is_finite()) || (r.matrix() - Mat3::identity()).norm() > DIRECTION_TOL {
+    if !rpy.iter().all(|v| v.is_finite()) || (r.matrix() - Mat3::identity()).norm() > DIRECTION_TOL
+    {
         return Err(ModelError::UnexpectedOrigin {
             joint: j.name.clone(),
             what: format!(
@@ -388,7 +395,10 @@ fn read_limit(j: &UrdfJoint, prismatic: bool) -> Result<JointLimit, ModelError> 
         )));
     }
     if !(l.velocity.is_finite() && l.velocity > 0.0) {
-        return Err(bad(format!("limit velocity = {} must be positive", l.velocity)));
+        return Err(bad(format!(
+            "limit velocity = {} must be positive",
+            l.velocity
+        )));
     }
     // Positions: m → mm for prismatic joints; efforts: N·m → N·mm for revolute joints.
     let (pos, effort) = if prismatic {
