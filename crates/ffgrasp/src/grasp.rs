@@ -1,0 +1,241 @@
+//! One grasp-force problem end to end: cones, polyhedra, the LP, and ξ.
+
+use ffkin::Vec3;
+
+use crate::cone::{ConeError, FrictionCone};
+use crate::disturbance::{Disturbance, disturbance};
+use crate::lp::{GraspLp, LpData, LpError, LpOutcome};
+use crate::polyhedron::{ConstraintPolyhedron, EdgeLimit, PolyhedronError};
+use crate::settings::GraspSettings;
+
+/// Most contacts a problem may have (fixed capacity).
+pub const MAX_CONTACTS: usize = 8;
+
+/// One contact: where, which way the finger pushes, the friction and what limits the force.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Contact {
+    /// Contact point, mm.
+    pub point: Vec3,
+    /// Inward normal of the object (the pushing direction); normalised when used.
+    pub normal: Vec3,
+    /// Tangent t_x of the cone; `None` picks the coordinate axis with the smallest |n_j|.
+    pub tangent: Option<Vec3>,
+    /// Friction coefficient μ between pad and object.
+    pub mu: f64,
+    /// The force limit along the cone edges.
+    pub limit: EdgeLimit,
+}
+
+/// A grasp-force problem; every vector in one frame.
+#[derive(Clone, Copy, Debug)]
+pub struct GraspProblem<'a> {
+    /// Object mass, kg (0: internal forces only).
+    pub mass_kg: f64,
+    /// Gravity, m/s².
+    pub gravity_mps2: Vec3,
+    /// Centre of mass, mm.
+    pub com: Vec3,
+    /// The contacts (1..=8).
+    pub contacts: &'a [Contact],
+}
+
+/// Why a problem could not be solved.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum GraspError {
+    /// No contact, or more than [`MAX_CONTACTS`].
+    #[error("a problem needs 1..=8 contacts, got {0}")]
+    ContactCount(usize),
+    /// Mass negative or not finite.
+    #[error("the mass must be finite and not negative")]
+    Mass,
+    /// Gravity, centre of mass or a contact point not finite.
+    #[error("a vector is not finite")]
+    NotFinite,
+    /// A contact's cone cannot be built.
+    #[error("contact {contact}: {error}")]
+    Cone {
+        /// The contact.
+        contact: usize,
+        /// Why.
+        error: ConeError,
+    },
+    /// A contact's polyhedron cannot be built.
+    #[error("contact {contact}: {error}")]
+    Polyhedron {
+        /// The contact.
+        contact: usize,
+        /// Why.
+        error: PolyhedronError,
+    },
+    /// The LP did not give an answer.
+    #[error("grasp LP: {0}")]
+    Lp(#[from] LpError),
+}
+
+/// Status of a solved problem.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum GraspStatus {
+    /// The LP optimum.
+    Optimal,
+    /// The optimum at Clarabel's reduced accuracy.
+    OptimalReducedAccuracy,
+    /// No force set balances the load.
+    Infeasible,
+}
+
+/// The answer: forces, margins, ξ.
+#[derive(Clone, Copy, Debug)]
+pub struct GraspSolution {
+    /// How the LP ended.
+    pub status: GraspStatus,
+    /// d_min = max min normalised distance (eq. 36), N. NaN when infeasible.
+    pub d_min: f64,
+    contacts: usize,
+    forces: [Vec3; MAX_CONTACTS],
+    /// ξ, ξ_eq and the ellipsoid (None when infeasible).
+    pub disturbance: Option<Disturbance>,
+    /// Interior-point iterations.
+    pub iterations: u32,
+}
+
+impl GraspSolution {
+    /// The contact forces, N (empty when infeasible).
+    pub fn forces(&self) -> &[Vec3] {
+        if self.status == GraspStatus::Infeasible {
+            &[]
+        } else {
+            &self.forces[..self.contacts]
+        }
+    }
+
+    /// True for d_min ≥ 0: every force inside its polyhedron (the grasp holds).
+    pub fn grasp_ok(&self) -> bool {
+        self.status != GraspStatus::Infeasible && self.d_min >= 0.0
+    }
+}
+
+/// Solves grasp-force problems, reusing its LP solver and polyhedron storage: after the first
+/// solve of a given contact count, a solve allocates nothing of its own.
+///
+/// ```
+/// use ffgrasp::{Contact, EdgeLimit, GraspProblem, GraspSettings, GraspSolver};
+/// use ffkin::Vec3;
+///
+/// // Two fingers squeezing a 1 kg block from ±X, gravity along −Z.
+/// let contact = |x: f64| Contact {
+///     point: Vec3::new(x, 0.0, 0.0),
+///     normal: Vec3::new(-x.signum(), 0.0, 0.0),
+///     tangent: None,
+///     mu: 1.0,
+///     limit: EdgeLimit::Cap(50.0),
+/// };
+/// let contacts = [contact(40.0), contact(-40.0)];
+/// let problem = GraspProblem { mass_kg: 1.0, gravity_mps2: Vec3::new(0.0, 0.0, -9.81), com: Vec3::zeros(), contacts: &contacts };
+/// let mut solver = GraspSolver::new(GraspSettings::default());
+/// let solution = solver.solve(&problem).unwrap();
+/// assert!(solution.grasp_ok());
+/// let total: Vec3 = solution.forces().iter().sum();
+/// assert!((total - Vec3::new(0.0, 0.0, 9.81)).norm() < 1e-6);
+/// ```
+pub struct GraspSolver {
+    settings: GraspSettings,
+    lp: Option<GraspLp>,
+    points: [Vec3; MAX_CONTACTS],
+    polyhedra: [ConstraintPolyhedron; MAX_CONTACTS],
+}
+
+impl GraspSolver {
+    /// A solver with validated `settings` (see [`GraspSettings::builder`]).
+    pub fn new(settings: GraspSettings) -> Self {
+        let empty_cone = FrictionCone::new(&Vec3::z(), None, 1.0, 3).expect("valid cone");
+        let empty = ConstraintPolyhedron::new(&empty_cone, &EdgeLimit::Cap(1.0), 1.0)
+            .expect("valid polyhedron");
+        Self {
+            settings,
+            lp: None,
+            points: [Vec3::zeros(); MAX_CONTACTS],
+            polyhedra: [empty; MAX_CONTACTS],
+        }
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &GraspSettings {
+        &self.settings
+    }
+
+    /// The polyhedra of the last solve, one per contact.
+    pub fn polyhedra(&self) -> &[ConstraintPolyhedron] {
+        &self.polyhedra[..self.lp.as_ref().map_or(0, |lp| lp.contacts())]
+    }
+
+    /// The LP of the last solve (its primal and dual solutions, for certificates).
+    pub fn lp(&self) -> Option<&GraspLp> {
+        self.lp.as_ref()
+    }
+
+    /// Builds the cones and polyhedra, solves the LP and computes ξ.
+    pub fn solve(&mut self, problem: &GraspProblem<'_>) -> Result<GraspSolution, GraspError> {
+        let n = problem.contacts.len();
+        if n == 0 || n > MAX_CONTACTS {
+            return Err(GraspError::ContactCount(n));
+        }
+        if !(problem.mass_kg.is_finite() && problem.mass_kg >= 0.0) {
+            return Err(GraspError::Mass);
+        }
+        let finite = |v: &Vec3| v.iter().all(|x| x.is_finite());
+        if !finite(&problem.gravity_mps2) || !finite(&problem.com) {
+            return Err(GraspError::NotFinite);
+        }
+        for (i, c) in problem.contacts.iter().enumerate() {
+            if !finite(&c.point) {
+                return Err(GraspError::NotFinite);
+            }
+            let cone = FrictionCone::new(&c.normal, c.tangent.as_ref(), c.mu, self.settings.edges)
+                .map_err(|error| GraspError::Cone { contact: i, error })?;
+            self.polyhedra[i] =
+                ConstraintPolyhedron::new(&cone, &c.limit, self.settings.max_edge_force_n)
+                    .map_err(|error| GraspError::Polyhedron { contact: i, error })?;
+            self.points[i] = c.point;
+        }
+        let s = &self.settings;
+        let lp = match &mut self.lp {
+            Some(lp) if lp.contacts() == n && lp.rows_per_contact() == 2 * s.edges - 2 => lp,
+            slot => slot.insert(GraspLp::new(n, s.edges, s.max_iter, s.tolerance)),
+        };
+        let weight = problem.gravity_mps2 * problem.mass_kg;
+        let outcome = lp.solve(&LpData {
+            points: &self.points[..n],
+            com: &problem.com,
+            weight_n: &weight,
+            polyhedra: &self.polyhedra[..n],
+        })?;
+        let mut forces = [Vec3::zeros(); MAX_CONTACTS];
+        let (status, d_min) = match outcome {
+            LpOutcome::Optimal {
+                d_min,
+                reduced_accuracy,
+            } => {
+                for (i, f) in forces.iter_mut().enumerate().take(n) {
+                    *f = lp.force(i);
+                }
+                let status = if reduced_accuracy {
+                    GraspStatus::OptimalReducedAccuracy
+                } else {
+                    GraspStatus::Optimal
+                };
+                (status, d_min)
+            }
+            LpOutcome::Infeasible => (GraspStatus::Infeasible, f64::NAN),
+        };
+        let disturbance = (status != GraspStatus::Infeasible)
+            .then(|| disturbance(&self.points[..n], &problem.com, d_min));
+        Ok(GraspSolution {
+            status,
+            d_min,
+            contacts: n,
+            forces,
+            disturbance,
+            iterations: lp.iterations(),
+        })
+    }
+}

@@ -1,0 +1,30 @@
+//! # ffgrasp — constraint polyhedra, the grasp-force LP and the allowable disturbance
+//!
+//! | paper | here |
+//! |---|---|
+//! | eq. (27), Fig. 11 | [`FrictionCone`]: the K-gon cone inscribed in the Coulomb cone |
+//! | eq. (28), Fig. 11–12, Theorem 3 | [`ConstraintPolyhedron`]: the exact hull of {0} ∪ {f_max,k·v_k} (PAPER-NOTES 11) |
+//! | eq. (25)–(26) | [`equilibrium`]: G(x), A_e |
+//! | eq. (34)–(36) | [`GraspLp`]: max t s.t. A_e f = b_e, (b − a·f)/‖a‖ ≥ t (Clarabel) |
+//! | eq. (37)–(43) | [`disturbance()`]: σ, the ellipsoid axes, ξ, and ξ_eq (PAPER-NOTES 15) |
+//!
+//! [`GraspSolver`] ties them together for one problem and can be called in a loop: its LP
+//! solver is built once per problem shape (contact count and K) and updated in place.
+//! Units: mm, N, N·mm, kg, m/s².
+
+pub mod cone;
+pub mod disturbance;
+pub mod equilibrium;
+pub mod grasp;
+pub mod lp;
+pub mod polyhedron;
+pub mod settings;
+
+pub use cone::{ConeError, FrictionCone, MAX_EDGES};
+pub use disturbance::{Disturbance, disturbance};
+pub use grasp::{
+    Contact, GraspError, GraspProblem, GraspSolution, GraspSolver, GraspStatus, MAX_CONTACTS,
+};
+pub use lp::{GraspLp, LpData, LpError, LpOutcome, map_status};
+pub use polyhedron::{ConstraintPolyhedron, EdgeLimit, FacetKind, MAX_FACETS, PolyhedronError};
+pub use settings::{GraspSettings, GraspSettingsBuilder, SettingsError};

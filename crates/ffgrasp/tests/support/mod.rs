@@ -1,0 +1,194 @@
+//! A second LP method for the tests: a dense two-phase simplex with Bland's rule, written
+//! separately from the code under test, and the paper's printed LP built from scratch.
+
+#![allow(dead_code)]
+// A textbook tableau reads best with row and column indices.
+#![allow(clippy::needless_range_loop)]
+
+use ffgrasp::ConstraintPolyhedron;
+use ffkin::Vec3;
+
+/// min cᵀx s.t. A·x = b, x ≥ 0 (dense, two phases, Bland's rule against cycling).
+/// `None` when infeasible; panics when unbounded (the grasp LP is bounded).
+pub fn simplex(a: &[Vec<f64>], b: &[f64], c: &[f64]) -> Option<(f64, Vec<f64>)> {
+    let m = a.len();
+    let n = c.len();
+    let width = n + m + 1;
+    let rhs = n + m;
+    let mut t = vec![vec![0.0; width]; m];
+    for i in 0..m {
+        let sign = if b[i] < 0.0 { -1.0 } else { 1.0 };
+        for j in 0..n {
+            t[i][j] = sign * a[i][j];
+        }
+        t[i][n + i] = 1.0;
+        t[i][rhs] = sign * b[i];
+    }
+    let mut basis: Vec<usize> = (n..n + m).collect();
+    let scale = t
+        .iter()
+        .flat_map(|r| r.iter())
+        .fold(1.0f64, |s, v| s.max(v.abs()));
+    let eps = 1e-11 * scale;
+
+    let pivot = |t: &mut Vec<Vec<f64>>, obj: &mut Vec<f64>, r: usize, col: usize| {
+        let p = t[r][col];
+        for v in t[r].iter_mut() {
+            *v /= p;
+        }
+        let row = t[r].clone();
+        for (i, ti) in t.iter_mut().enumerate() {
+            if i != r && ti[col] != 0.0 {
+                let f = ti[col];
+                for (v, rv) in ti.iter_mut().zip(&row) {
+                    *v -= f * rv;
+                }
+            }
+        }
+        let f = obj[col];
+        for (v, rv) in obj.iter_mut().zip(&row) {
+            *v -= f * rv;
+        }
+    };
+    let run =
+        |t: &mut Vec<Vec<f64>>, obj: &mut Vec<f64>, basis: &mut Vec<usize>, allowed: usize| loop {
+            let Some(col) = (0..allowed).find(|&j| obj[j] < -eps) else {
+                return;
+            };
+            let mut best: Option<(f64, usize)> = None;
+            for i in 0..m {
+                if t[i][col] > eps {
+                    let ratio = t[i][rhs] / t[i][col];
+                    let better = match best {
+                        None => true,
+                        Some((br, bi)) => {
+                            ratio < br - 1e-14 * scale
+                                || (ratio <= br + 1e-14 * scale && basis[i] < basis[bi])
+                        }
+                    };
+                    if better {
+                        best = Some((ratio, i));
+                    }
+                }
+            }
+            let (_, r) = best.expect("the LP is unbounded");
+            pivot(t, obj, r, col);
+            basis[r] = col;
+        };
+
+    // Phase 1: minimise the sum of the artificials.
+    let mut obj = vec![0.0; width];
+    for i in 0..m {
+        for j in 0..n {
+            obj[j] -= t[i][j];
+        }
+        obj[rhs] -= t[i][rhs];
+    }
+    run(&mut t, &mut obj, &mut basis, n);
+    if -obj[rhs] > 1e-8 * scale {
+        return None;
+    }
+    for i in 0..m {
+        if basis[i] >= n {
+            if let Some(j) = (0..n).find(|&j| t[i][j].abs() > eps) {
+                let mut dummy = vec![0.0; width];
+                pivot(&mut t, &mut dummy, i, j);
+                basis[i] = j;
+            }
+        }
+    }
+    // Phase 2.
+    let mut obj = vec![0.0; width];
+    obj[..n].copy_from_slice(c);
+    for i in 0..m {
+        let cb = if basis[i] < n { c[basis[i]] } else { 0.0 };
+        if cb != 0.0 {
+            for j in 0..width {
+                obj[j] -= cb * t[i][j];
+            }
+        }
+    }
+    run(&mut t, &mut obj, &mut basis, n);
+    let mut x = vec![0.0; n];
+    for i in 0..m {
+        if basis[i] < n {
+            x[basis[i]] = t[i][rhs];
+        }
+    }
+    let value = c.iter().zip(&x).map(|(a, b)| a * b).sum();
+    Some((value, x))
+}
+
+fn cross_matrix(p: &Vec3) -> [[f64; 3]; 3] {
+    [[0.0, -p.z, p.y], [p.z, 0.0, -p.x], [-p.y, p.x, 0.0]]
+}
+
+/// The LP as the paper prints it (eq. 26 with G about the frame origin, eq. 34–36 with the
+/// given unit rows), solved by [`simplex`]: max t, or `None` when infeasible.
+pub fn printed_lp_max_t(
+    points: &[Vec3],
+    com: &Vec3,
+    weight: &Vec3,
+    polyhedra: &[ConstraintPolyhedron],
+) -> Option<f64> {
+    let nc = points.len();
+    let nf = 3 * nc;
+    let m_ineq: usize = polyhedra.iter().map(|p| p.len()).sum();
+    // x = (f⁺ (nf), f⁻ (nf), t⁺, t⁻, slacks (m_ineq)).
+    let n = 2 * nf + 2 + m_ineq;
+    let mut a = Vec::new();
+    let mut b = Vec::new();
+    // Force rows: Σ f_i = −W; moment rows: Σ p_i × f_i = −p_m × W.
+    let mw = com.cross(weight);
+    for r in 0..6 {
+        let mut row = vec![0.0; n];
+        for (i, p) in points.iter().enumerate() {
+            let s = cross_matrix(p);
+            for c in 0..3 {
+                let g = if r < 3 {
+                    if r == c { 1.0 } else { 0.0 }
+                } else {
+                    s[r - 3][c]
+                };
+                row[3 * i + c] = g;
+                row[nf + 3 * i + c] = -g;
+            }
+        }
+        a.push(row);
+        b.push(if r < 3 { -weight[r] } else { -mw[r - 3] });
+    }
+    let mut slack = 2 * nf + 2;
+    for (i, poly) in polyhedra.iter().enumerate() {
+        for l in 0..poly.len() {
+            let mut row = vec![0.0; n];
+            for c in 0..3 {
+                row[3 * i + c] = poly.a(l)[c];
+                row[nf + 3 * i + c] = -poly.a(l)[c];
+            }
+            row[2 * nf] = 1.0;
+            row[2 * nf + 1] = -1.0;
+            row[slack] = 1.0;
+            slack += 1;
+            a.push(row);
+            b.push(poly.b(l));
+        }
+    }
+    let mut c = vec![0.0; n];
+    c[2 * nf] = -1.0;
+    c[2 * nf + 1] = 1.0;
+    simplex(&a, &b, &c).map(|(v, _)| -v)
+}
+
+#[test]
+fn simplex_solves_a_textbook_lp() {
+    // max 3x + 5y s.t. x ≤ 4, 2y ≤ 12, 3x + 2y ≤ 18 → 36 at (2, 6).
+    let a = vec![
+        vec![1.0, 0.0, 1.0, 0.0, 0.0],
+        vec![0.0, 2.0, 0.0, 1.0, 0.0],
+        vec![3.0, 2.0, 0.0, 0.0, 1.0],
+    ];
+    let (v, x) = simplex(&a, &[4.0, 12.0, 18.0], &[-3.0, -5.0, 0.0, 0.0, 0.0]).unwrap();
+    assert!((v + 36.0).abs() < 1e-12 && (x[0] - 2.0).abs() < 1e-12 && (x[1] - 6.0).abs() < 1e-12);
+    // x + y = 1, x + y = 2: infeasible.
+    assert!(simplex(&[vec![1.0, 1.0], vec![1.0, 1.0]], &[1.0, 2.0], &[0.0, 0.0]).is_none());
+}
