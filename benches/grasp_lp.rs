@@ -1,1 +1,136 @@
-fn main() {}
+//! The grasp-force LP of eq. (34)–(36), 4 contacts, K = 8, on the Example 3 start (target in
+//! DESIGN.md: ≤ 100 µs with in-place data updates). Run with `cargo bench --bench grasp_lp`;
+//! the run also prints Clarabel's own timers for one in-place solve (where the time goes).
+
+use std::hint::black_box;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use ffgrasp::{
+    ConstraintPolyhedron, Contact, EdgeLimit, FrictionCone, GraspProblem, GraspSettings,
+    GraspSolver, disturbance,
+};
+use ffkin::{DEFAULT_THETA_BAR_RAD, HandModel, Vec3, joints_2_to_5};
+
+/// Example 3's start (PAPER-NOTES 18–20) with the Jacobians of the hand model.
+fn example3() -> (Vec<Contact>, Vec3) {
+    let hand = HandModel::default_hand();
+    let points = [
+        [76.0, -31.0, 27.0],
+        [-72.0, -37.0, 27.0],
+        [-52.0, -28.0, -49.0],
+        [53.0, -24.0, -49.0],
+    ];
+    let normals = [
+        [-0.99, 0.02, 0.12],
+        [0.99, 0.06, 0.01],
+        [0.44, 0.11, 0.89],
+        [-0.75, 0.01, 0.66],
+    ];
+    let p_m = Vec3::new(10.0, 340.0, 63.0);
+    let contacts = (0..4)
+        .map(|i| {
+            let f = hand.finger(i);
+            let p = p_m + Vec3::from(points[i]);
+            let n = Vec3::from(normals[i]).normalize();
+            let q = f
+                .ik_nearest(
+                    0.0,
+                    &f.point_to_base(&p),
+                    &f.vector_to_base(&n),
+                    DEFAULT_THETA_BAR_RAD,
+                    &f.middle_joints(),
+                )
+                .expect("Example 3 is reachable");
+            Contact {
+                point: p,
+                normal: n,
+                tangent: None,
+                mu: 2.86,
+                limit: EdgeLimit::Joints {
+                    jacobian: f.base_rotation() * joints_2_to_5(&f.jacobian(&q)),
+                    tau_max: f.tau_max(),
+                },
+            }
+        })
+        .collect();
+    (contacts, p_m)
+}
+
+fn grasp_lp(c: &mut Criterion) {
+    let (contacts, com) = example3();
+    // Two gravity directions, so that each in-place solve sees new data.
+    let gravities = [
+        Vec3::new(0.0, 9.81, 0.0),
+        Vec3::new(0.0, 9.81 * 0.8, 9.81 * 0.6),
+    ];
+    let problem = |g: Vec3| GraspProblem {
+        mass_kg: 2.32,
+        gravity_mps2: g,
+        com,
+        contacts: &contacts,
+    };
+
+    c.bench_function("grasp_lp_fresh_solver", |b| {
+        b.iter(|| {
+            let mut solver = GraspSolver::new(GraspSettings::default());
+            solver.solve(black_box(&problem(gravities[0]))).unwrap()
+        })
+    });
+    let mut solver = GraspSolver::new(GraspSettings::default());
+    solver.solve(&problem(gravities[1])).unwrap();
+    let mut k = 0;
+    c.bench_function("grasp_lp_in_place_update", |b| {
+        b.iter(|| {
+            k ^= 1;
+            solver.solve(black_box(&problem(gravities[k]))).unwrap()
+        })
+    });
+    let refined = GraspSettings::builder()
+        .iterative_refinement(true)
+        .build()
+        .unwrap();
+    let mut refined_solver = GraspSolver::new(refined);
+    refined_solver.solve(&problem(gravities[1])).unwrap();
+    c.bench_function("grasp_lp_in_place_update_refined", |b| {
+        b.iter(|| {
+            k ^= 1;
+            refined_solver
+                .solve(black_box(&problem(gravities[k])))
+                .unwrap()
+        })
+    });
+    c.bench_function("polyhedra_4_contacts_k8", |b| {
+        b.iter(|| {
+            contacts
+                .iter()
+                .map(|ct| {
+                    let cone = FrictionCone::new(&ct.normal, None, ct.mu, 8).unwrap();
+                    ConstraintPolyhedron::new(black_box(&cone), &ct.limit, 1e4)
+                        .unwrap()
+                        .len()
+                })
+                .sum::<usize>()
+        })
+    });
+    let points: Vec<Vec3> = contacts.iter().map(|c| c.point).collect();
+    c.bench_function("disturbance_xi", |b| {
+        b.iter(|| disturbance(black_box(&points), &com, 10.0))
+    });
+
+    // Where the time of one in-place solve goes, by Clarabel's timers.
+    let sol = solver.solve(&problem(gravities[0])).unwrap();
+    println!(
+        "\nin-place solve: {} interior-point iterations, d_min = {:.4} N",
+        sol.iterations, sol.d_min
+    );
+    if let Some(t) = solver
+        .lp()
+        .and_then(|lp| lp.clarabel())
+        .and_then(|s| s.timers.as_ref())
+    {
+        t.print();
+    }
+}
+
+criterion_group!(benches, grasp_lp);
+criterion_main!(benches);

@@ -1,6 +1,6 @@
 //! `ffd kin`: forward and inverse kinematics, Jacobian and Theorem 3 of one finger.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use clap::{Args, Subcommand};
 use ffkin::{
@@ -83,12 +83,17 @@ enum KinCommand {
     Model,
 }
 
-pub fn run(args: KinArgs) -> Result<(), CliError> {
-    let hand = match &args.hand {
-        None => HandModel::default_hand(),
+/// The hand of `--hand PATH`, or the embedded default.
+pub fn load_hand(path: Option<&Path>) -> Result<HandModel, CliError> {
+    match path {
+        None => Ok(HandModel::default_hand()),
         Some(path) => HandModel::from_urdf_file(path)
-            .map_err(|e| CliError::input(format!("{}: {e}", path.display())))?,
-    };
+            .map_err(|e| CliError::input(format!("{}: {e}", path.display()))),
+    }
+}
+
+pub fn run(args: KinArgs) -> Result<(), CliError> {
+    let hand = load_hand(args.hand.as_deref())?;
     let out = match args.command {
         KinCommand::Fk { finger, q } => {
             let pad = hand.finger(finger.into()).fk(&FingerJoints::from_array(q));

@@ -8,9 +8,14 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 mod args;
+mod forces;
+mod json_in;
 mod kin;
+mod polyhedron;
+mod svg;
 
-/// The ffhand daemon and command-line tool: kinematics of the four-fingered hand.
+/// The ffhand daemon and command-line tool: kinematics and grasp forces of the four-fingered
+/// hand.
 #[derive(Debug, Parser)]
 #[command(name = "ffd", version, about, long_about = None)]
 struct Cli {
@@ -22,6 +27,12 @@ struct Cli {
 enum Command {
     /// Closed-form kinematics of one finger (eq. 1, Theorems 1–3).
     Kin(kin::KinArgs),
+    /// Solve the grasp-force LP (eq. 34–36) for given contacts; prints JSON. Infeasible is an
+    /// answer (exit 0); a malformed problem is an error (exit 2).
+    Forces(forces::ForcesArgs),
+    /// The constraint polyhedron of one contact (§3.2, Fig. 12): JSON, and with --svg a
+    /// picture of it inside its friction cone.
+    Polyhedron(polyhedron::PolyhedronArgs),
 }
 
 /// A failure with its exit status: 1 for a domain answer, 2 for bad input.
@@ -67,6 +78,8 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Kin(args) => kin::run(args),
+        Command::Forces(args) => forces::run(args),
+        Command::Polyhedron(args) => polyhedron::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

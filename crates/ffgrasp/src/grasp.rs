@@ -200,7 +200,7 @@ impl GraspSolver {
         let s = &self.settings;
         let lp = match &mut self.lp {
             Some(lp) if lp.contacts() == n && lp.rows_per_contact() == 2 * s.edges - 2 => lp,
-            slot => slot.insert(GraspLp::new(n, s.edges, s.max_iter, s.tolerance)),
+            slot => slot.insert(GraspLp::new(n, s.edges, s)),
         };
         let weight = problem.gravity_mps2 * problem.mass_kg;
         let outcome = lp.solve(&LpData {

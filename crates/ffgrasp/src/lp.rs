@@ -22,6 +22,7 @@ use clarabel::solver::{
 use ffkin::Vec3;
 
 use crate::polyhedron::ConstraintPolyhedron;
+use crate::settings::GraspSettings;
 
 /// How a solve ended when it did not give an answer.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
@@ -125,17 +126,18 @@ pub struct GraspLp {
 }
 
 impl GraspLp {
-    /// An LP for `contacts` contacts with polyhedra of `edges` cone edges. `max_iter` and
-    /// `tolerance` (Clarabel's gap and feasibility tolerances) tune the solver.
-    pub fn new(contacts: usize, edges: usize, max_iter: u32, tolerance: f64) -> Self {
+    /// An LP for `contacts` contacts with polyhedra of `edges` cone edges, with the solver
+    /// options of `settings` (iteration limit, tolerance, iterative refinement).
+    pub fn new(contacts: usize, edges: usize, settings: &GraspSettings) -> Self {
         let rows_per_contact = 2 * edges - 2;
         let settings = DefaultSettingsBuilder::default()
             .verbose(false)
             .presolve_enable(false)
-            .max_iter(max_iter)
-            .tol_gap_abs(tolerance)
-            .tol_gap_rel(tolerance)
-            .tol_feas(tolerance)
+            .max_iter(settings.max_iter)
+            .tol_gap_abs(settings.tolerance)
+            .tol_gap_rel(settings.tolerance)
+            .tol_feas(settings.tolerance)
+            .iterative_refinement_enable(settings.iterative_refinement)
             .build()
             .expect("valid Clarabel settings");
         // CSC structure, column by column (row indices ascending in each column).
@@ -280,6 +282,11 @@ impl GraspLp {
     /// inequality rows, padded rows included), in Clarabel's convention Aᵀz + q = 0, z ∈ K*.
     pub fn dual(&self) -> &[f64] {
         self.solver.as_ref().map_or(&[], |s| &s.solution.z)
+    }
+
+    /// The underlying Clarabel solver (its `timers` say where the time of a solve goes).
+    pub fn clarabel(&self) -> Option<&DefaultSolver<f64>> {
+        self.solver.as_ref()
     }
 
     /// Interior-point iterations of the last solve.

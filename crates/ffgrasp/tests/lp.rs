@@ -413,7 +413,7 @@ fn random_contact() -> impl Strategy<Value = Contact> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 48, failure_persistence: None, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: 96, failure_persistence: None, ..ProptestConfig::default() })]
 
     /// Random problems: Clarabel's optimum equals the simplex optimum of the printed LP, and
     /// the certificate holds; infeasible exactly when the simplex says so.
@@ -422,11 +422,13 @@ proptest! {
                                          mass in 0.0..3.0f64,
                                          g in [-1.0..1.0f64, -1.0..1.0f64, -1.0..1.0f64],
                                          com in [-10.0..10.0f64, -10.0..10.0f64, -10.0..10.0f64],
-                                         edges in prop_oneof![Just(4usize), Just(6), Just(8)]) {
+                                         edges in prop_oneof![Just(4usize), Just(6), Just(8)],
+                                         refine in any::<bool>()) {
         let g = Vec3::from(g);
         prop_assume!(g.norm() > 1e-2);
         let problem = GraspProblem { mass_kg: mass, gravity_mps2: g.normalize() * 9.81, com: Vec3::from(com), contacts: &contacts };
-        let mut solver = GraspSolver::new(GraspSettings::builder().edges(edges).build().unwrap());
+        let settings = GraspSettings::builder().edges(edges).iterative_refinement(refine).build().unwrap();
+        let mut solver = GraspSolver::new(settings);
         let sol = solver.solve(&problem).unwrap();
         let points: Vec<Vec3> = contacts.iter().map(|c| c.point).collect();
         let simplex = printed_lp_max_t(&points, &problem.com, &(problem.gravity_mps2 * mass), solver.polyhedra());
