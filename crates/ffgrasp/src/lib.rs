@@ -17,6 +17,7 @@ pub mod disturbance;
 pub mod equilibrium;
 pub mod grasp;
 pub mod lp;
+pub mod object;
 pub mod polyhedron;
 pub mod settings;
 
@@ -25,6 +26,7 @@ pub use disturbance::{Disturbance, disturbance};
 pub use grasp::{
     Contact, GraspError, GraspProblem, GraspSolution, GraspSolver, GraspStatus, MAX_CONTACTS,
 };
+pub use object::{FullPoseBounds, InitialContact, ObjectError, ObjectModel, ObjectPose, SurfacePoint};
 pub use lp::{GraspLp, LpData, LpError, LpOutcome, map_status};
 pub use polyhedron::{ConstraintPolyhedron, EdgeLimit, FacetKind, MAX_FACETS, PolyhedronError};
 pub use settings::{GraspSettings, GraspSettingsBuilder, SettingsError};

@@ -1,0 +1,371 @@
+//! Object models: mass, centre of mass, friction, surface (a mesh or a point cloud with
+//! normals) and the initial grasp, read from a TOML file (`config/objects/*.toml`).
+//!
+//! The object frame Σm has its origin at the centre of mass (§3.1, Example 1): the file's
+//! `com_mm` is where the centre of mass lies in the coordinates of the mesh, and every point
+//! here (surface samples, contacts) is stored relative to it.
+
+use std::path::{Path, PathBuf};
+
+use ffkin::Vec3;
+use nalgebra::{Rotation3, UnitQuaternion};
+use parry3d_f64::math::Vector as PVec;
+use parry3d_f64::query::PointQuery;
+use parry3d_f64::shape::TriMesh;
+use serde::Deserialize;
+
+/// A point of the object's surface with the inward normal there (object frame, mm).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SurfacePoint {
+    /// Position, mm.
+    pub point: Vec3,
+    /// Unit inward normal (the direction a finger pushes).
+    pub normal: Vec3,
+}
+
+/// One contact of the initial grasp.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct InitialContact {
+    /// The finger (0..3) that makes it.
+    pub finger: usize,
+    /// Contact point, object frame (relative to the centre of mass), mm.
+    pub point: Vec3,
+    /// Unit inward normal, object frame.
+    pub normal: Vec3,
+    /// Radius r_c of its search area (eq. 33), mm.
+    pub search_radius_mm: f64,
+}
+
+/// The object's pose in the hand frame and the base joints: the planner's configuration.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ObjectPose {
+    /// Centre of mass in the hand frame, mm: (p_m,x, p_m,y, p_m,z).
+    pub p_m: Vec3,
+    /// Orientation R_hm of the object frame in the hand frame.
+    pub r_hm: Rotation3<f64>,
+    /// q_s = [q01, q11], the base joints of fingers 0 and 1, mm (PAPER-NOTES 16).
+    pub q_s: [f64; 2],
+}
+
+/// Bounds of the beyond-the-paper search over p_m,y and the orientation (`--full-pose`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FullPoseBounds {
+    /// p_m,y may move this far either way from the initial value, mm.
+    pub y_range_mm: f64,
+    /// The orientation may turn this far about each hand axis from the initial one, rad.
+    pub angle_range_rad: f64,
+}
+
+/// A part the hand can grasp.
+pub struct ObjectModel {
+    /// Name (from the file).
+    pub name: String,
+    /// Mass, kg.
+    pub mass_kg: f64,
+    /// Friction coefficient μ between the urethane pads and the part.
+    pub mu: f64,
+    /// Gravity in the hand frame for which the initial grasp is planned, m/s².
+    pub gravity_hand_mps2: Vec3,
+    /// Contact-orientation tolerance θ̄ of eq. (2), rad.
+    pub theta_bar: f64,
+    /// Cone edges K.
+    pub edges: usize,
+    /// The initial grasp's contacts, one per finger 0..3.
+    pub contacts: [InitialContact; 4],
+    /// The initial pose and base joints.
+    pub initial: ObjectPose,
+    /// Bounds of `--full-pose`.
+    pub full_pose: FullPoseBounds,
+    /// Surface samples with inward normals, object frame: the paper's "discrete data".
+    pub samples: Vec<SurfacePoint>,
+    /// The surface as a parry mesh (object frame), when the model has a mesh.
+    pub mesh: Option<TriMesh>,
+    /// The file the model was read from.
+    pub path: PathBuf,
+}
+
+/// Why an object model cannot be loaded; each names the file and the field.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{path}: {what}")]
+pub struct ObjectError {
+    /// The file.
+    pub path: String,
+    /// What is wrong (naming the field).
+    pub what: String,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ObjectFile {
+    name: String,
+    mass_kg: f64,
+    #[serde(default)]
+    com_mm: [f64; 3],
+    mu: f64,
+    mesh: Option<String>,
+    points: Option<String>,
+    #[serde(default = "default_theta_bar")]
+    theta_bar_deg: f64,
+    #[serde(default = "default_edges")]
+    edges: usize,
+    gravity_hand_mps2: [f64; 3],
+    initial: InitialFile,
+    full_pose: Option<FullPoseFile>,
+}
+
+fn default_theta_bar() -> f64 {
+    ffkin::DEFAULT_THETA_BAR_RAD.to_degrees()
+}
+
+fn default_edges() -> usize {
+    8
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct InitialFile {
+    q_s_mm: [f64; 2],
+    p_m_xz_mm: [f64; 2],
+    p_m_y_mm: f64,
+    #[serde(default)]
+    orientation_rpy_deg: [f64; 3],
+    contacts: Vec<ContactFile>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ContactFile {
+    finger: usize,
+    point_mm: [f64; 3],
+    normal: [f64; 3],
+    search_radius_mm: f64,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FullPoseFile {
+    y_range_mm: f64,
+    angle_range_deg: f64,
+}
+
+impl ObjectModel {
+    /// Loads a model from its TOML file; the mesh or point file is relative to it.
+    pub fn load(path: impl AsRef<Path>) -> Result<Self, ObjectError> {
+        let path = path.as_ref();
+        let err = |what: String| ObjectError {
+            path: path.display().to_string(),
+            what,
+        };
+        let text = std::fs::read_to_string(path).map_err(|e| err(format!("cannot read: {e}")))?;
+        let file: ObjectFile = toml::from_str(&text).map_err(|e| err(e.to_string().replace('\n', " ")))?;
+        let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+        if !(file.mass_kg.is_finite() && file.mass_kg > 0.0) {
+            return Err(err(format!("mass_kg = {} must be positive", file.mass_kg)));
+        }
+        if !(file.mu.is_finite() && file.mu > 0.0) {
+            return Err(err(format!("mu = {} must be positive", file.mu)));
+        }
+        if !(0.0..90.0).contains(&file.theta_bar_deg) {
+            return Err(err(format!("theta_bar_deg = {} is outside [0, 90)", file.theta_bar_deg)));
+        }
+        if !(3..=crate::MAX_EDGES).contains(&file.edges) {
+            return Err(err(format!("edges = {} is outside 3..=32", file.edges)));
+        }
+        if !finite(&file.com_mm) || !finite(&file.gravity_hand_mps2) {
+            return Err(err("com_mm and gravity_hand_mps2 must be finite".into()));
+        }
+        let com = Vec3::from(file.com_mm);
+        let dir = path.parent().unwrap_or(Path::new("."));
+        let (samples, mesh) = match (&file.mesh, &file.points) {
+            (Some(m), None) => {
+                let mesh_path = dir.join(m);
+                let mesh = load_mesh(&mesh_path, &com).map_err(|e| err(format!("mesh {m}: {e}")))?;
+                (mesh_samples(&mesh), Some(mesh))
+            }
+            (None, Some(p)) => {
+                let pts = load_points(&dir.join(p), &com).map_err(|e| err(format!("points {p}: {e}")))?;
+                (pts, None)
+            }
+            _ => return Err(err("give exactly one of mesh (OBJ or STL) and points (.xyzn)".into())),
+        };
+        let ini = &file.initial;
+        if ini.contacts.len() != 4 {
+            return Err(err(format!("initial.contacts has {} entries, expected one per finger (4)", ini.contacts.len())));
+        }
+        let mut contacts = [InitialContact {
+            finger: 0,
+            point: Vec3::zeros(),
+            normal: Vec3::z(),
+            search_radius_mm: 0.0,
+        }; 4];
+        for (k, c) in ini.contacts.iter().enumerate() {
+            let n = Vec3::from(c.normal);
+            if c.finger > 3 || contacts[..k].iter().any(|o| o.finger == c.finger) {
+                return Err(err(format!("initial.contacts[{k}].finger = {}: each finger 0..3 once", c.finger)));
+            }
+            if !finite(&c.point_mm) || !(n.norm() > 1e-9 && n.norm().is_finite()) {
+                return Err(err(format!("initial.contacts[{k}]: point and a non-zero normal must be finite")));
+            }
+            if !(c.search_radius_mm.is_finite() && c.search_radius_mm >= 0.0) {
+                return Err(err(format!("initial.contacts[{k}].search_radius_mm must be >= 0")));
+            }
+            contacts[k] = InitialContact {
+                finger: c.finger,
+                point: Vec3::from(c.point_mm) - com,
+                normal: n.normalize(),
+                search_radius_mm: c.search_radius_mm,
+            };
+        }
+        contacts.sort_by_key(|c| c.finger);
+        let [r, p, y] = ini.orientation_rpy_deg.map(f64::to_radians);
+        let full = file.full_pose.map_or(
+            FullPoseBounds { y_range_mm: 20.0, angle_range_rad: 10f64.to_radians() },
+            |f| FullPoseBounds { y_range_mm: f.y_range_mm, angle_range_rad: f.angle_range_deg.to_radians() },
+        );
+        if !(0.0..=110.0).contains(&ini.q_s_mm[0]) || !(0.0..=110.0).contains(&ini.q_s_mm[1]) {
+            return Err(err("initial.q_s_mm must lie in 0..=110".into()));
+        }
+        Ok(ObjectModel {
+            name: file.name,
+            mass_kg: file.mass_kg,
+            mu: file.mu,
+            gravity_hand_mps2: Vec3::from(file.gravity_hand_mps2),
+            theta_bar: file.theta_bar_deg.to_radians(),
+            edges: file.edges,
+            contacts,
+            initial: ObjectPose {
+                p_m: Vec3::new(ini.p_m_xz_mm[0], ini.p_m_y_mm, ini.p_m_xz_mm[1]),
+                r_hm: UnitQuaternion::from_euler_angles(r, p, y).to_rotation_matrix(),
+                q_s: ini.q_s_mm,
+            },
+            full_pose: full,
+            samples,
+            mesh,
+            path: path.to_path_buf(),
+        })
+    }
+
+    /// The surface samples within `radius` of `point` (object frame): the search area
+    /// 𝒫_c of eq. (33), nearest first (ties by index, so the order is deterministic).
+    pub fn search_area(&self, point: &Vec3, radius: f64) -> Vec<SurfacePoint> {
+        let mut found: Vec<(f64, usize)> = self
+            .samples
+            .iter()
+            .enumerate()
+            .filter_map(|(i, s)| {
+                let d = (s.point - point).norm();
+                (d <= radius).then_some((d, i))
+            })
+            .collect();
+        found.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        found.into_iter().map(|(_, i)| self.samples[i]).collect()
+    }
+
+    /// Distance of a point (object frame) from the mesh surface, mm (`None` without a mesh).
+    pub fn distance_to_surface(&self, point: &Vec3) -> Option<f64> {
+        self.mesh
+            .as_ref()
+            .map(|m| m.distance_to_local_point(PVec::new(point.x, point.y, point.z), false))
+    }
+}
+
+fn load_mesh(path: &Path, com: &Vec3) -> Result<TriMesh, String> {
+    let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
+    let (mut verts, mut tris): (Vec<PVec>, Vec<[u32; 3]>) = (Vec::new(), Vec::new());
+    match ext.as_str() {
+        "obj" => {
+            let opts = tobj::LoadOptions { triangulate: true, single_index: true, ..Default::default() };
+            let (models, _) = tobj::load_obj(path, &opts).map_err(|e| e.to_string())?;
+            for m in models {
+                let base = verts.len() as u32;
+                for p in m.mesh.positions.chunks_exact(3) {
+                    verts.push(PVec::new(p[0] - com.x, p[1] - com.y, p[2] - com.z));
+                }
+                for t in m.mesh.indices.chunks_exact(3) {
+                    tris.push([base + t[0], base + t[1], base + t[2]]);
+                }
+            }
+        }
+        "stl" => {
+            let mut f = std::fs::File::open(path).map_err(|e| e.to_string())?;
+            let stl = stl_io::read_stl(&mut f).map_err(|e| e.to_string())?;
+            for v in &stl.vertices {
+                verts.push(PVec::new(f64::from(v[0]) - com.x, f64::from(v[1]) - com.y, f64::from(v[2]) - com.z));
+            }
+            for t in &stl.faces {
+                tris.push([t.vertices[0] as u32, t.vertices[1] as u32, t.vertices[2] as u32]);
+            }
+        }
+        other => return Err(format!("unknown mesh format '.{other}' (OBJ or STL)")),
+    }
+    if tris.is_empty() {
+        return Err("the mesh has no triangles".into());
+    }
+    if verts.iter().any(|v| !(v.x.is_finite() && v.y.is_finite() && v.z.is_finite())) {
+        return Err("the mesh has a vertex that is not finite".into());
+    }
+    // Orient the triangles outward (positive signed volume).
+    let volume: f64 = tris
+        .iter()
+        .map(|t| verts[t[0] as usize].dot(verts[t[1] as usize].cross(verts[t[2] as usize])))
+        .sum();
+    if volume < 0.0 {
+        for t in &mut tris {
+            t.swap(1, 2);
+        }
+    }
+    TriMesh::new(verts, tris).map_err(|e| format!("{e:?}"))
+}
+
+/// Mesh vertices with their area-weighted inward normals.
+fn mesh_samples(mesh: &TriMesh) -> Vec<SurfacePoint> {
+    let verts = mesh.vertices();
+    let mut normals = vec![PVec::ZERO; verts.len()];
+    for t in mesh.indices() {
+        let (a, b, c) = (verts[t[0] as usize], verts[t[1] as usize], verts[t[2] as usize]);
+        let n = (b - a).cross(c - a); // outward, |n| = twice the area
+        for k in t {
+            normals[*k as usize] += n;
+        }
+    }
+    verts
+        .iter()
+        .zip(&normals)
+        .filter(|(_, n)| n.length() > 0.0)
+        .map(|(p, n)| SurfacePoint {
+            point: Vec3::new(p.x, p.y, p.z),
+            normal: -Vec3::new(n.x, n.y, n.z).normalize(),
+        })
+        .collect()
+}
+
+/// A point cloud: one `x y z nx ny nz` line per point (mm; outward normals, as scanners give
+/// them), `#` comments.
+fn load_points(path: &Path, com: &Vec3) -> Result<Vec<SurfacePoint>, String> {
+    let text = std::fs::read_to_string(path).map_err(|e| e.to_string())?;
+    let mut out = Vec::new();
+    for (k, line) in text.lines().enumerate() {
+        let line = line.trim();
+        if line.is_empty() || line.starts_with('#') {
+            continue;
+        }
+        let v: Vec<f64> = line
+            .split(|c: char| c.is_whitespace() || c == ',')
+            .filter(|s| !s.is_empty())
+            .map(|s| s.parse::<f64>())
+            .collect::<Result<_, _>>()
+            .map_err(|e| format!("line {}: {e}", k + 1))?;
+        let n = Vec3::new(v.get(3).copied().unwrap_or(0.0), v.get(4).copied().unwrap_or(0.0), v.get(5).copied().unwrap_or(0.0));
+        if v.len() != 6 || !v.iter().all(|x| x.is_finite()) || n.norm() < 1e-9 {
+            return Err(format!("line {}: expected six finite numbers x y z nx ny nz with a non-zero normal", k + 1));
+        }
+        out.push(SurfacePoint {
+            point: Vec3::new(v[0], v[1], v[2]) - com,
+            normal: -n.normalize(),
+        });
+    }
+    if out.is_empty() {
+        return Err("no points".into());
+    }
+    Ok(out)
+}

@@ -1,0 +1,91 @@
+//! The shipped object models: they load, and the door mirror's surface passes through the
+//! paper's Example 1 and Example 3 contact points with normals within 10° of the printed ones.
+
+use ffgrasp::ObjectModel;
+use ffkin::Vec3;
+
+fn objects_dir() -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/objects")
+}
+
+/// The sample nearest a point and its distance.
+fn nearest(obj: &ObjectModel, p: &Vec3) -> (Vec3, f64) {
+    obj.samples
+        .iter()
+        .map(|s| (s.normal, (s.point - p).norm()))
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .unwrap()
+}
+
+#[test]
+fn door_mirror_passes_through_the_papers_contacts() {
+    let obj = ObjectModel::load(objects_dir().join("door_mirror.toml")).unwrap();
+    assert_eq!(obj.mass_kg, 2.32);
+    let example1 = [
+        ([69.0, -21.0, 27.0], [-0.94, 0.19, 0.29]),
+        ([-67.0, -21.0, 26.0], [0.95, 0.28, 0.17]),
+        ([-69.0, -21.0, -33.0], [0.92, 0.16, 0.37]),
+        ([59.0, -21.0, -45.0], [-0.83, 0.04, 0.55]),
+    ];
+    let example3: Vec<([f64; 3], [f64; 3])> = obj.contacts.iter().map(|c| (c.point.into(), c.normal.into())).collect();
+    for (p, n) in example1.iter().chain(&example3) {
+        let p = Vec3::from(*p);
+        let d = obj.distance_to_surface(&p).unwrap();
+        assert!(d < 0.2, "{p:?} is {d} mm off the surface");
+        let (normal, dist) = nearest(&obj, &p);
+        assert!(dist < 2.0, "no sample near {p:?}");
+        let angle = normal.dot(&Vec3::from(*n).normalize()).acos().to_degrees();
+        assert!(angle < 10.0, "normal at {p:?} is {angle:.1}° off");
+    }
+    // About 150 × 100 × 90 mm (the fitted housing is taller than 90: see tools/make_objects.py).
+    let (lo, hi) = obj.samples.iter().fold((Vec3::repeat(f64::MAX), Vec3::repeat(f64::MIN)), |(lo, hi), s| (lo.inf(&s.point), hi.sup(&s.point)));
+    let size = hi - lo;
+    println!("door mirror size {size:?}");
+    assert!((130.0..170.0).contains(&size.x) && (85.0..120.0).contains(&size.y) && (80.0..125.0).contains(&size.z), "{size:?}");
+    // The centre of mass is inside.
+    assert!(lo.x < 0.0 && hi.x > 0.0 && lo.y < 0.0 && hi.y > 0.0 && lo.z < 0.0 && hi.z > 0.0);
+}
+
+#[test]
+fn every_shipped_object_loads() {
+    for entry in std::fs::read_dir(objects_dir()).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            let obj = ObjectModel::load(&path).unwrap_or_else(|e| panic!("{e}"));
+            assert!(obj.samples.len() > 500, "{}", obj.name);
+            for c in &obj.contacts {
+                assert!(obj.distance_to_surface(&c.point).unwrap() < 0.5, "{}: contact of finger {} off the surface", obj.name, c.finger);
+            }
+        }
+    }
+}
+
+#[test]
+fn bad_object_files_name_the_field() {
+    let dir = std::env::temp_dir().join(format!("ffgrasp-objects-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mesh = objects_dir().join("door_mirror.obj");
+    let good = std::fs::read_to_string(objects_dir().join("door_mirror.toml"))
+        .unwrap()
+        .replace("mesh = \"door_mirror.obj\"", &format!("mesh = {:?}", mesh.display().to_string()));
+    let cases = [
+        (good.replace("mass_kg = 2.32", "mass_kg = -1"), "mass_kg"),
+        (good.replace("mu = 2.86", "mu = 2.86\nmuu = 3"), "muu"),
+        (good.replace(&format!("mesh = {:?}", mesh.display().to_string()), "mesh = \"missing.obj\""), "mesh missing.obj"),
+        (good.replace("finger = 3", "finger = 2"), "each finger"),
+    ];
+    for (text, phrase) in cases {
+        let path = dir.join("bad.toml");
+        std::fs::write(&path, text).unwrap();
+        let err = ObjectModel::load(&path).err().expect("refused").to_string();
+        assert!(err.contains(phrase), "'{phrase}' not in: {err}");
+    }
+    // A point cloud with normals works in place of a mesh.
+    std::fs::write(dir.join("cloud.xyzn"), "# x y z nx ny nz\n10 0 0 1 0 0\n-10 0 0 -1 0 0\n0 0 10 0 0 1\n").unwrap();
+    let text = good.replace(&format!("mesh = {:?}", mesh.display().to_string()), "points = \"cloud.xyzn\"");
+    std::fs::write(dir.join("cloud.toml"), text).unwrap();
+    let obj = ObjectModel::load(dir.join("cloud.toml")).unwrap();
+    assert_eq!(obj.samples.len(), 3);
+    assert_eq!(obj.samples[0].normal, Vec3::new(-1.0, 0.0, 0.0)); // inward
+    std::fs::remove_dir_all(&dir).unwrap();
+}
