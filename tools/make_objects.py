@@ -170,15 +170,15 @@ def door_mirror():
 
 
 def bracket():
-    axes, e = (60.0, 30.0, 30.0), 0.25
+    axes, e = (75.0, 30.0, 30.0), 0.3
     verts, tris = lat_long_mesh(lambda u: superellipsoid_radius(u, axes, e), 96, 48)
     write_obj("config/objects/bracket.obj", verts, tris, (0, 0, 0),
-              ["bracket: a rounded box bracket, 120 x 60 x 60 mm, for ffhand (tools/make_objects.py).",
-               "Superellipsoid exponent 0.25; object frame = centre of mass (mm)."])
+              ["bracket: a rounded box bracket, 150 x 60 x 60 mm, for ffhand (tools/make_objects.py).",
+               "Superellipsoid exponent 0.3; object frame = centre of mass (mm)."])
 
 
 def cylinder():
-    radius, half = 30.0, 70.0  # axis along X
+    radius, half = 45.0, 60.0  # axis along X
     n = 64
     verts = []
     rings = [-half + 2 * half * k / 20 for k in range(21)]
@@ -199,7 +199,7 @@ def cylinder():
             a, b = cap * n + j, cap * n + (j + 1) % n
             tris.append((center, b, a) if flip else (center, a, b))
     write_obj("config/objects/cylinder.obj", verts, tris, (0, 0, 0),
-              ["cylinder: a capped cylinder, radius 30 mm, length 140 mm along X, for ffhand",
+              ["cylinder: a capped cylinder, radius 45 mm, length 120 mm along X, for ffhand",
                "(tools/make_objects.py). Object frame = centre of mass (mm)."])
 
 

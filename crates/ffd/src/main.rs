@@ -11,6 +11,7 @@ mod args;
 mod forces;
 mod json_in;
 mod kin;
+mod plan;
 mod polyhedron;
 mod svg;
 
@@ -33,6 +34,10 @@ enum Command {
     /// The constraint polyhedron of one contact (§3.2, Fig. 12): JSON, and with --svg a
     /// picture of it inside its friction cone.
     Polyhedron(polyhedron::PolyhedronArgs),
+    /// Plan a grasp of an object (§3.4: object position, base joints and contacts optimised
+    /// in turns); text, --json, or an SVG like Fig. 14. Exit 1 when the initial grasp is
+    /// unreachable or infeasible.
+    Plan(plan::PlanArgs),
 }
 
 /// A failure with its exit status: 1 for a domain answer, 2 for bad input.
@@ -80,6 +85,7 @@ fn main() -> ExitCode {
         Command::Kin(args) => kin::run(args),
         Command::Forces(args) => forces::run(args),
         Command::Polyhedron(args) => polyhedron::run(args),
+        Command::Plan(args) => plan::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

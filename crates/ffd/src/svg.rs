@@ -121,6 +121,19 @@ impl Svg {
         );
     }
 
+    /// Clips what follows to a rectangle until [`Svg::end_clip`].
+    pub fn begin_clip(&mut self, id: &str, x: f64, y: f64, w: f64, h: f64) {
+        let _ = writeln!(
+            self.body,
+            r#"<clipPath id="{id}"><rect x="{x:.2}" y="{y:.2}" width="{w:.2}" height="{h:.2}"/></clipPath><g clip-path="url(#{id})">"#
+        );
+    }
+
+    /// Ends a [`Svg::begin_clip`].
+    pub fn end_clip(&mut self) {
+        self.body.push_str("</g>\n");
+    }
+
     /// The finished document.
     pub fn finish(self) -> String {
         format!(

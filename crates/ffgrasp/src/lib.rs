@@ -18,6 +18,7 @@ pub mod equilibrium;
 pub mod grasp;
 pub mod lp;
 pub mod object;
+pub mod planner;
 pub mod polyhedron;
 pub mod settings;
 
@@ -26,7 +27,12 @@ pub use disturbance::{Disturbance, disturbance};
 pub use grasp::{
     Contact, GraspError, GraspProblem, GraspSolution, GraspSolver, GraspStatus, MAX_CONTACTS,
 };
-pub use object::{FullPoseBounds, InitialContact, ObjectError, ObjectModel, ObjectPose, SurfacePoint};
 pub use lp::{GraspLp, LpData, LpError, LpOutcome, map_status};
+pub use object::{
+    FullPoseBounds, InitialContact, ObjectError, ObjectModel, ObjectPose, SurfacePoint,
+};
+pub use planner::{
+    Evaluation, GraspConfig, HalfStep, Plan, PlanError, Planner, PlannerSettings, Unfit,
+};
 pub use polyhedron::{ConstraintPolyhedron, EdgeLimit, FacetKind, MAX_FACETS, PolyhedronError};
 pub use settings::{GraspSettings, GraspSettingsBuilder, SettingsError};

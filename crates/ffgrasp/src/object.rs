@@ -157,7 +157,8 @@ impl ObjectModel {
             what,
         };
         let text = std::fs::read_to_string(path).map_err(|e| err(format!("cannot read: {e}")))?;
-        let file: ObjectFile = toml::from_str(&text).map_err(|e| err(e.to_string().replace('\n', " ")))?;
+        let file: ObjectFile =
+            toml::from_str(&text).map_err(|e| err(e.to_string().replace('\n', " ")))?;
         let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
         if !(file.mass_kg.is_finite() && file.mass_kg > 0.0) {
             return Err(err(format!("mass_kg = {} must be positive", file.mass_kg)));
@@ -166,7 +167,10 @@ impl ObjectModel {
             return Err(err(format!("mu = {} must be positive", file.mu)));
         }
         if !(0.0..90.0).contains(&file.theta_bar_deg) {
-            return Err(err(format!("theta_bar_deg = {} is outside [0, 90)", file.theta_bar_deg)));
+            return Err(err(format!(
+                "theta_bar_deg = {} is outside [0, 90)",
+                file.theta_bar_deg
+            )));
         }
         if !(3..=crate::MAX_EDGES).contains(&file.edges) {
             return Err(err(format!("edges = {} is outside 3..=32", file.edges)));
@@ -179,18 +183,27 @@ impl ObjectModel {
         let (samples, mesh) = match (&file.mesh, &file.points) {
             (Some(m), None) => {
                 let mesh_path = dir.join(m);
-                let mesh = load_mesh(&mesh_path, &com).map_err(|e| err(format!("mesh {m}: {e}")))?;
+                let mesh =
+                    load_mesh(&mesh_path, &com).map_err(|e| err(format!("mesh {m}: {e}")))?;
                 (mesh_samples(&mesh), Some(mesh))
             }
             (None, Some(p)) => {
-                let pts = load_points(&dir.join(p), &com).map_err(|e| err(format!("points {p}: {e}")))?;
+                let pts =
+                    load_points(&dir.join(p), &com).map_err(|e| err(format!("points {p}: {e}")))?;
                 (pts, None)
             }
-            _ => return Err(err("give exactly one of mesh (OBJ or STL) and points (.xyzn)".into())),
+            _ => {
+                return Err(err(
+                    "give exactly one of mesh (OBJ or STL) and points (.xyzn)".into(),
+                ));
+            }
         };
         let ini = &file.initial;
         if ini.contacts.len() != 4 {
-            return Err(err(format!("initial.contacts has {} entries, expected one per finger (4)", ini.contacts.len())));
+            return Err(err(format!(
+                "initial.contacts has {} entries, expected one per finger (4)",
+                ini.contacts.len()
+            )));
         }
         let mut contacts = [InitialContact {
             finger: 0,
@@ -201,13 +214,20 @@ impl ObjectModel {
         for (k, c) in ini.contacts.iter().enumerate() {
             let n = Vec3::from(c.normal);
             if c.finger > 3 || contacts[..k].iter().any(|o| o.finger == c.finger) {
-                return Err(err(format!("initial.contacts[{k}].finger = {}: each finger 0..3 once", c.finger)));
+                return Err(err(format!(
+                    "initial.contacts[{k}].finger = {}: each finger 0..3 once",
+                    c.finger
+                )));
             }
             if !finite(&c.point_mm) || !(n.norm() > 1e-9 && n.norm().is_finite()) {
-                return Err(err(format!("initial.contacts[{k}]: point and a non-zero normal must be finite")));
+                return Err(err(format!(
+                    "initial.contacts[{k}]: point and a non-zero normal must be finite"
+                )));
             }
             if !(c.search_radius_mm.is_finite() && c.search_radius_mm >= 0.0) {
-                return Err(err(format!("initial.contacts[{k}].search_radius_mm must be >= 0")));
+                return Err(err(format!(
+                    "initial.contacts[{k}].search_radius_mm must be >= 0"
+                )));
             }
             contacts[k] = InitialContact {
                 finger: c.finger,
@@ -219,8 +239,14 @@ impl ObjectModel {
         contacts.sort_by_key(|c| c.finger);
         let [r, p, y] = ini.orientation_rpy_deg.map(f64::to_radians);
         let full = file.full_pose.map_or(
-            FullPoseBounds { y_range_mm: 20.0, angle_range_rad: 10f64.to_radians() },
-            |f| FullPoseBounds { y_range_mm: f.y_range_mm, angle_range_rad: f.angle_range_deg.to_radians() },
+            FullPoseBounds {
+                y_range_mm: 20.0,
+                angle_range_rad: 10f64.to_radians(),
+            },
+            |f| FullPoseBounds {
+                y_range_mm: f.y_range_mm,
+                angle_range_rad: f.angle_range_deg.to_radians(),
+            },
         );
         if !(0.0..=110.0).contains(&ini.q_s_mm[0]) || !(0.0..=110.0).contains(&ini.q_s_mm[1]) {
             return Err(err("initial.q_s_mm must lie in 0..=110".into()));
@@ -270,11 +296,19 @@ impl ObjectModel {
 }
 
 fn load_mesh(path: &Path, com: &Vec3) -> Result<TriMesh, String> {
-    let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .unwrap_or("")
+        .to_ascii_lowercase();
     let (mut verts, mut tris): (Vec<PVec>, Vec<[u32; 3]>) = (Vec::new(), Vec::new());
     match ext.as_str() {
         "obj" => {
-            let opts = tobj::LoadOptions { triangulate: true, single_index: true, ..Default::default() };
+            let opts = tobj::LoadOptions {
+                triangulate: true,
+                single_index: true,
+                ..Default::default()
+            };
             let (models, _) = tobj::load_obj(path, &opts).map_err(|e| e.to_string())?;
             for m in models {
                 let base = verts.len() as u32;
@@ -290,10 +324,18 @@ fn load_mesh(path: &Path, com: &Vec3) -> Result<TriMesh, String> {
             let mut f = std::fs::File::open(path).map_err(|e| e.to_string())?;
             let stl = stl_io::read_stl(&mut f).map_err(|e| e.to_string())?;
             for v in &stl.vertices {
-                verts.push(PVec::new(f64::from(v[0]) - com.x, f64::from(v[1]) - com.y, f64::from(v[2]) - com.z));
+                verts.push(PVec::new(
+                    f64::from(v[0]) - com.x,
+                    f64::from(v[1]) - com.y,
+                    f64::from(v[2]) - com.z,
+                ));
             }
             for t in &stl.faces {
-                tris.push([t.vertices[0] as u32, t.vertices[1] as u32, t.vertices[2] as u32]);
+                tris.push([
+                    t.vertices[0] as u32,
+                    t.vertices[1] as u32,
+                    t.vertices[2] as u32,
+                ]);
             }
         }
         other => return Err(format!("unknown mesh format '.{other}' (OBJ or STL)")),
@@ -301,7 +343,10 @@ fn load_mesh(path: &Path, com: &Vec3) -> Result<TriMesh, String> {
     if tris.is_empty() {
         return Err("the mesh has no triangles".into());
     }
-    if verts.iter().any(|v| !(v.x.is_finite() && v.y.is_finite() && v.z.is_finite())) {
+    if verts
+        .iter()
+        .any(|v| !(v.x.is_finite() && v.y.is_finite() && v.z.is_finite()))
+    {
         return Err("the mesh has a vertex that is not finite".into());
     }
     // Orient the triangles outward (positive signed volume).
@@ -322,7 +367,11 @@ fn mesh_samples(mesh: &TriMesh) -> Vec<SurfacePoint> {
     let verts = mesh.vertices();
     let mut normals = vec![PVec::ZERO; verts.len()];
     for t in mesh.indices() {
-        let (a, b, c) = (verts[t[0] as usize], verts[t[1] as usize], verts[t[2] as usize]);
+        let (a, b, c) = (
+            verts[t[0] as usize],
+            verts[t[1] as usize],
+            verts[t[2] as usize],
+        );
         let n = (b - a).cross(c - a); // outward, |n| = twice the area
         for k in t {
             normals[*k as usize] += n;
@@ -355,9 +404,16 @@ fn load_points(path: &Path, com: &Vec3) -> Result<Vec<SurfacePoint>, String> {
             .map(|s| s.parse::<f64>())
             .collect::<Result<_, _>>()
             .map_err(|e| format!("line {}: {e}", k + 1))?;
-        let n = Vec3::new(v.get(3).copied().unwrap_or(0.0), v.get(4).copied().unwrap_or(0.0), v.get(5).copied().unwrap_or(0.0));
+        let n = Vec3::new(
+            v.get(3).copied().unwrap_or(0.0),
+            v.get(4).copied().unwrap_or(0.0),
+            v.get(5).copied().unwrap_or(0.0),
+        );
         if v.len() != 6 || !v.iter().all(|x| x.is_finite()) || n.norm() < 1e-9 {
-            return Err(format!("line {}: expected six finite numbers x y z nx ny nz with a non-zero normal", k + 1));
+            return Err(format!(
+                "line {}: expected six finite numbers x y z nx ny nz with a non-zero normal",
+                k + 1
+            ));
         }
         out.push(SurfacePoint {
             point: Vec3::new(v[0], v[1], v[2]) - com,

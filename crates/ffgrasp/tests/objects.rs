@@ -27,7 +27,11 @@ fn door_mirror_passes_through_the_papers_contacts() {
         ([-69.0, -21.0, -33.0], [0.92, 0.16, 0.37]),
         ([59.0, -21.0, -45.0], [-0.83, 0.04, 0.55]),
     ];
-    let example3: Vec<([f64; 3], [f64; 3])> = obj.contacts.iter().map(|c| (c.point.into(), c.normal.into())).collect();
+    let example3: Vec<([f64; 3], [f64; 3])> = obj
+        .contacts
+        .iter()
+        .map(|c| (c.point.into(), c.normal.into()))
+        .collect();
     for (p, n) in example1.iter().chain(&example3) {
         let p = Vec3::from(*p);
         let d = obj.distance_to_surface(&p).unwrap();
@@ -38,10 +42,18 @@ fn door_mirror_passes_through_the_papers_contacts() {
         assert!(angle < 10.0, "normal at {p:?} is {angle:.1}° off");
     }
     // About 150 × 100 × 90 mm (the fitted housing is taller than 90: see tools/make_objects.py).
-    let (lo, hi) = obj.samples.iter().fold((Vec3::repeat(f64::MAX), Vec3::repeat(f64::MIN)), |(lo, hi), s| (lo.inf(&s.point), hi.sup(&s.point)));
+    let (lo, hi) = obj.samples.iter().fold(
+        (Vec3::repeat(f64::MAX), Vec3::repeat(f64::MIN)),
+        |(lo, hi), s| (lo.inf(&s.point), hi.sup(&s.point)),
+    );
     let size = hi - lo;
     println!("door mirror size {size:?}");
-    assert!((130.0..170.0).contains(&size.x) && (85.0..120.0).contains(&size.y) && (80.0..125.0).contains(&size.z), "{size:?}");
+    assert!(
+        (130.0..170.0).contains(&size.x)
+            && (85.0..120.0).contains(&size.y)
+            && (80.0..125.0).contains(&size.z),
+        "{size:?}"
+    );
     // The centre of mass is inside.
     assert!(lo.x < 0.0 && hi.x > 0.0 && lo.y < 0.0 && hi.y > 0.0 && lo.z < 0.0 && hi.z > 0.0);
 }
@@ -54,7 +66,12 @@ fn every_shipped_object_loads() {
             let obj = ObjectModel::load(&path).unwrap_or_else(|e| panic!("{e}"));
             assert!(obj.samples.len() > 500, "{}", obj.name);
             for c in &obj.contacts {
-                assert!(obj.distance_to_surface(&c.point).unwrap() < 0.5, "{}: contact of finger {} off the surface", obj.name, c.finger);
+                assert!(
+                    obj.distance_to_surface(&c.point).unwrap() < 0.5,
+                    "{}: contact of finger {} off the surface",
+                    obj.name,
+                    c.finger
+                );
             }
         }
     }
@@ -67,11 +84,20 @@ fn bad_object_files_name_the_field() {
     let mesh = objects_dir().join("door_mirror.obj");
     let good = std::fs::read_to_string(objects_dir().join("door_mirror.toml"))
         .unwrap()
-        .replace("mesh = \"door_mirror.obj\"", &format!("mesh = {:?}", mesh.display().to_string()));
+        .replace(
+            "mesh = \"door_mirror.obj\"",
+            &format!("mesh = {:?}", mesh.display().to_string()),
+        );
     let cases = [
         (good.replace("mass_kg = 2.32", "mass_kg = -1"), "mass_kg"),
         (good.replace("mu = 2.86", "mu = 2.86\nmuu = 3"), "muu"),
-        (good.replace(&format!("mesh = {:?}", mesh.display().to_string()), "mesh = \"missing.obj\""), "mesh missing.obj"),
+        (
+            good.replace(
+                &format!("mesh = {:?}", mesh.display().to_string()),
+                "mesh = \"missing.obj\"",
+            ),
+            "mesh missing.obj",
+        ),
         (good.replace("finger = 3", "finger = 2"), "each finger"),
     ];
     for (text, phrase) in cases {
@@ -81,8 +107,15 @@ fn bad_object_files_name_the_field() {
         assert!(err.contains(phrase), "'{phrase}' not in: {err}");
     }
     // A point cloud with normals works in place of a mesh.
-    std::fs::write(dir.join("cloud.xyzn"), "# x y z nx ny nz\n10 0 0 1 0 0\n-10 0 0 -1 0 0\n0 0 10 0 0 1\n").unwrap();
-    let text = good.replace(&format!("mesh = {:?}", mesh.display().to_string()), "points = \"cloud.xyzn\"");
+    std::fs::write(
+        dir.join("cloud.xyzn"),
+        "# x y z nx ny nz\n10 0 0 1 0 0\n-10 0 0 -1 0 0\n0 0 10 0 0 1\n",
+    )
+    .unwrap();
+    let text = good.replace(
+        &format!("mesh = {:?}", mesh.display().to_string()),
+        "points = \"cloud.xyzn\"",
+    );
     std::fs::write(dir.join("cloud.toml"), text).unwrap();
     let obj = ObjectModel::load(dir.join("cloud.toml")).unwrap();
     assert_eq!(obj.samples.len(), 3);

@@ -11,6 +11,7 @@
 //! | Theorem 1, eq. (3)–(10) | [`Finger::q34_for_normal`], [`Finger::q2_admissible`], [`Finger::q2_intervals`] |
 //! | Theorem 2, eq. (11)–(17) | [`Finger::ik`], [`Finger::ik_nearest`] |
 //! | Theorem 3, eq. (19)–(22) | [`max_force_along`], [`Finger::max_force`] |
+//! | Fig. 9, eq. (29)–(30) | [`Finger::reachable_area`], [`ConvexPolygon`] |
 //! | §4 (gravity in eq. 46) | [`Finger::gravity_torques`] |
 //! | Σi0 ↔ Σh | [`Finger::point_to_hand`], [`Finger::vector_to_base`], … |
 //!
@@ -37,6 +38,7 @@ pub mod joints;
 pub mod math;
 pub mod model;
 pub mod orientation;
+pub mod reach;
 pub mod statics;
 pub mod urdf;
 
@@ -51,4 +53,5 @@ pub use model::{
     LimitViolation, LinkInertial, LinkParams,
 };
 pub use orientation::Q2Intervals;
+pub use reach::ConvexPolygon;
 pub use statics::{ForceLimit, max_force_along};

@@ -1,0 +1,469 @@
+//! The alternating optimisation of §3.4 (eq. 44–45): object position and base joints with the
+//! contacts fixed, then the contacts within their search areas with the configuration fixed,
+//! in turns until V = d_min stops improving.
+//!
+//! **Search method.** The V landscape over (p_m,xz, q_s) is flat, thin, piecewise smooth with
+//! jumps where an IK branch appears or vanishes, and its best points lie on the boundary of the
+//! reachable set (PAPER-NOTES 21): gradients stall there. Eq. (44) is therefore searched by a
+//! coarse grid over a box around the current configuration (p_m,xz ± 24 mm in 8 mm steps,
+//! q_s over 0…110 mm in 5 levels), followed by a compass (pattern) search from the best grid
+//! points and from the current one — poll ± a step along every coordinate, move to the best
+//! improving neighbour, halve the step when none improves, down to 0.25 mm. Eq. (45) is a
+//! coordinate search: each contact in turn tries every candidate of its search area (up to 48,
+//! spread over the area by farthest-point sampling) with the others fixed. A step is taken
+//! only when it raises V, so V never falls; everything is deterministic.
+//!
+//! Every evaluation of V runs the closed-form IK (Theorem 2 with Theorem 1; the candidate
+//! nearest the middle of the joint ranges) for each finger, the Jacobians, the polyhedra and
+//! the LP. An unreachable or infeasible configuration has V = −∞.
+
+use ffkin::{FingerJoints, HandModel, IkError, Vec3, joints_2_to_5};
+use nalgebra::Rotation3;
+
+use crate::disturbance::Disturbance;
+use crate::grasp::{Contact, GraspProblem, GraspSolver, GraspStatus};
+use crate::object::{ObjectModel, ObjectPose, SurfacePoint};
+use crate::polyhedron::EdgeLimit;
+use crate::settings::GraspSettings;
+
+/// Settings of the planner.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PlannerSettings {
+    /// Half-width of the grid box around p_m,xz, mm.
+    pub grid_half_width_mm: f64,
+    /// Grid step of p_m,xz, mm.
+    pub grid_step_mm: f64,
+    /// Grid levels of each base joint over 0…110 mm.
+    pub q_s_levels: usize,
+    /// Pattern-search starts taken from the best grid points (besides the current point).
+    pub starts: usize,
+    /// First pattern step of the positions (p_m, q_s), mm.
+    pub first_step_mm: f64,
+    /// The pattern search stops below this step, mm.
+    pub min_step_mm: f64,
+    /// Most candidates per contact in eq. (45).
+    pub max_candidates: usize,
+    /// Most rounds of (44) then (45).
+    pub max_rounds: usize,
+    /// Also search p_m,y and the orientation (beyond the paper, `--full-pose`).
+    pub full_pose: bool,
+}
+
+impl Default for PlannerSettings {
+    fn default() -> Self {
+        Self {
+            grid_half_width_mm: 24.0,
+            grid_step_mm: 8.0,
+            q_s_levels: 5,
+            starts: 3,
+            first_step_mm: 4.0,
+            min_step_mm: 0.25,
+            max_candidates: 48,
+            max_rounds: 8,
+            full_pose: false,
+        }
+    }
+}
+
+/// A configuration: the object pose, base joints and the four contacts (object frame).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GraspConfig {
+    /// Pose and q_s.
+    pub pose: ObjectPose,
+    /// Contact of finger i, object frame.
+    pub contacts: [SurfacePoint; 4],
+}
+
+/// Why a configuration has V = −∞.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Unfit {
+    /// A finger cannot reach its contact.
+    Unreachable {
+        /// The finger.
+        finger: usize,
+        /// Why (Theorem 2).
+        error: IkError,
+    },
+    /// No force set balances the load.
+    Infeasible,
+    /// The LP failed.
+    SolverFailed,
+}
+
+/// V and everything behind it for one configuration.
+#[derive(Clone, Copy, Debug)]
+pub struct Evaluation {
+    /// The configuration.
+    pub config: GraspConfig,
+    /// V = d_min, N (−∞ when unfit).
+    pub v: f64,
+    /// Why V = −∞.
+    pub unfit: Option<Unfit>,
+    /// Joints of every finger (valid when reachable).
+    pub q: [FingerJoints; 4],
+    /// Contacts in the hand frame, mm.
+    pub contacts_hand: [Vec3; 4],
+    /// Inward normals in the hand frame.
+    pub normals_hand: [Vec3; 4],
+    /// Optimal forces, N, hand frame.
+    pub forces: [Vec3; 4],
+    /// ξ, ξ_eq, σ (when feasible).
+    pub disturbance: Option<Disturbance>,
+}
+
+/// Which half-step produced a value of V.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum HalfStep {
+    /// Eq. (44): object position and base joints.
+    Pose,
+    /// Eq. (45): contact points.
+    Contacts,
+}
+
+/// A finished plan.
+#[derive(Clone, Debug)]
+pub struct Plan {
+    /// The object's initial grasp.
+    pub initial: Evaluation,
+    /// The optimum found.
+    pub optimal: Evaluation,
+    /// Rounds of (44) + (45) run.
+    pub iterations: usize,
+    /// V after every half-step, in order.
+    pub history: Vec<(HalfStep, f64)>,
+    /// Evaluations of V (LP solves or IK failures).
+    pub evaluations: usize,
+}
+
+/// Why planning cannot start.
+#[derive(Clone, Copy, Debug, PartialEq, thiserror::Error)]
+pub enum PlanError {
+    /// The initial grasp is unreachable.
+    #[error("the initial grasp is unreachable: finger {finger}: {error}")]
+    Unreachable {
+        /// The finger.
+        finger: usize,
+        /// Why.
+        error: IkError,
+    },
+    /// The initial grasp cannot balance the load.
+    #[error("the initial grasp cannot balance the load (the equilibrium is inconsistent)")]
+    Infeasible,
+    /// The LP failed at the initial grasp.
+    #[error("the grasp LP failed at the initial grasp")]
+    SolverFailed,
+}
+
+/// The planner for one object and hand.
+pub struct Planner<'a> {
+    hand: &'a HandModel,
+    object: &'a ObjectModel,
+    settings: PlannerSettings,
+    solver: GraspSolver,
+    evaluations: usize,
+}
+
+impl<'a> Planner<'a> {
+    /// A planner; the LP settings follow the object (K).
+    pub fn new(hand: &'a HandModel, object: &'a ObjectModel, settings: PlannerSettings) -> Self {
+        let grasp = GraspSettings::builder()
+            .edges(object.edges)
+            .build()
+            .expect("the object's K was validated on load");
+        Self {
+            hand,
+            object,
+            settings,
+            solver: GraspSolver::new(grasp),
+            evaluations: 0,
+        }
+    }
+
+    /// The initial configuration of the object file.
+    pub fn initial_config(&self) -> GraspConfig {
+        GraspConfig {
+            pose: self.object.initial,
+            contacts: self.object.contacts.map(|c| SurfacePoint {
+                point: c.point,
+                normal: c.normal,
+            }),
+        }
+    }
+
+    /// V of one configuration (eq. 36 after IK, Jacobians, polyhedra and the LP).
+    pub fn evaluate(&mut self, config: &GraspConfig) -> Evaluation {
+        self.evaluations += 1;
+        let pose = &config.pose;
+        let mut eval = Evaluation {
+            config: *config,
+            v: f64::NEG_INFINITY,
+            unfit: None,
+            q: [FingerJoints::default(); 4],
+            contacts_hand: [Vec3::zeros(); 4],
+            normals_hand: [Vec3::zeros(); 4],
+            forces: [Vec3::zeros(); 4],
+            disturbance: None,
+        };
+        let mut contacts = [Contact {
+            point: Vec3::zeros(),
+            normal: Vec3::z(),
+            tangent: None,
+            mu: self.object.mu,
+            limit: EdgeLimit::Cap(1.0),
+        }; 4];
+        for i in 0..4 {
+            let f = self.hand.finger(i);
+            // Eq. (23): p_c = p_m + R_m·ᵐp_c.
+            let p = pose.p_m + pose.r_hm * config.contacts[i].point;
+            let n = pose.r_hm * config.contacts[i].normal;
+            let q1 = if i < 2 { pose.q_s[i] } else { 0.0 };
+            match f.ik_nearest(
+                q1,
+                &f.point_to_base(&p),
+                &f.vector_to_base(&n),
+                self.object.theta_bar,
+                &f.middle_joints(),
+            ) {
+                Ok(q) => {
+                    eval.q[i] = q;
+                    contacts[i] = Contact {
+                        point: p,
+                        normal: n,
+                        tangent: None,
+                        mu: self.object.mu,
+                        limit: EdgeLimit::Joints {
+                            jacobian: f.base_rotation() * joints_2_to_5(&f.jacobian(&q)),
+                            tau_max: f.tau_max(),
+                        },
+                    };
+                }
+                Err(error) => {
+                    eval.unfit = Some(Unfit::Unreachable { finger: i, error });
+                    return eval;
+                }
+            }
+            eval.contacts_hand[i] = p;
+            eval.normals_hand[i] = n;
+        }
+        let problem = GraspProblem {
+            mass_kg: self.object.mass_kg,
+            gravity_mps2: self.object.gravity_hand_mps2,
+            com: pose.p_m,
+            contacts: &contacts,
+        };
+        match self.solver.solve(&problem) {
+            Ok(sol) if sol.status != GraspStatus::Infeasible => {
+                eval.v = sol.d_min;
+                eval.forces.copy_from_slice(sol.forces());
+                eval.disturbance = sol.disturbance;
+            }
+            Ok(_) => eval.unfit = Some(Unfit::Infeasible),
+            Err(_) => eval.unfit = Some(Unfit::SolverFailed),
+        }
+        eval
+    }
+
+    /// Runs the alternating optimisation from the object's initial grasp.
+    pub fn plan(&mut self) -> Result<Plan, PlanError> {
+        let initial = self.evaluate(&self.initial_config());
+        match initial.unfit {
+            Some(Unfit::Unreachable { finger, error }) => {
+                return Err(PlanError::Unreachable { finger, error });
+            }
+            Some(Unfit::Infeasible) => return Err(PlanError::Infeasible),
+            Some(Unfit::SolverFailed) => return Err(PlanError::SolverFailed),
+            None => {}
+        }
+        let mut best = initial;
+        let mut history = Vec::new();
+        let mut iterations = 0;
+        for _ in 0..self.settings.max_rounds {
+            iterations += 1;
+            let before = best.v;
+            best = self.optimise_pose(best);
+            history.push((HalfStep::Pose, best.v));
+            best = self.optimise_contacts(best);
+            history.push((HalfStep::Contacts, best.v));
+            if best.v - before <= 1e-6 {
+                break;
+            }
+        }
+        Ok(Plan {
+            initial,
+            optimal: best,
+            iterations,
+            history,
+            evaluations: self.evaluations,
+        })
+    }
+
+    /// The coordinates the pose search moves: p_x, p_z, q01, q11 (+ p_y, rx, ry, rz).
+    fn dims(&self) -> usize {
+        if self.settings.full_pose { 8 } else { 4 }
+    }
+
+    fn apply(&self, base: &GraspConfig, origin: &ObjectPose, x: &[f64; 8]) -> Option<GraspConfig> {
+        let s = &self.settings;
+        let b = &self.object.full_pose;
+        if x[2] < 0.0 || x[2] > 110.0 || x[3] < 0.0 || x[3] > 110.0 {
+            return None;
+        }
+        let box_ok = (x[0] - origin.p_m.x).abs() <= 3.0 * s.grid_half_width_mm
+            && (x[1] - origin.p_m.z).abs() <= 3.0 * s.grid_half_width_mm;
+        let init = &self.object.initial;
+        let full_ok = (x[4] - init.p_m.y).abs() <= b.y_range_mm
+            && x[5..8].iter().all(|a| a.abs() <= b.angle_range_rad);
+        if !box_ok || !full_ok {
+            return None;
+        }
+        let mut c = *base;
+        c.pose.p_m = Vec3::new(x[0], x[4], x[1]);
+        c.pose.q_s = [x[2], x[3]];
+        c.pose.r_hm = Rotation3::new(Vec3::new(x[5], x[6], x[7])) * init.r_hm;
+        Some(c)
+    }
+
+    fn coordinates(&self, c: &GraspConfig) -> [f64; 8] {
+        let p = &c.pose;
+        let rv = (p.r_hm * self.object.initial.r_hm.inverse()).scaled_axis();
+        [
+            p.p_m.x, p.p_m.z, p.q_s[0], p.q_s[1], p.p_m.y, rv.x, rv.y, rv.z,
+        ]
+    }
+
+    /// Eq. (44): the best (p_m,xz, q_s) (and p_m,y, R_m with `full_pose`) for fixed contacts.
+    fn optimise_pose(&mut self, current: Evaluation) -> Evaluation {
+        let s = self.settings;
+        let origin = current.config.pose;
+        let x0 = self.coordinates(&current.config);
+        // Coarse grid over p_m,xz and q_s.
+        let half = (s.grid_half_width_mm / s.grid_step_mm).round() as i32;
+        let levels = s.q_s_levels.max(2);
+        let mut grid: Vec<Evaluation> = Vec::new();
+        for i in -half..=half {
+            for j in -half..=half {
+                for a in 0..levels {
+                    for b in 0..levels {
+                        let mut x = x0;
+                        x[0] += f64::from(i) * s.grid_step_mm;
+                        x[1] += f64::from(j) * s.grid_step_mm;
+                        x[2] = 110.0 * a as f64 / (levels - 1) as f64;
+                        x[3] = 110.0 * b as f64 / (levels - 1) as f64;
+                        if let Some(c) = self.apply(&current.config, &origin, &x) {
+                            let e = self.evaluate(&c);
+                            if e.v.is_finite() {
+                                grid.push(e);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        grid.sort_by(|a, b| b.v.total_cmp(&a.v));
+        let mut best = current;
+        let mut starts = vec![current];
+        starts.extend(grid.into_iter().take(s.starts));
+        for start in starts {
+            let found = self.pattern_search(start, &origin);
+            if found.v > best.v {
+                best = found;
+            }
+        }
+        best
+    }
+
+    /// Compass search from `start` over the pose coordinates.
+    fn pattern_search(&mut self, start: Evaluation, origin: &ObjectPose) -> Evaluation {
+        let s = self.settings;
+        let dims = self.dims();
+        let mut best = start;
+        let mut x = self.coordinates(&best.config);
+        // Steps: mm for positions and base joints, rad for the angles (mm / 100 mm).
+        let mut step = s.first_step_mm;
+        while step >= s.min_step_mm {
+            let mut improved: Option<([f64; 8], Evaluation)> = None;
+            for d in 0..dims {
+                let scale = match d {
+                    2 | 3 => 2.0,
+                    5..=7 => 0.01,
+                    _ => 1.0,
+                };
+                for sign in [-1.0, 1.0] {
+                    let mut y = x;
+                    y[d] += sign * step * scale;
+                    if let Some(c) = self.apply(&best.config, origin, &y) {
+                        let e = self.evaluate(&c);
+                        let target = improved.as_ref().map_or(best.v, |(_, b)| b.v);
+                        if e.v > target {
+                            improved = Some((y, e));
+                        }
+                    }
+                }
+            }
+            match improved {
+                Some((y, e)) => {
+                    x = y;
+                    best = e;
+                }
+                None => step *= 0.5,
+            }
+        }
+        best
+    }
+
+    /// Eq. (45): the best contacts in their search areas for the fixed configuration.
+    fn optimise_contacts(&mut self, current: Evaluation) -> Evaluation {
+        let candidates: Vec<Vec<SurfacePoint>> = self
+            .object
+            .contacts
+            .iter()
+            .map(|c| {
+                spread(
+                    &self.object.search_area(&c.point, c.search_radius_mm),
+                    self.settings.max_candidates,
+                )
+            })
+            .collect();
+        let mut best = current;
+        for _sweep in 0..2 {
+            let before = best.v;
+            for (i, cands) in candidates.iter().enumerate() {
+                for cand in cands {
+                    let mut c = best.config;
+                    c.contacts[i] = *cand;
+                    let e = self.evaluate(&c);
+                    if e.v > best.v {
+                        best = e;
+                    }
+                }
+            }
+            if best.v <= before {
+                break;
+            }
+        }
+        best
+    }
+}
+
+/// Up to `max` of `points` spread over them by farthest-point sampling from the first.
+fn spread(points: &[SurfacePoint], max: usize) -> Vec<SurfacePoint> {
+    if points.len() <= max {
+        return points.to_vec();
+    }
+    let mut chosen = vec![points[0]];
+    let mut gap: Vec<f64> = points
+        .iter()
+        .map(|p| (p.point - points[0].point).norm())
+        .collect();
+    while chosen.len() < max {
+        let (k, _) = gap.iter().enumerate().fold(
+            (0, f64::MIN),
+            |b, (k, d)| if *d > b.1 { (k, *d) } else { b },
+        );
+        chosen.push(points[k]);
+        for (g, p) in gap.iter_mut().zip(points) {
+            *g = g.min((p.point - points[k].point).norm());
+        }
+    }
+    chosen
+}
