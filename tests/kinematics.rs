@@ -454,3 +454,60 @@ fn ik_reasons_are_specific() {
         })
     ));
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 2000, ..config() })]
+
+    /// Every fingertip position that FK reaches with a normal Theorem 1 admits lies in the
+    /// reachable area for that normal and height (eq. 29), shifted by q1 (eq. 30).
+    /// (Joints are kept 0.5 % of their range inside their limits: at a limit the admissible set
+    /// can collapse to a segment, which has no area.)
+    #[test]
+    fn reachable_area_contains_what_fk_reaches(finger in 0usize..4, unit in [0.005..0.995f64, 0.005..0.995f64, 0.005..0.995f64, 0.005..0.995f64, 0.005..0.995f64], tilt in -0.9..0.9f64) {
+        let f = fixture().hand.finger(finger);
+        let q = admissible_joints(f, unit);
+        prop_assume!(f.within_limits(&q, 0.0) && q.q34().abs() < FRAC_PI_2 - 1e-3);
+        let theta = ffkin::DEFAULT_THETA_BAR_RAD;
+        let pad = f.fk(&q);
+        let n = pad.z5 * (tilt * theta).cos() + pad.y5 * (tilt * theta).sin();
+        let (p_hand, n_hand) = (f.point_to_hand(&pad.p), f.vector_to_hand(&n));
+        let area = f.reachable_area(&n_hand, p_hand.y, theta);
+        let shift = ffkin::Vec2::new(0.0, if f.has_base_joint { q.q1 } else { 0.0 });
+        let point = ffkin::Vec2::new(p_hand.x, p_hand.z);
+        let inside = area.iter().any(|poly| poly.translated(&shift).contains(&point, 1.0));
+        prop_assert!(inside, "{:?} not in the {} polygons of finger {}", point, area.len(), finger);
+    }
+}
+
+/// The other way round: points inside the polygons are reachable by IK (the polygons are hulls
+/// of sampled segments, so allow a small fraction of misses at their edges).
+#[test]
+fn reachable_area_points_are_reachable() {
+    let hand = &fixture().hand;
+    let theta = ffkin::DEFAULT_THETA_BAR_RAD;
+    let normals = [
+        Vec3::new(-0.99, 0.02, 0.12),
+        Vec3::new(0.99, 0.06, 0.01),
+        Vec3::new(0.44, 0.11, 0.89),
+        Vec3::new(-0.75, 0.01, 0.66),
+    ];
+    for (i, n) in normals.iter().enumerate() {
+        let f = hand.finger(i);
+        let n = n.normalize();
+        let area = f.reachable_area(&n, 310.0, theta);
+        assert!(!area.is_empty(), "finger {i} has no reachable area");
+        let (mut hits, mut total) = (0, 0);
+        for poly in &area {
+            let c = poly.vertices.iter().sum::<ffkin::Vec2>() / poly.vertices.len() as f64;
+            let p_base = f.point_to_base(&Vec3::new(c.x, 310.0, c.y));
+            total += 1;
+            if f.ik(0.0, &p_base, &f.vector_to_base(&n), theta).is_ok() {
+                hits += 1;
+            }
+        }
+        assert!(
+            hits as f64 >= 0.95 * total as f64,
+            "finger {i}: {hits} of {total}"
+        );
+    }
+}

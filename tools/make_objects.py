@@ -171,7 +171,7 @@ def door_mirror():
 
 def bracket():
     axes, e = (75.0, 30.0, 30.0), 0.3
-    verts, tris = lat_long_mesh(lambda u: superellipsoid_radius(u, axes, e), 96, 48)
+    verts, tris = lat_long_mesh(lambda u: superellipsoid_radius(u, axes, e), 192, 96)
     write_obj("config/objects/bracket.obj", verts, tris, (0, 0, 0),
               ["bracket: a rounded box bracket, 150 x 60 x 60 mm, for ffhand (tools/make_objects.py).",
                "Superellipsoid exponent 0.3; object frame = centre of mass (mm)."])

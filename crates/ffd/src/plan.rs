@@ -199,6 +199,8 @@ const FINGER_COLORS: [&str; 4] = ["#e15759", "#4e79a7", "#59a14f", "#b07aa1"];
 /// Fig. 14: left, the (X_h, Z_h) plane — surface points, reachable areas of each finger at the
 /// optimum, the object area at the optimal q_s, initial and optimal object positions and
 /// contacts; right, a 3-D view of the friction cones, contact normals and optimal forces.
+// The four fingers index several parallel arrays (contacts, normals, forces, colours).
+#[allow(clippy::needless_range_loop)]
 fn draw(hand: &HandModel, object: &ObjectModel, plan: &Plan) -> String {
     let (w, h) = (1200.0, 690.0);
     let mut svg = Svg::new(w, h);

@@ -219,7 +219,7 @@ impl ObjectModel {
                     c.finger
                 )));
             }
-            if !finite(&c.point_mm) || !(n.norm() > 1e-9 && n.norm().is_finite()) {
+            if !(finite(&c.point_mm) && n.norm() > 1e-9 && n.norm().is_finite()) {
                 return Err(err(format!(
                     "initial.contacts[{k}]: point and a non-zero normal must be finite"
                 )));

@@ -211,7 +211,7 @@ impl<'a> Planner<'a> {
             mu: self.object.mu,
             limit: EdgeLimit::Cap(1.0),
         }; 4];
-        for i in 0..4 {
+        for (i, contact) in contacts.iter_mut().enumerate() {
             let f = self.hand.finger(i);
             // Eq. (23): p_c = p_m + R_m·ᵐp_c.
             let p = pose.p_m + pose.r_hm * config.contacts[i].point;
@@ -226,7 +226,7 @@ impl<'a> Planner<'a> {
             ) {
                 Ok(q) => {
                     eval.q[i] = q;
-                    contacts[i] = Contact {
+                    *contact = Contact {
                         point: p,
                         normal: n,
                         tangent: None,

@@ -1,0 +1,186 @@
+//! The `ffd plan` contract: text, `--json` with the fields of the issue, `--svg`, the arm's
+//! target (eq. 51), exit 1 for an unreachable initial grasp, exit 2 for a bad object file.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+use nalgebra::{UnitQuaternion, Vector3};
+use serde_json::Value;
+
+fn objects() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../config/objects")
+}
+
+fn ffd(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_ffd"))
+        .args(args)
+        .output()
+        .expect("ffd runs")
+}
+
+fn plan_json(args: &[&str]) -> Value {
+    let out = ffd(args);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("one JSON object")
+}
+
+fn temp_dir(tag: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("ffd-plan-{tag}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+#[test]
+fn json_plan_of_the_door_mirror() {
+    let mirror = objects().join("door_mirror.toml");
+    let mirror = mirror.to_str().unwrap();
+    let d = plan_json(&["plan", "--object", mirror, "--json"]);
+    assert_eq!(d["object"]["name"], "door_mirror");
+    assert_eq!(d["object"]["mass_kg"], 2.32);
+    assert_eq!(d["gravity_hand"][1], 9.81);
+    for key in ["initial", "optimal"] {
+        let e = &d[key];
+        for field in ["d_min", "xi", "xi_eq"] {
+            assert!(e[field].as_f64().unwrap() > 0.0, "{key}.{field}");
+        }
+        assert_eq!(e["q_s"].as_array().unwrap().len(), 2);
+        assert_eq!(e["p_m"].as_array().unwrap().len(), 3);
+        assert_eq!(e["contacts_hand"].as_array().unwrap().len(), 4);
+        assert_eq!(e["normals_hand"].as_array().unwrap().len(), 4);
+        assert!(
+            e["q"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .all(|q| q.as_array().unwrap().len() == 5)
+        );
+        assert!(
+            e["forces"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .all(|f| f.as_array().unwrap().len() == 3)
+        );
+    }
+    assert!(d["optimal"]["d_min"].as_f64() >= d["initial"]["d_min"].as_f64());
+    assert!(d["iterations"].as_u64().unwrap() >= 1 && d["plan_ms"].as_f64().unwrap() > 0.0);
+    // The initial grasp is Example 3's start.
+    assert_eq!(d["initial"]["p_m"], serde_json::json!([10.0, 340.0, 63.0]));
+    // Same input, same plan (all but the time).
+    let mut again = plan_json(&["plan", "--object", mirror, "--json"]);
+    let mut first = d.clone();
+    first.as_object_mut().unwrap().remove("plan_ms");
+    again.as_object_mut().unwrap().remove("plan_ms");
+    assert_eq!(first, again);
+}
+
+#[test]
+fn svg_text_and_the_arms_target() {
+    let dir = temp_dir("svg");
+    let svg = dir.join("plan.svg");
+    let mirror = objects().join("door_mirror.toml");
+    let out = ffd(&[
+        "plan",
+        "--object",
+        mirror.to_str().unwrap(),
+        "--svg",
+        svg.to_str().unwrap(),
+    ]);
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("initial: d_min") && text.contains("optimal: d_min"),
+        "{text}"
+    );
+    let drawing = std::fs::read_to_string(&svg).unwrap();
+    assert!(
+        drawing.starts_with("<?xml")
+            && drawing.contains("object area")
+            && drawing.contains("optimal forces")
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+
+    // Eq. (51): where the arm must put the hand so that the object lands at its planned pose.
+    let (p_wm, q_wm) = (
+        Vector3::new(500.0, -200.0, 300.0),
+        UnitQuaternion::from_euler_angles(0.3, -0.2, 1.0),
+    );
+    let pose = format!(
+        "{},{},{},{},{},{},{}",
+        p_wm.x, p_wm.y, p_wm.z, q_wm.w, q_wm.i, q_wm.j, q_wm.k
+    );
+    let d = plan_json(&[
+        "plan",
+        "--object",
+        mirror.to_str().unwrap(),
+        "--json",
+        "--object-pose-world",
+        &pose,
+    ]);
+    let w = &d["hand_pose_world"];
+    let f = |v: &Value, i: usize| v[i].as_f64().unwrap();
+    let p_wh = Vector3::new(
+        f(&w["position_mm"], 0),
+        f(&w["position_mm"], 1),
+        f(&w["position_mm"], 2),
+    );
+    let q = &w["quaternion_wxyz"];
+    let q_wh = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+        f(q, 0),
+        f(q, 1),
+        f(q, 2),
+        f(q, 3),
+    ));
+    let p_hm = Vector3::new(
+        f(&d["optimal"]["p_m"], 0),
+        f(&d["optimal"]["p_m"], 1),
+        f(&d["optimal"]["p_m"], 2),
+    );
+    assert!((p_wh + q_wh * p_hm - p_wm).norm() < 1e-6);
+    let rpy = &d["optimal"]["orientation_rpy_deg"];
+    let r_hm = UnitQuaternion::from_euler_angles(
+        f(rpy, 0).to_radians(),
+        f(rpy, 1).to_radians(),
+        f(rpy, 2).to_radians(),
+    );
+    assert!((q_wh * r_hm).angle_to(&q_wm) < 1e-9);
+    let bad = ffd(&[
+        "plan",
+        "--object",
+        mirror.to_str().unwrap(),
+        "--object-pose-world",
+        "0,0,0,2,0,0,0",
+    ]);
+    assert_eq!(bad.status.code(), Some(2));
+}
+
+#[test]
+fn an_unreachable_grasp_is_exit_1_and_a_bad_file_exit_2() {
+    let dir = temp_dir("bad");
+    let mesh = objects().join("door_mirror.obj");
+    let text = std::fs::read_to_string(objects().join("door_mirror.toml"))
+        .unwrap()
+        .replace(
+            "mesh = \"door_mirror.obj\"",
+            &format!("mesh = {:?}", mesh.display().to_string()),
+        );
+    let far = dir.join("far.toml");
+    std::fs::write(&far, text.replace("p_m_y_mm = 340.0", "p_m_y_mm = 600.0")).unwrap();
+    let out = ffd(&["plan", "--object", far.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("unreachable") && err.contains("finger 0") && err.lines().count() == 1,
+        "{err}"
+    );
+    let typo = dir.join("typo.toml");
+    std::fs::write(&typo, text.replace("mass_kg = 2.32", "mass = 2.32")).unwrap();
+    let out = ffd(&["plan", "--object", typo.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("mass"));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
