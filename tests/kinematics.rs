@@ -511,3 +511,20 @@ fn reachable_area_points_are_reachable() {
         );
     }
 }
+
+proptest! {
+    #![proptest_config(config())]
+
+    /// The force controller's IK with q3 + q4 held (eq. 50) inverts FK.
+    #[test]
+    fn fixed_q34_ik_inverts_fk(finger in 0usize..4, unit in unit5()) {
+        let f = fixture().hand.finger(finger);
+        let q = admissible_joints(f, unit);
+        prop_assume!(f.within_limits(&q, 0.0));
+        let p = f.fingertip(&q);
+        let got = f.ik_fixed_q34(q.q1, &p, q.q34(), &q).map_err(|e| TestCaseError::fail(format!("{e}")))?;
+        prop_assert!((f.fingertip(&got) - p).norm() < 1e-7);
+        prop_assert!((got.q34() - q.q34()).abs() < 1e-12);
+        prop_assert!(got.to_array().iter().zip(q.to_array()).all(|(a, b)| (a - b).abs() < 1e-6), "{got:?} vs {q:?}");
+    }
+}

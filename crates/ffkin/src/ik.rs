@@ -259,6 +259,82 @@ impl Finger {
         if out.len == 0 { Err(worst) } else { Ok(out) }
     }
 
+    /// The position IK `q_d = g(p_d)` of the force controller (eq. 50): q1 fixed, q3 + q4 held
+    /// at `q34` (Q34(q2⁰) from the initial contact), q2, q4, q5 solved as in Theorem 2 for
+    /// the point alone; of the candidates within the limits, the one nearest `reference`.
+    pub fn ik_fixed_q34(
+        &self,
+        q1: f64,
+        p_base: &Vec3,
+        q34: f64,
+        reference: &FingerJoints,
+    ) -> Result<FingerJoints, IkError> {
+        let k = &self.params;
+        let q1 = self.effective_q1(q1);
+        if !(q1.is_finite() && q34.is_finite() && p_base.iter().all(|v| v.is_finite())) {
+            return Err(IkError::BadPoint);
+        }
+        let (px, pz) = (p_base.x, p_base.z - q1);
+        let d = (px * px + pz * pz).sqrt();
+        if d < k.z45.abs() || d == 0.0 {
+            return Err(IkError::OutOfReachAxis {
+                distance_mm: d,
+                min_mm: k.z45.abs(),
+            });
+        }
+        let (cos_psi, sin_psi) = (-pz / d, px / d);
+        let cos_a2 = (k.z45 / d).clamp(-1.0, 1.0);
+        let sin_a2 = (1.0 - cos_a2 * cos_a2).max(0.0).sqrt();
+        let (s34, c34) = q34.sin_cos();
+        let radius34 = (k.x34 * k.x34 + k.y34 * k.y34).sqrt();
+        let (cos_beta, sin_beta) = (k.y34 / radius34, k.x34 / radius34);
+        let h = p_base.y - k.z12;
+        let mut best: Option<(f64, FingerJoints)> = None;
+        let mut worst = IkError::OutOfReachPlane;
+        for root2 in [-1.0, 1.0] {
+            let sa = root2 * sin_a2;
+            let c2 = cos_psi * cos_a2 - sin_psi * sa;
+            let s2 = sin_psi * cos_a2 + cos_psi * sa;
+            let q2 = s2.atan2(c2);
+            let r = c2 * px + s2 * pz;
+            let cos_a4 = (r * c34 - h * s34 - k.y45) / radius34;
+            if cos_a4.abs() > 1.0 + 1e-12 {
+                continue;
+            }
+            let cos_a4 = cos_a4.clamp(-1.0, 1.0);
+            let sin_a4 = (1.0 - cos_a4 * cos_a4).max(0.0).sqrt();
+            for root4 in [-1.0, 1.0] {
+                let sa = root4 * sin_a4;
+                let c4 = cos_a4 * cos_beta + sa * sin_beta;
+                let s4 = sa * cos_beta - cos_a4 * sin_beta;
+                let q4 = s4.atan2(c4);
+                let q = FingerJoints {
+                    q1,
+                    q2,
+                    q3: q34 - q4,
+                    q4,
+                    q5: r * s34 + h * c34 - k.x34 * c4 - k.y34 * s4 - k.x45,
+                };
+                match self.first_limit_violation(&q, IK_LIMIT_TOL) {
+                    None => {
+                        let dist = self.normalised_distance(&q, reference);
+                        if best.is_none_or(|(bd, _)| dist < bd) {
+                            best = Some((dist, q));
+                        }
+                    }
+                    Some(LimitViolation::Joint(joint)) => {
+                        worst = IkError::JointLimit {
+                            joint,
+                            value: q.get(joint),
+                        }
+                    }
+                    Some(LimitViolation::Q34) => worst = IkError::Q34Limit { q34 },
+                }
+            }
+        }
+        best.map(|(_, q)| q).ok_or(worst)
+    }
+
     /// The IK candidate nearest `reference` (see [`IkSolutions::nearest`]); pass
     /// [`Finger::middle_joints`] when there is no current posture.
     pub fn ik_nearest(

@@ -1,0 +1,151 @@
+//! The controller against the joint-space plant: the whole grasp sequence on fixed compliant
+//! surfaces (Example 3's door-mirror contacts and planned forces), force convergence, hold,
+//! release; and a force reference beyond a torque limit saturating safely.
+
+mod support;
+
+use ffctl::{Command, Controller, ControllerConfig, Inputs, Phase, Reason, Request};
+use ffkin::{HandModel, Vec3, Vec4};
+use support::{door_mirror_target, plant_for};
+
+const DT: f64 = 1e-3;
+
+fn inputs(request: Request) -> Inputs {
+    Inputs {
+        request,
+        gravity_hand: Vec3::new(0.0, 9.81, 0.0),
+    }
+}
+
+#[test]
+fn grasp_sequence_converges_holds_and_releases() {
+    let (target, q_contact) = door_mirror_target();
+    let config = ControllerConfig::default();
+    // Joint friction inside the configured interval (a quarter of it: the true force can
+    // differ from the estimate by as much as the friction zonotope allows, and along the
+    // finger that is a few percent of the planned forces).
+    let coulomb = config.friction_pos.zip_map(&config.friction_neg, f64::min) * 0.25;
+    let mut plant = plant_for(&target, &q_contact, coulomb);
+    let mut ctl = Controller::new(&HandModel::default_hand(), config).unwrap();
+    let mut cmd = Command::default();
+    let mut request = Request::Grasp(target);
+    let mut squeeze_at = None;
+    let mut hold_at = None;
+    let mut worst_after_converged: f64 = 0.0;
+    let mut converged_at = None;
+    for tick in 0..20_000 {
+        ctl.tick(&plant.feedback(), &inputs(request), &mut cmd);
+        request = Request::None;
+        plant.step(&cmd, DT);
+        let st = ctl.status();
+        assert_ne!(
+            st.phase,
+            Phase::Fault,
+            "fault {:?} at tick {tick}",
+            st.reason
+        );
+        if st.phase == Phase::Squeeze && squeeze_at.is_none() {
+            squeeze_at = Some(tick);
+        }
+        if st.phase == Phase::Hold && hold_at.is_none() {
+            hold_at = Some(tick);
+        }
+        if hold_at.is_some() {
+            // The estimator's bounds contain the true force (eq. 48), up to the contact's
+            // damping and the joints' motion.
+            for i in 0..4 {
+                let f = plant.contact_force(i);
+                let (lo, hi) = (st.force_lower[i], st.force_upper[i]);
+                assert!(
+                    (0..3).all(|k| f[k] >= lo[k] - 0.5 && f[k] <= hi[k] + 0.5),
+                    "finger {i}: {f:?} outside [{lo:?}, {hi:?}]"
+                );
+            }
+        }
+        if let Some(s) = squeeze_at {
+            // The true contact forces against the planned ones, after the ramp.
+            let err = (0..4)
+                .map(|i| {
+                    (plant.contact_force(i) - target.forces_hand[i]).norm()
+                        / target.forces_hand[i].norm()
+                })
+                .fold(0.0, f64::max);
+            let t = (tick - s) as f64 * DT;
+            if t > config.force_ramp_s {
+                match converged_at {
+                    None if err < 0.05 => converged_at = Some(t),
+                    Some(_) => worst_after_converged = worst_after_converged.max(err),
+                    None => {}
+                }
+            }
+            if t > 4.0 {
+                break;
+            }
+        }
+    }
+    let converged = converged_at.expect("the forces converge");
+    assert!(converged < 2.0, "converged after {converged} s");
+    assert!(
+        worst_after_converged < 0.05,
+        "drifted to {worst_after_converged}"
+    );
+    assert!(hold_at.is_some(), "Squeeze handed over to Hold");
+    assert!(
+        ctl.status().margin_min > 0.0,
+        "the held forces are inside their polyhedra"
+    );
+    // Release: forces ramp down, the fingers open, the controller returns to Idle.
+    ctl.tick(&plant.feedback(), &inputs(Request::Release), &mut cmd);
+    plant.step(&cmd, DT);
+    for _ in 0..10_000 {
+        ctl.tick(&plant.feedback(), &inputs(Request::None), &mut cmd);
+        plant.step(&cmd, DT);
+        if ctl.status().phase == Phase::Idle {
+            break;
+        }
+    }
+    assert_eq!(ctl.status().phase, Phase::Idle, "{:?}", ctl.status().reason);
+    assert!((0..4).all(|i| plant.contact_force(i).norm() < 0.5));
+}
+
+#[test]
+fn a_reference_beyond_the_torque_limits_saturates_safely() {
+    let (mut target, q_contact) = door_mirror_target();
+    for f in &mut target.forces_hand {
+        *f *= 30.0; // ~600 N: far beyond every joint
+    }
+    let config = ControllerConfig::default();
+    let mut plant = plant_for(&target, &q_contact, Vec4::zeros());
+    let hand = HandModel::default_hand();
+    let mut ctl = Controller::new(&hand, config).unwrap();
+    let mut cmd = Command::default();
+    let mut request = Request::Grasp(target);
+    for _ in 0..20_000 {
+        ctl.tick(&plant.feedback(), &inputs(request), &mut cmd);
+        request = Request::None;
+        for i in 0..4 {
+            let limit = hand.finger(i).tau_max();
+            for k in 0..4 {
+                assert!(
+                    cmd.fingers[i][k + 1].effort.abs() <= limit[k] + 1e-9,
+                    "effort beyond the limit"
+                );
+            }
+        }
+        plant.step(&cmd, DT);
+        if ctl.status().phase == Phase::Fault {
+            break;
+        }
+    }
+    let st = ctl.status();
+    assert_eq!(st.phase, Phase::Fault);
+    assert!(
+        matches!(
+            st.reason,
+            Reason::ActuatorSaturation | Reason::SqueezeTimeout
+        ),
+        "{:?}",
+        st.reason
+    );
+    assert!(st.counters.saturated_ticks > 0);
+}
