@@ -383,6 +383,15 @@ impl Controller {
         } else {
             self.state.margin_bad_since_ns = None;
         }
+        // A fault raised after the outputs were computed bounds them already at this tick.
+        if self.state.status.phase == Phase::Fault {
+            for (f, cmd) in self.fingers.iter().zip(out.fingers.iter_mut()) {
+                let bound = f.tau_max() * cfg.safe_effort_fraction;
+                for k in 0..4 {
+                    cmd[k + 1].effort = cmd[k + 1].effort.clamp(-bound[k], bound[k]);
+                }
+            }
+        }
         self.state.status.phase_time_s = self.phase_time(fb.stamp_ns);
     }
 
