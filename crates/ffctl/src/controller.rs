@@ -4,10 +4,10 @@
 //! reads no clock (time is the feedback's bus stamp), allocates nothing, takes no lock and
 //! logs nothing, so the same inputs give bit-identical commands (what replay relies on).
 
-use ffkin::{Finger, FingerJoints, HandModel, Joint, Vec3, Vec4};
+use ffkin::{Finger, FingerJoints, HandModel, Joint, Mat3x4, Vec3, Vec4, joints_2_to_5};
 
 use crate::config::{ControllerConfig, SafeState};
-use crate::estimator::estimate_force;
+use crate::estimator::estimate_from_jacobian;
 use crate::pid::JointPid;
 use crate::types::{
     Command, DRIVE_FAULT, Feedback, GraspTarget, Inputs, JointCommand, JointMode, Phase, Reason,
@@ -233,18 +233,27 @@ impl Controller {
             Vec3::zeros()
         };
 
+        // Per finger once: the Jacobian of joints 2..5 in the hand frame and the gravity
+        // torques (the estimator and the feedforward share them).
+        let mut jac_hand = [Mat3x4::zeros(); 4];
+        let mut tau_g = [Vec4::zeros(); 4];
+        if finite {
+            for i in 0..4 {
+                let f = &self.fingers[i];
+                let q = fb.joints(i);
+                jac_hand[i] = f.base_rotation() * joints_2_to_5(&f.jacobian(&q));
+                tau_g[i] = f.gravity_torques_hand(&q, &gravity);
+            }
+        }
         // Force estimates (eq. 46–48) and live margins.
         let mut margin_min = f64::INFINITY;
         for i in 0..4 {
-            let q = fb.joints(i);
             let j = &fb.fingers[i];
             let tau = Vec4::new(j[1].effort, j[2].effort, j[3].effort, j[4].effort);
             let est = if finite {
-                estimate_force(
-                    &self.fingers[i],
-                    &q,
-                    &tau,
-                    &gravity,
+                estimate_from_jacobian(
+                    &jac_hand[i],
+                    &(tau - tau_g[i]),
                     &cfg.friction_pos,
                     &cfg.friction_neg,
                 )
@@ -308,7 +317,6 @@ impl Controller {
         let mut saturated = false;
         for i in 0..4 {
             let f = &self.fingers[i];
-            let q = fb.joints(i);
             let q_ref = clamp_inside(f, &self.state.fingers[i].q_ref, &cfg);
             self.state.fingers[i].q_ref = q_ref;
             // Feedforward: the gravity torques of the links, and in force control the torques
@@ -320,8 +328,7 @@ impl Controller {
                 self.state.fingers[i].force_ff
             };
             let ff = if finite {
-                f.gravity_torques_hand(&q, &gravity)
-                    + ffkin::joints_2_to_5(&f.jacobian(&q)).tr_mul(&f.vector_to_base(&force_ff))
+                tau_g[i] + jac_hand[i].tr_mul(&force_ff)
             } else {
                 Vec4::zeros()
             };

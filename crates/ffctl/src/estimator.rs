@@ -34,8 +34,19 @@ pub fn estimate_force(
 ) -> ForceEstimate {
     let rot: Mat3 = finger.base_rotation();
     let j: Mat3x4 = rot * joints_2_to_5(&finger.jacobian(q));
-    let tau = tau_measured - finger.gravity_torques_hand(q, gravity_hand)
-        + (friction_pos - friction_neg) * 0.5;
+    let tau_g = finger.gravity_torques_hand(q, gravity_hand);
+    estimate_from_jacobian(&j, &(tau_measured - tau_g), friction_pos, friction_neg)
+}
+
+/// [`estimate_force`] from the Jacobian of joints 2..5 in the hand frame and the measured
+/// torques with the gravity torques already subtracted (the tick computes both once).
+pub fn estimate_from_jacobian(
+    j: &Mat3x4,
+    tau_contact: &Vec4,
+    friction_pos: &Vec4,
+    friction_neg: &Vec4,
+) -> ForceEstimate {
+    let tau = tau_contact + (friction_pos - friction_neg) * 0.5;
     let half_width = (friction_pos + friction_neg) * 0.5;
     let jjt = j * j.transpose();
     let Some(inv) = jjt.try_inverse() else {

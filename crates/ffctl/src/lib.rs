@@ -11,6 +11,25 @@
 //! [`Command`]; it reads no clock, allocates nothing, takes no lock, logs nothing, and is a
 //! pure function of its state and arguments. The state can be frozen and thawed
 //! ([`Controller::snapshot`], [`Controller::restore`]).
+//!
+//! ```
+//! use ffctl::{Command, Controller, ControllerConfig, Feedback, Inputs, JointMode, Phase, Request};
+//! use ffkin::{HandModel, Vec3};
+//!
+//! let mut ctl = Controller::new(&HandModel::default_hand(), ControllerConfig::default()).unwrap();
+//! let mut feedback = Feedback { sequence: 1, stamp_ns: 1_000_000, ..Feedback::default() };
+//! for (i, finger) in feedback.fingers.iter_mut().enumerate() {
+//!     finger[2].position = if i % 2 == 0 { 0.3 } else { -0.3 }; // q3: a bent finger
+//! }
+//! let inputs = Inputs { request: Request::None, gravity_hand: Vec3::new(0.0, 9.81, 0.0) };
+//! let mut cmd = Command::default();
+//! ctl.tick(&feedback, &inputs, &mut cmd);
+//! assert_eq!(ctl.status().phase, Phase::Idle);
+//! assert_eq!(cmd.answers_sequence, 1);
+//! // Joints 2..5 are torque-driven; q1 of fingers 0 and 1 is position-held.
+//! assert_eq!(cmd.fingers[0][0].mode, JointMode::Position);
+//! assert_eq!(cmd.fingers[0][3].mode, JointMode::Torque);
+//! ```
 
 pub mod config;
 pub mod controller;
@@ -20,6 +39,6 @@ pub mod types;
 
 pub use config::{ConfigError, ControllerConfig, Gains, SafeState};
 pub use controller::{Controller, ControllerState, FingerState};
-pub use estimator::{ForceEstimate, estimate_force};
+pub use estimator::{ForceEstimate, estimate_force, estimate_from_jacobian};
 pub use pid::{JointPid, PidTerms};
 pub use types::*;

@@ -27,7 +27,9 @@ fn joints(finger: usize, u: [f64; 5]) -> FingerJoints {
 /// helps them).
 fn torques(finger: usize, q: &FingerJoints, f_hand: &Vec3, g_hand: &Vec3, tau_f: &Vec4) -> Vec4 {
     let fi = hand().finger(finger);
-    joints_2_to_5(&fi.jacobian(q)).tr_mul(&fi.vector_to_base(f_hand)) + fi.gravity_torques_hand(q, g_hand) - tau_f
+    joints_2_to_5(&fi.jacobian(q)).tr_mul(&fi.vector_to_base(f_hand))
+        + fi.gravity_torques_hand(q, g_hand)
+        - tau_f
 }
 
 fn well_conditioned(finger: usize, q: &FingerJoints) -> bool {
@@ -83,7 +85,14 @@ fn a_torque_no_contact_force_explains_shows_in_the_residual() {
     let q = joints(finger, [0.3, 0.5, 0.6, 0.4, 0.5]);
     let g = Vec3::new(0.0, 9.81, 0.0);
     let mut tau = torques(finger, &q, &Vec3::new(-10.0, 2.0, 3.0), &g, &Vec4::zeros());
-    let clean = estimate_force(hand().finger(finger), &q, &tau, &g, &Vec4::zeros(), &Vec4::zeros());
+    let clean = estimate_force(
+        hand().finger(finger),
+        &q,
+        &tau,
+        &g,
+        &Vec4::zeros(),
+        &Vec4::zeros(),
+    );
     // A torque on q3 and q4 that cancels at the fingertip is not a force: Jᵀf cannot make it.
     let f = hand().finger(finger);
     let j = joints_2_to_5(&f.jacobian(&q));
@@ -95,7 +104,14 @@ fn a_torque_no_contact_force_explains_shows_in_the_residual() {
         eig.eigenvectors.column(k).into_owned()
     };
     tau += null * 500.0;
-    let dirty = estimate_force(hand().finger(finger), &q, &tau, &g, &Vec4::zeros(), &Vec4::zeros());
+    let dirty = estimate_force(
+        hand().finger(finger),
+        &q,
+        &tau,
+        &g,
+        &Vec4::zeros(),
+        &Vec4::zeros(),
+    );
     assert!(clean.residual < 1e-6);
     assert!((dirty.residual - 500.0).abs() < 1e-6, "{}", dirty.residual);
     assert!((dirty.mean - clean.mean).norm() < 1e-9);

@@ -13,13 +13,20 @@ use support::{Plant, door_mirror_target, plant_for};
 const DT: f64 = 1e-3;
 
 fn inputs(request: Request) -> Inputs {
-    Inputs { request, gravity_hand: Vec3::new(0.0, 9.81, 0.0) }
+    Inputs {
+        request,
+        gravity_hand: Vec3::new(0.0, 9.81, 0.0),
+    }
 }
 
 fn setup(config: ControllerConfig) -> (Controller, Plant, Command) {
     let (target, q) = door_mirror_target();
     let plant = plant_for(&target, &q, Vec4::zeros());
-    (Controller::new(&HandModel::default_hand(), config).unwrap(), plant, Command::default())
+    (
+        Controller::new(&HandModel::default_hand(), config).unwrap(),
+        plant,
+        Command::default(),
+    )
 }
 
 fn run(ctl: &mut Controller, plant: &mut Plant, cmd: &mut Command, ticks: usize, request: Request) {
@@ -34,7 +41,13 @@ fn run(ctl: &mut Controller, plant: &mut Plant, cmd: &mut Command, ticks: usize,
     }
 }
 
-fn run_until(ctl: &mut Controller, plant: &mut Plant, cmd: &mut Command, phase: Phase, request: Request) {
+fn run_until(
+    ctl: &mut Controller,
+    plant: &mut Plant,
+    cmd: &mut Command,
+    phase: Phase,
+    request: Request,
+) {
     let mut r = request;
     for _ in 0..20_000 {
         ctl.tick(&plant.feedback(), &inputs(r), cmd);
@@ -44,7 +57,13 @@ fn run_until(ctl: &mut Controller, plant: &mut Plant, cmd: &mut Command, phase: 
             break;
         }
     }
-    assert_eq!(ctl.status().phase, phase, "stopped in {:?} ({:?})", ctl.status().phase, ctl.status().reason);
+    assert_eq!(
+        ctl.status().phase,
+        phase,
+        "stopped in {:?} ({:?})",
+        ctl.status().phase,
+        ctl.status().reason
+    );
 }
 
 /// The safe state bounds every effort to the configured fraction of the limits.
@@ -58,7 +77,11 @@ fn assert_safe(ctl: &Controller, cmd: &Command, reason: Reason) {
     for i in 0..4 {
         let limit = hand.finger(i).tau_max() * fraction;
         for k in 0..4 {
-            assert!(cmd.fingers[i][k + 1].effort.abs() <= limit[k] + 1e-9, "finger {i} joint {} beyond the safe bound", k + 2);
+            assert!(
+                cmd.fingers[i][k + 1].effort.abs() <= limit[k] + 1e-9,
+                "finger {i} joint {} beyond the safe bound",
+                k + 2
+            );
         }
     }
 }
@@ -75,7 +98,15 @@ fn stale_feedback_by_time_stamp_and_by_sequence_gap() {
     plant.stamp_ns += 50_000_000; // 50 ms of silence > 20 ms timeout
     let fb = plant.feedback();
     ctl.tick(&fb, &inputs(Request::None), &mut cmd);
-    tick_once(&mut ctl, &Feedback { sequence: fb.sequence + 1, stamp_ns: fb.stamp_ns + 1_000_000, ..fb }, &mut cmd);
+    tick_once(
+        &mut ctl,
+        &Feedback {
+            sequence: fb.sequence + 1,
+            stamp_ns: fb.stamp_ns + 1_000_000,
+            ..fb
+        },
+        &mut cmd,
+    );
     assert_safe(&ctl, &cmd, Reason::StaleFeedback);
     assert_eq!(ctl.status().counters.stale_frames, 1);
 
@@ -125,7 +156,13 @@ fn non_finite_feedback_gravity_or_request() {
             }
         }
         ctl.tick(&fb, &inp, &mut cmd);
-        assert!(cmd.fingers.iter().flatten().all(|j| j.effort.is_finite() && j.position.is_finite()), "case {case}: a non-finite command");
+        assert!(
+            cmd.fingers
+                .iter()
+                .flatten()
+                .all(|j| j.effort.is_finite() && j.position.is_finite()),
+            "case {case}: a non-finite command"
+        );
         plant.step(&cmd, DT);
         tick_once(&mut ctl, &plant.feedback(), &mut cmd);
         assert_safe(&ctl, &cmd, Reason::NonFinite);
@@ -190,12 +227,22 @@ fn a_missing_contact_and_a_preshape_that_never_arrives() {
     let (mut ctl, mut plant, mut cmd) = setup(ControllerConfig::default());
     plant.surfaces = [None; 4];
     let (t, _) = door_mirror_target();
-    run_until(&mut ctl, &mut plant, &mut cmd, Phase::Approach, Request::Grasp(t));
+    run_until(
+        &mut ctl,
+        &mut plant,
+        &mut cmd,
+        Phase::Approach,
+        Request::Grasp(t),
+    );
     run(&mut ctl, &mut plant, &mut cmd, 20_000, Request::None);
     assert_safe(&ctl, &cmd, Reason::ContactMissing);
 
     // Drives that do not move: Preshape times out (before the saturation it also causes).
-    let config = ControllerConfig { phase_timeout_s: [0.5, 5.0, 3.0, 5.0], saturation_timeout_s: 10.0, ..ControllerConfig::default() };
+    let config = ControllerConfig {
+        phase_timeout_s: [0.5, 5.0, 3.0, 5.0],
+        saturation_timeout_s: 10.0,
+        ..ControllerConfig::default()
+    };
     let (mut ctl, plant, mut cmd) = setup(config);
     let mut fb = plant.feedback();
     let (t, _) = door_mirror_target();
@@ -214,7 +261,13 @@ fn a_force_outside_its_polyhedron_in_hold() {
     let (mut ctl, mut plant, mut cmd) = setup(ControllerConfig::default());
     plant.coulomb = Vec4::zeros();
     let (t, _) = door_mirror_target();
-    run_until(&mut ctl, &mut plant, &mut cmd, Phase::Hold, Request::Grasp(t));
+    run_until(
+        &mut ctl,
+        &mut plant,
+        &mut cmd,
+        Phase::Hold,
+        Request::Grasp(t),
+    );
     assert!(ctl.status().margin_min > 0.0);
     // The torques of finger 1 read three times larger: its force leaves the polyhedron.
     for _ in 0..1000 {
@@ -234,10 +287,19 @@ fn a_force_outside_its_polyhedron_in_hold() {
 
 #[test]
 fn the_open_safe_state_backs_away_to_the_stand_off() {
-    let config = ControllerConfig { safe_state: SafeState::Open, ..ControllerConfig::default() };
+    let config = ControllerConfig {
+        safe_state: SafeState::Open,
+        ..ControllerConfig::default()
+    };
     let (mut ctl, mut plant, mut cmd) = setup(config);
     let (t, _) = door_mirror_target();
-    run_until(&mut ctl, &mut plant, &mut cmd, Phase::Hold, Request::Grasp(t));
+    run_until(
+        &mut ctl,
+        &mut plant,
+        &mut cmd,
+        Phase::Hold,
+        Request::Grasp(t),
+    );
     run(&mut ctl, &mut plant, &mut cmd, 1, Request::Abort);
     for _ in 0..3000 {
         ctl.tick(&plant.feedback(), &inputs(Request::None), &mut cmd);
@@ -245,5 +307,11 @@ fn the_open_safe_state_backs_away_to_the_stand_off() {
     }
     assert_eq!(ctl.status().reason, Reason::Aborted);
     // The fingers let go of the part.
-    assert!((0..4).all(|i| plant.contact_force(i).norm() < 0.5), "{:?}", (0..4).map(|i| plant.contact_force(i).norm()).collect::<Vec<_>>());
+    assert!(
+        (0..4).all(|i| plant.contact_force(i).norm() < 0.5),
+        "{:?}",
+        (0..4)
+            .map(|i| plant.contact_force(i).norm())
+            .collect::<Vec<_>>()
+    );
 }

@@ -119,7 +119,15 @@ fn no_allocation_and_bit_identical_replay_across_every_phase() {
             snapshot = Some(ctl.snapshot());
         }
         let fb = plant.feedback();
-        counted_tick(&mut ctl, &fb, &Inputs { request, gravity_hand: gravity }, &mut cmd);
+        counted_tick(
+            &mut ctl,
+            &fb,
+            &Inputs {
+                request,
+                gravity_hand: gravity,
+            },
+            &mut cmd,
+        );
         feedback.push(fb);
         hashes.push(hash(&cmd));
         plant.step(&cmd, 1e-3);
@@ -140,7 +148,14 @@ fn no_allocation_and_bit_identical_replay_across_every_phase() {
                 }
                 _ => Request::None,
             };
-            ctl.tick(&feedback[tick], &Inputs { request, gravity_hand: gravity }, &mut cmd);
+            ctl.tick(
+                &feedback[tick],
+                &Inputs {
+                    request,
+                    gravity_hand: gravity,
+                },
+                &mut cmd,
+            );
             assert_eq!(hash(&cmd), hashes[tick], "divergence at tick {tick}");
         }
     };

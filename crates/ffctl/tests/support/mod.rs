@@ -164,10 +164,16 @@ pub fn door_mirror_target() -> (GraspTarget, [FingerJoints; 4]) {
     static PLAN: std::sync::OnceLock<(GraspTarget, [FingerJoints; 4])> = std::sync::OnceLock::new();
     *PLAN.get_or_init(|| {
         let hand = HandModel::default_hand();
-        let path = concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../../config/objects/door_mirror.toml"
-        );
+        // From ffctl's tests (crates/ffctl) or the workspace's benches (the root).
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+        let path = [
+            "config/objects/door_mirror.toml",
+            "../../config/objects/door_mirror.toml",
+        ]
+        .iter()
+        .map(|p| root.join(p))
+        .find(|p| p.exists())
+        .expect("config/objects/door_mirror.toml");
         let object = ObjectModel::load(path).unwrap();
         let plan = Planner::new(&hand, &object, PlannerSettings::default())
             .plan()
