@@ -6,7 +6,7 @@
 //! jumps where an IK branch appears or vanishes, and its best points lie on the boundary of the
 //! reachable set (PAPER-NOTES 21): gradients stall there. Eq. (44) is therefore searched by a
 //! coarse grid over a box around the current configuration (p_m,xz ± 24 mm in 8 mm steps,
-//! q_s over 0…110 mm in 5 levels), followed by a compass (pattern) search from the best grid
+//! q_s over 0…110 mm in 5 levels), followed by a compass (pattern) search from the two best grid
 //! points and from the current one — poll ± a step along every coordinate, move to the best
 //! improving neighbour, halve the step when none improves, down to 0.25 mm. Eq. (45) is a
 //! coordinate search: each contact in turn tries every candidate of its search area (up to 48,
@@ -55,7 +55,7 @@ impl Default for PlannerSettings {
             grid_half_width_mm: 24.0,
             grid_step_mm: 8.0,
             q_s_levels: 5,
-            starts: 3,
+            starts: 2,
             first_step_mm: 4.0,
             min_step_mm: 0.25,
             max_candidates: 48,
@@ -380,8 +380,10 @@ impl<'a> Planner<'a> {
         let mut x = self.coordinates(&best.config);
         // Steps: mm for positions and base joints, rad for the angles (mm / 100 mm).
         let mut step = s.first_step_mm;
+        // The poll that would step back to where the last move came from (known to be worse).
+        let mut came_from: Option<(usize, f64)> = None;
         while step >= s.min_step_mm {
-            let mut improved: Option<([f64; 8], Evaluation)> = None;
+            let mut improved: Option<([f64; 8], Evaluation, usize, f64)> = None;
             for d in 0..dims {
                 let scale = match d {
                     2 | 3 => 2.0,
@@ -389,23 +391,30 @@ impl<'a> Planner<'a> {
                     _ => 1.0,
                 };
                 for sign in [-1.0, 1.0] {
+                    if came_from == Some((d, sign)) {
+                        continue;
+                    }
                     let mut y = x;
                     y[d] += sign * step * scale;
                     if let Some(c) = self.apply(&best.config, origin, &y) {
                         let e = self.evaluate(&c);
-                        let target = improved.as_ref().map_or(best.v, |(_, b)| b.v);
+                        let target = improved.as_ref().map_or(best.v, |(_, b, _, _)| b.v);
                         if e.v > target {
-                            improved = Some((y, e));
+                            improved = Some((y, e, d, sign));
                         }
                     }
                 }
             }
             match improved {
-                Some((y, e)) => {
+                Some((y, e, d, sign)) => {
                     x = y;
                     best = e;
+                    came_from = Some((d, -sign));
                 }
-                None => step *= 0.5,
+                None => {
+                    step *= 0.5;
+                    came_from = None;
+                }
             }
         }
         best
