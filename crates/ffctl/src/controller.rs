@@ -424,9 +424,8 @@ impl Controller {
                     fs.ramp_from = r;
                 }
                 self.state.planned = forces;
-                if phase == Phase::Hold {
-                    self.enter(Phase::Hold, fb.stamp_ns); // restart the ramp clock
-                }
+                // Restart the ramp clock (in Squeeze this also restarts its timeout).
+                self.enter(phase, fb.stamp_ns);
             }
             Request::Release if matches!(phase, Phase::Approach | Phase::Squeeze | Phase::Hold) => {
                 let refs = self.state.status.force_ref;
