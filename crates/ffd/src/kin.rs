@@ -79,6 +79,26 @@ enum KinCommand {
         #[arg(long, value_name = "DX,DY,DZ", value_parser = parse_vec3, allow_hyphen_values = true)]
         direction: [f64; 3],
     },
+    /// Reachable area (Fig. 9, eq. 29–30): the contact positions in the hand's (X, Z) plane
+    /// at height Y that the fingertip reaches with the pad within θ̄ of the normal, as convex
+    /// polygons {"polygons":[[[x,z],..],..],"area_mm2":..}. Hand frame, mm.
+    Reach {
+        /// Finger 0..3.
+        #[arg(long, value_parser = clap::value_parser!(u8).range(0..=3))]
+        finger: u8,
+        /// Inward contact normal NX,NY,NZ in the hand frame; normalised here.
+        #[arg(long, value_name = "NX,NY,NZ", value_parser = parse_vec3, allow_hyphen_values = true)]
+        normal: [f64; 3],
+        /// Height Y of the contacts in the hand frame, mm.
+        #[arg(long, value_parser = parse_finite, allow_hyphen_values = true)]
+        y: f64,
+        /// The base joint q1 (eq. 30 shifts the area by it along Z), mm; fingers 0 and 1.
+        #[arg(long, default_value_t = 0.0, value_parser = parse_finite, allow_hyphen_values = true)]
+        q1: f64,
+        /// Orientation tolerance θ̄ of eq. (2), degrees, in [0, 90).
+        #[arg(long, value_name = "DEG", default_value_t = DEFAULT_THETA_BAR_RAD.to_degrees(), value_parser = parse_finite)]
+        theta_bar: f64,
+    },
     /// The loaded hand model: link parameters, limits, finger types and base poses (JSON).
     Model,
 }
@@ -136,6 +156,34 @@ pub fn run(args: KinArgs) -> Result<(), CliError> {
             json!({
                 "f_max": if limit.f_max_n.is_finite() { json!(limit.f_max_n) } else { Value::Null },
                 "limiting_joint": limit.limiting_joint.map(Joint::name),
+            })
+        }
+        KinCommand::Reach {
+            finger,
+            normal,
+            y,
+            q1,
+            theta_bar,
+        } => {
+            let n = Vec3::from(normal);
+            if n.norm() < 1e-9 {
+                return Err(CliError::input("--normal: the normal is zero"));
+            }
+            if !(0.0..90.0).contains(&theta_bar) {
+                return Err(CliError::input(format!(
+                    "--theta-bar: {theta_bar} degrees is outside [0, 90)"
+                )));
+            }
+            let f = hand.finger(finger.into());
+            let shift = ffkin::Vec2::new(0.0, if f.has_base_joint { q1 } else { 0.0 });
+            let polygons: Vec<ffkin::ConvexPolygon> = f
+                .reachable_area(&n.normalize(), y, theta_bar.to_radians())
+                .iter()
+                .map(|p| p.translated(&shift))
+                .collect();
+            json!({
+                "polygons": polygons.iter().map(|p| p.vertices.iter().map(|v| [v.x, v.y]).collect::<Vec<_>>()).collect::<Vec<_>>(),
+                "area_mm2": polygons.iter().map(ffkin::ConvexPolygon::area).sum::<f64>(),
             })
         }
         KinCommand::Model => model_json(&hand),

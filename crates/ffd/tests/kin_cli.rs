@@ -241,3 +241,37 @@ fn every_subcommand_has_help() {
         assert!(String::from_utf8_lossy(&out.stdout).contains("Usage"));
     }
 }
+
+#[test]
+fn reach_prints_polygons_that_contain_a_reachable_contact() {
+    // Contact A of Example 3 (hand frame (86, 309, 90), normal −X) lies in finger 0's area.
+    let out = json(&ffd(&[
+        "kin",
+        "reach",
+        "--finger",
+        "0",
+        "--normal",
+        "-0.99,0.02,0.12",
+        "--y",
+        "309",
+    ]));
+    let polygons = out["polygons"].as_array().unwrap();
+    assert!(!polygons.is_empty() && out["area_mm2"].as_f64().unwrap() > 0.0);
+    let inside = polygons.iter().any(|poly| {
+        let v: Vec<(f64, f64)> = poly
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|p| (p[0].as_f64().unwrap(), p[1].as_f64().unwrap()))
+            .collect();
+        (0..v.len()).all(|i| {
+            let (a, b) = (v[i], v[(i + 1) % v.len()]);
+            (b.0 - a.0) * (90.0 - a.1) - (b.1 - a.1) * (86.0 - a.0) >= -1e-6
+        })
+    });
+    assert!(inside, "contact A is not in finger 0's reachable area");
+    let bad = ffd(&[
+        "kin", "reach", "--finger", "0", "--normal", "0,0,0", "--y", "309",
+    ]);
+    assert_eq!(bad.status.code(), Some(2));
+}
