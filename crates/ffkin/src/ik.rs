@@ -191,61 +191,25 @@ impl Finger {
         };
 
         let (px, pz) = (p_base.x, p_base.z - q1);
-        let d = (px * px + pz * pz).sqrt();
-        if d < k.z45.abs() || d == 0.0 {
-            return Err(IkError::OutOfReachAxis {
-                distance_mm: d,
-                min_mm: k.z45.abs(),
-            });
-        }
-        // q2 = ψ2 ± α2 with cos ψ2 = −pz/D, sin ψ2 = px/D, cos α2 = Z45/D (eq. 16): the
-        // sines and cosines of the roots by the angle-sum formulas, q2 by one atan2 each.
-        let (cos_psi, sin_psi) = (-pz / d, px / d);
-        let cos_a2 = (k.z45 / d).clamp(-1.0, 1.0);
-        let sin_a2 = (1.0 - cos_a2 * cos_a2).max(0.0).sqrt();
-        let radius34 = (k.x34 * k.x34 + k.y34 * k.y34).sqrt();
-        // β = atan2(X34, Y34): Y34·cos q4 − X34·sin q4 = R·cos(q4 + β).
-        let (cos_beta, sin_beta) = (k.y34 / radius34, k.x34 / radius34);
+        let (roots2, n2) = self.q2_roots(px, pz)?;
         let h = p_base.y - k.z12;
         let cos_t = theta_bar.cos();
         let cos2_theta = cos_t * cos_t;
-
-        for root2 in [-1.0, 1.0] {
-            if root2 > 0.0 && sin_a2 == 0.0 {
-                break; // a double root
-            }
-            let sa = root2 * sin_a2;
-            let c2 = cos_psi * cos_a2 - sin_psi * sa;
-            let s2 = sin_psi * cos_a2 + cos_psi * sa;
-            let q2 = s2.atan2(c2);
+        for &(s2, c2) in &roots2[..n2] {
             let Some((s34, c34)) = self.pad_orientation(&n, s2, c2, cos2_theta) else {
                 note(IkError::Orientation);
                 continue;
             };
             let q34 = s34.atan2(c34);
-            let r = c2 * px + s2 * pz;
-            let cos_a4 = (r * c34 - h * s34 - k.y45) / radius34;
-            if cos_a4.abs() > 1.0 + 1e-12 {
+            let Some((cands, n4)) = self.plane_solutions(q1, s2, c2, px, pz, h, (q34, s34, c34))
+            else {
                 note(IkError::OutOfReachPlane);
                 continue;
-            }
-            let cos_a4 = cos_a4.clamp(-1.0, 1.0);
-            let sin_a4 = (1.0 - cos_a4 * cos_a4).max(0.0).sqrt();
-            for root4 in [-1.0, 1.0] {
-                if root4 > 0.0 && sin_a4 == 0.0 {
-                    break;
-                }
-                // q4 = ±α4 − β.
-                let sa = root4 * sin_a4;
-                let c4 = cos_a4 * cos_beta + sa * sin_beta;
-                let s4 = sa * cos_beta - cos_a4 * sin_beta;
-                let q4 = s4.atan2(c4);
-                let q3 = q34 - q4;
-                let q5 = r * s34 + h * c34 - k.x34 * c4 - k.y34 * s4 - k.x45;
-                let q = FingerJoints { q1, q2, q3, q4, q5 };
-                match self.first_limit_violation(&q, IK_LIMIT_TOL) {
+            };
+            for q in &cands[..n4] {
+                match self.first_limit_violation(q, IK_LIMIT_TOL) {
                     None => {
-                        out.q[out.len] = q;
+                        out.q[out.len] = *q;
                         out.len += 1;
                     }
                     Some(LimitViolation::Joint(joint)) => note(IkError::JointLimit {
@@ -275,51 +239,22 @@ impl Finger {
             return Err(IkError::BadPoint);
         }
         let (px, pz) = (p_base.x, p_base.z - q1);
-        let d = (px * px + pz * pz).sqrt();
-        if d < k.z45.abs() || d == 0.0 {
-            return Err(IkError::OutOfReachAxis {
-                distance_mm: d,
-                min_mm: k.z45.abs(),
-            });
-        }
-        let (cos_psi, sin_psi) = (-pz / d, px / d);
-        let cos_a2 = (k.z45 / d).clamp(-1.0, 1.0);
-        let sin_a2 = (1.0 - cos_a2 * cos_a2).max(0.0).sqrt();
-        let (s34, c34) = q34.sin_cos();
-        let radius34 = (k.x34 * k.x34 + k.y34 * k.y34).sqrt();
-        let (cos_beta, sin_beta) = (k.y34 / radius34, k.x34 / radius34);
+        let (roots2, n2) = self.q2_roots(px, pz)?;
         let h = p_base.y - k.z12;
+        let (s34, c34) = q34.sin_cos();
         let mut best: Option<(f64, FingerJoints)> = None;
         let mut worst = IkError::OutOfReachPlane;
-        for root2 in [-1.0, 1.0] {
-            let sa = root2 * sin_a2;
-            let c2 = cos_psi * cos_a2 - sin_psi * sa;
-            let s2 = sin_psi * cos_a2 + cos_psi * sa;
-            let q2 = s2.atan2(c2);
-            let r = c2 * px + s2 * pz;
-            let cos_a4 = (r * c34 - h * s34 - k.y45) / radius34;
-            if cos_a4.abs() > 1.0 + 1e-12 {
+        for &(s2, c2) in &roots2[..n2] {
+            let Some((cands, n4)) = self.plane_solutions(q1, s2, c2, px, pz, h, (q34, s34, c34))
+            else {
                 continue;
-            }
-            let cos_a4 = cos_a4.clamp(-1.0, 1.0);
-            let sin_a4 = (1.0 - cos_a4 * cos_a4).max(0.0).sqrt();
-            for root4 in [-1.0, 1.0] {
-                let sa = root4 * sin_a4;
-                let c4 = cos_a4 * cos_beta + sa * sin_beta;
-                let s4 = sa * cos_beta - cos_a4 * sin_beta;
-                let q4 = s4.atan2(c4);
-                let q = FingerJoints {
-                    q1,
-                    q2,
-                    q3: q34 - q4,
-                    q4,
-                    q5: r * s34 + h * c34 - k.x34 * c4 - k.y34 * s4 - k.x45,
-                };
-                match self.first_limit_violation(&q, IK_LIMIT_TOL) {
+            };
+            for q in &cands[..n4] {
+                match self.first_limit_violation(q, IK_LIMIT_TOL) {
                     None => {
-                        let dist = self.normalised_distance(&q, reference);
+                        let dist = self.normalised_distance(q, reference);
                         if best.is_none_or(|(bd, _)| dist < bd) {
-                            best = Some((dist, q));
+                            best = Some((dist, *q));
                         }
                     }
                     Some(LimitViolation::Joint(joint)) => {
@@ -333,6 +268,76 @@ impl Finger {
             }
         }
         best.map(|(_, q)| q).ok_or(worst)
+    }
+
+    /// The roots of eq. (16), q2 = ψ2 ∓ α2 with cos ψ2 = −p_z/D, sin ψ2 = p_x/D,
+    /// cos α2 = Z45/D (p_z relative to q1): their (sin q2, cos q2) by the angle-sum formulas,
+    /// one root when they coincide. Out of reach when D < |Z45|.
+    fn q2_roots(&self, px: f64, pz: f64) -> Result<([(f64, f64); 2], usize), IkError> {
+        let z45 = self.params.z45;
+        let d = (px * px + pz * pz).sqrt();
+        if d < z45.abs() || d == 0.0 {
+            return Err(IkError::OutOfReachAxis {
+                distance_mm: d,
+                min_mm: z45.abs(),
+            });
+        }
+        let (cos_psi, sin_psi) = (-pz / d, px / d);
+        let cos_a2 = (z45 / d).clamp(-1.0, 1.0);
+        let sin_a2 = (1.0 - cos_a2 * cos_a2).max(0.0).sqrt();
+        let root = |sign: f64| {
+            let sa = sign * sin_a2;
+            (
+                sin_psi * cos_a2 + cos_psi * sa,
+                cos_psi * cos_a2 - sin_psi * sa,
+            )
+        };
+        Ok(([root(-1.0), root(1.0)], if sin_a2 == 0.0 { 1 } else { 2 }))
+    }
+
+    /// Eq. (12)–(14) without the division by c34 (PAPER-NOTES 5) for one q2 and q34: with
+    /// r = c2·p_x + s2·(p_z − q1) and h = p_y − Z12, Y34·cos q4 − X34·sin q4 = r·c34 − h·s34 − Y45
+    /// = R·cos(q4 + β), β = atan2(X34, Y34), so q4 = ∓α4 − β; q3 = q34 − q4;
+    /// q5 = r·s34 + h·c34 − X34·cos q4 − Y34·sin q4 − X45. `None` when no q4 exists.
+    #[allow(clippy::too_many_arguments)]
+    fn plane_solutions(
+        &self,
+        q1: f64,
+        s2: f64,
+        c2: f64,
+        px: f64,
+        pz: f64,
+        h: f64,
+        (q34, s34, c34): (f64, f64, f64),
+    ) -> Option<([FingerJoints; 2], usize)> {
+        let k = &self.params;
+        let radius34 = (k.x34 * k.x34 + k.y34 * k.y34).sqrt();
+        let (cos_beta, sin_beta) = (k.y34 / radius34, k.x34 / radius34);
+        let r = c2 * px + s2 * pz;
+        let cos_a4 = (r * c34 - h * s34 - k.y45) / radius34;
+        if cos_a4.abs() > 1.0 + 1e-12 {
+            return None;
+        }
+        let cos_a4 = cos_a4.clamp(-1.0, 1.0);
+        let sin_a4 = (1.0 - cos_a4 * cos_a4).max(0.0).sqrt();
+        let q2 = s2.atan2(c2);
+        let solution = |sign: f64| {
+            let sa = sign * sin_a4;
+            let c4 = cos_a4 * cos_beta + sa * sin_beta;
+            let s4 = sa * cos_beta - cos_a4 * sin_beta;
+            let q4 = s4.atan2(c4);
+            FingerJoints {
+                q1,
+                q2,
+                q3: q34 - q4,
+                q4,
+                q5: r * s34 + h * c34 - k.x34 * c4 - k.y34 * s4 - k.x45,
+            }
+        };
+        Some((
+            [solution(-1.0), solution(1.0)],
+            if sin_a4 == 0.0 { 1 } else { 2 },
+        ))
     }
 
     /// The IK candidate nearest `reference` (see [`IkSolutions::nearest`]); pass
