@@ -11,27 +11,22 @@ use ffgrasp::{
 };
 use ffkin::{DEFAULT_THETA_BAR_RAD, HandModel, Vec3, joints_2_to_5};
 
-/// Example 3's start (PAPER-NOTES 18–20) with the Jacobians of the hand model.
+/// Example 3's start (`config/objects/door_mirror.toml`, PAPER-NOTES 18–20) with the
+/// Jacobians of the hand model.
 fn example3() -> (Vec<Contact>, Vec3) {
     let hand = HandModel::default_hand();
-    let points = [
-        [76.0, -31.0, 27.0],
-        [-72.0, -37.0, 27.0],
-        [-52.0, -28.0, -49.0],
-        [53.0, -24.0, -49.0],
-    ];
-    let normals = [
-        [-0.99, 0.02, 0.12],
-        [0.99, 0.06, 0.01],
-        [0.44, 0.11, 0.89],
-        [-0.75, 0.01, 0.66],
-    ];
-    let p_m = Vec3::new(10.0, 340.0, 63.0);
-    let contacts = (0..4)
-        .map(|i| {
-            let f = hand.finger(i);
-            let p = p_m + Vec3::from(points[i]);
-            let n = Vec3::from(normals[i]).normalize();
+    let mirror = ffgrasp::ObjectModel::load(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/config/objects/door_mirror.toml"
+    ))
+    .unwrap();
+    let pose = mirror.initial;
+    let contacts = mirror
+        .contacts
+        .iter()
+        .map(|c| {
+            let f = hand.finger(c.finger);
+            let (p, n) = (pose.p_m + pose.r_hm * c.point, pose.r_hm * c.normal);
             let q = f
                 .ik_nearest(
                     0.0,
@@ -45,7 +40,7 @@ fn example3() -> (Vec<Contact>, Vec3) {
                 point: p,
                 normal: n,
                 tangent: None,
-                mu: 2.86,
+                mu: mirror.mu,
                 limit: EdgeLimit::Joints {
                     jacobian: f.base_rotation() * joints_2_to_5(&f.jacobian(&q)),
                     tau_max: f.tau_max(),
@@ -53,7 +48,7 @@ fn example3() -> (Vec<Contact>, Vec3) {
             }
         })
         .collect();
-    (contacts, p_m)
+    (contacts, pose.p_m)
 }
 
 fn grasp_lp(c: &mut Criterion) {

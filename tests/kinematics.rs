@@ -334,34 +334,32 @@ fn model_holds_the_parameters_of_section_2_1() {
     assert!((z5_hand(3) - Vec3::new(-1.0, 0.0, 0.0)).norm() < 1e-12);
 }
 
-/// The Example 3 start (PAPER-NOTES items 18–20: object axes parallel to the hand's,
-/// p_m = (10, 340, 63) mm, q_s = 0, θ̄ = 30°) is reachable by every finger with the
+/// The Example 3 start of `config/objects/door_mirror.toml` (PAPER-NOTES items 18–20: object
+/// axes parallel to the hand's, p_m = (10, 340, 63) mm, q_s = 0, θ̄ = 30°) is reachable by every finger with the
 /// reconstructed layout: the layout was chosen for this, so it is a regression test of it.
 #[test]
 fn example3_initial_contacts_are_reachable() {
     let hand = &fixture().hand;
-    let points = [
-        [76.0, -31.0, 27.0],
-        [-72.0, -37.0, 27.0],
-        [-52.0, -28.0, -49.0],
-        [53.0, -24.0, -49.0],
-    ];
-    let normals = [
-        [-0.99, 0.02, 0.12],
-        [0.99, 0.06, 0.01],
-        [0.44, 0.11, 0.89],
-        [-0.75, 0.01, 0.66],
-    ];
-    let p_m = Vec3::new(10.0, 340.0, 63.0);
-    for i in 0..4 {
-        let f = hand.finger(i);
-        let p_base = f.point_to_base(&(p_m + Vec3::from(points[i])));
-        let n_base = f.vector_to_base(&Vec3::from(normals[i]));
+    let mirror = ffgrasp::ObjectModel::load(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/config/objects/door_mirror.toml"
+    ))
+    .unwrap();
+    let pose = &mirror.initial;
+    assert_eq!(pose.p_m, Vec3::new(10.0, 340.0, 63.0));
+    for c in &mirror.contacts {
+        let f = hand.finger(c.finger);
+        let p_hand = pose.p_m + pose.r_hm * c.point;
         let sols = f
-            .ik(0.0, &p_base, &n_base, ffkin::DEFAULT_THETA_BAR_RAD)
-            .unwrap_or_else(|e| panic!("finger {i}: {e}"));
+            .ik(
+                0.0,
+                &f.point_to_base(&p_hand),
+                &f.vector_to_base(&(pose.r_hm * c.normal)),
+                ffkin::DEFAULT_THETA_BAR_RAD,
+            )
+            .unwrap_or_else(|e| panic!("finger {}: {e}", c.finger));
         for q in sols.as_slice() {
-            assert!((f.point_to_hand(&f.fk(q).p) - (p_m + Vec3::from(points[i]))).norm() < 1e-9);
+            assert!((f.point_to_hand(&f.fk(q).p) - p_hand).norm() < 1e-9);
         }
     }
 }

@@ -45,39 +45,34 @@ fn vec3(v: &Value) -> Vec3 {
     )
 }
 
-/// The paper's Example 3 start in the hand frame (PAPER-NOTES 18–20): contacts A–D on fingers
-/// 0–3, object axes parallel to the hand's, p_m = (10, 340, 63) mm, gravity +Y_h, 2.32 kg.
+/// The paper's Example 3 start from `config/objects/door_mirror.toml` in the hand frame
+/// (PAPER-NOTES 18–20): contacts A–D on fingers 0–3, gravity +Y_h, 2.32 kg.
 fn example3(form: &str) -> Value {
     let hand = HandModel::default_hand();
-    let points = [
-        [76.0, -31.0, 27.0],
-        [-72.0, -37.0, 27.0],
-        [-52.0, -28.0, -49.0],
-        [53.0, -24.0, -49.0],
-    ];
-    let normals = [
-        [-0.99, 0.02, 0.12],
-        [0.99, 0.06, 0.01],
-        [0.44, 0.11, 0.89],
-        [-0.75, 0.01, 0.66],
-    ];
-    let p_m = Vec3::new(10.0, 340.0, 63.0);
-    let contacts: Vec<Value> = (0..4)
-        .map(|i| {
-            let f = hand.finger(i);
-            let p = p_m + Vec3::from(points[i]);
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../config/objects/door_mirror.toml"
+    );
+    let mirror = ffgrasp::ObjectModel::load(path).unwrap();
+    let pose = mirror.initial;
+    let contacts: Vec<Value> = mirror
+        .contacts
+        .iter()
+        .map(|c| {
+            let f = hand.finger(c.finger);
+            let (p, n) = (pose.p_m + pose.r_hm * c.point, pose.r_hm * c.normal);
             let q = f
                 .ik_nearest(
                     0.0,
                     &f.point_to_base(&p),
-                    &f.vector_to_base(&Vec3::from(normals[i])),
+                    &f.vector_to_base(&n),
                     DEFAULT_THETA_BAR_RAD,
                     &f.middle_joints(),
                 )
                 .unwrap();
             let tip = f.point_to_hand(&f.fingertip(&q));
             let limit = match form {
-                "finger" => json!({"finger": i, "q": q.to_array()}),
+                "finger" => json!({"finger": c.finger, "q": q.to_array()}),
                 _ => {
                     let j = f.base_rotation() * joints_2_to_5(&f.jacobian(&q));
                     let rows: Vec<Vec<f64>> =
@@ -85,10 +80,10 @@ fn example3(form: &str) -> Value {
                     json!({"jacobian": rows, "tau_max": f.tau_max().as_slice()})
                 }
             };
-            json!({"point": [tip.x, tip.y, tip.z], "normal": normals[i], "limit": limit})
+            json!({"point": [tip.x, tip.y, tip.z], "normal": [n.x, n.y, n.z], "limit": limit})
         })
         .collect();
-    json!({"mass_kg": 2.32, "gravity": [0.0, 9.81, 0.0], "com": [p_m.x, p_m.y, p_m.z], "mu": 2.86, "edges": 8, "contacts": contacts})
+    json!({"mass_kg": mirror.mass_kg, "gravity": [0.0, 9.81, 0.0], "com": [pose.p_m.x, pose.p_m.y, pose.p_m.z], "mu": mirror.mu, "edges": 8, "contacts": contacts})
 }
 
 #[test]
