@@ -3,6 +3,10 @@
 //! Exit status: 0 success, 1 a domain answer that is a failure (no IK solution), 2 bad input
 //! or usage. Errors go to stderr as one line.
 
+// The doc comments of the command-line types are clap's `--help` texts: JSON shapes such as
+// `[x,y,z]` in them are not intra-doc links.
+#![allow(rustdoc::broken_intra_doc_links)]
+
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
