@@ -40,6 +40,8 @@ pub struct FingerState {
     pub move_to: FingerJoints,
     /// The posture of the stand-off (the preshape goal): where Release and Open return to.
     pub standoff: FingerJoints,
+    /// The planned contact posture (Theorem 2 with Theorem 1).
+    pub contact: FingerJoints,
     /// The joint reference of the last tick.
     pub q_ref: FingerJoints,
     /// p_0 of eq. (50): the fingertip at first contact, hand frame, mm.
@@ -488,6 +490,7 @@ impl Controller {
                         move_from: current,
                         move_to: q_pre,
                         standoff: q_pre,
+                        contact: q_c,
                         standoff_mm: s,
                         ..FingerState::default()
                     };
@@ -655,13 +658,26 @@ impl Controller {
                         self.fault(Reason::ContactMissing, fb);
                         return;
                     }
-                    let p_d = target.contacts_hand[i] + n * (fs.approach_mm - fs.standoff_mm);
-                    let q1 = if i < 2 { self.state.q_s[i] } else { 0.0 };
-                    if let Ok(q) =
-                        f.ik_fixed_q34(q1, &f.point_to_base(&p_d), fs.standoff.q34(), &fs.q_ref)
-                    {
-                        if continues(&fs.q_ref, &q) {
-                            fs.q_ref = q;
+                    if fs.approach_mm <= fs.standoff_mm {
+                        // Up to the planned contact: from the stand-off posture to the contact
+                        // posture in joint space (both within the limits, so every point between
+                        // is; a straight line along n with q3 + q4 held may need the other q4
+                        // branch on the way).
+                        let s = fs.approach_mm / fs.standoff_mm.max(1e-9);
+                        let (a, b) = (fs.standoff.to_array(), fs.contact.to_array());
+                        fs.q_ref = FingerJoints::from_array(core::array::from_fn(|k| {
+                            a[k] + (b[k] - a[k]) * s
+                        }));
+                    } else {
+                        // Past it (the part is not where it was planned): on along n.
+                        let p_d = target.contacts_hand[i] + n * (fs.approach_mm - fs.standoff_mm);
+                        let q1 = if i < 2 { self.state.q_s[i] } else { 0.0 };
+                        if let Ok(q) =
+                            f.ik_fixed_q34(q1, &f.point_to_base(&p_d), fs.contact.q34(), &fs.q_ref)
+                        {
+                            if continues(&fs.q_ref, &q) {
+                                fs.q_ref = q;
+                            }
                         }
                     }
                 }
