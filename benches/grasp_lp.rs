@@ -6,10 +6,10 @@ use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use ffgrasp::{
-    ConstraintPolyhedron, Contact, EdgeLimit, FrictionCone, GraspProblem, GraspSettings,
-    GraspSolver, disturbance,
+    ConstraintPolyhedron, Contact, FrictionCone, GraspProblem, GraspSettings, GraspSolver,
+    disturbance,
 };
-use ffkin::{DEFAULT_THETA_BAR_RAD, HandModel, Vec3, joints_2_to_5};
+use ffkin::{HandModel, Vec3};
 
 /// Example 3's start (`config/objects/door_mirror.toml`, PAPER-NOTES 18–20) with the
 /// Jacobians of the hand model.
@@ -20,35 +20,10 @@ fn example3() -> (Vec<Contact>, Vec3) {
         "/config/objects/door_mirror.toml"
     ))
     .unwrap();
-    let pose = mirror.initial;
-    let contacts = mirror
-        .contacts
-        .iter()
-        .map(|c| {
-            let f = hand.finger(c.finger);
-            let (p, n) = (pose.p_m + pose.r_hm * c.point, pose.r_hm * c.normal);
-            let q = f
-                .ik_nearest(
-                    0.0,
-                    &f.point_to_base(&p),
-                    &f.vector_to_base(&n),
-                    DEFAULT_THETA_BAR_RAD,
-                    &f.middle_joints(),
-                )
-                .expect("Example 3 is reachable");
-            Contact {
-                point: p,
-                normal: n,
-                tangent: None,
-                mu: mirror.mu,
-                limit: EdgeLimit::Joints {
-                    jacobian: f.base_rotation() * joints_2_to_5(&f.jacobian(&q)),
-                    tau_max: f.tau_max(),
-                },
-            }
-        })
-        .collect();
-    (contacts, pose.p_m)
+    let planner = ffgrasp::Planner::new(&hand, &mirror, ffgrasp::PlannerSettings::default());
+    let (contacts, _) = ffgrasp::grasp_contacts(&hand, &mirror, &planner.initial_config())
+        .expect("Example 3 is reachable");
+    (contacts.to_vec(), mirror.initial.p_m)
 }
 
 fn grasp_lp(c: &mut Criterion) {

@@ -375,22 +375,27 @@ impl Controller {
         self.state.status.saturated = saturated;
         if saturated {
             self.state.status.counters.saturated_ticks += 1;
-            let since = *self.state.saturated_since_ns.get_or_insert(fb.stamp_ns);
-            if (fb.stamp_ns - since) as f64 * 1e-9 > cfg.saturation_timeout_s {
-                self.fault(Reason::ActuatorSaturation, fb);
-            }
-        } else {
-            self.state.saturated_since_ns = None;
+        }
+        if lasted(
+            &mut self.state.saturated_since_ns,
+            saturated,
+            fb.stamp_ns,
+            cfg.saturation_timeout_s,
+        ) {
+            self.fault(Reason::ActuatorSaturation, fb);
         }
         // Supervisor, part 3: a force outside its polyhedron for too long, in Hold.
-        if self.state.status.phase == Phase::Hold && margin_min < -cfg.margin_fault_n {
+        let outside = self.state.status.phase == Phase::Hold && margin_min < -cfg.margin_fault_n;
+        if outside {
             self.state.status.counters.margin_violations += 1;
-            let since = *self.state.margin_bad_since_ns.get_or_insert(fb.stamp_ns);
-            if (fb.stamp_ns - since) as f64 * 1e-9 > cfg.margin_timeout_s {
-                self.fault(Reason::ForceOutsidePolyhedron, fb);
-            }
-        } else {
-            self.state.margin_bad_since_ns = None;
+        }
+        if lasted(
+            &mut self.state.margin_bad_since_ns,
+            outside,
+            fb.stamp_ns,
+            cfg.margin_timeout_s,
+        ) {
+            self.fault(Reason::ForceOutsidePolyhedron, fb);
         }
         // A fault raised after the outputs were computed bounds them already at this tick.
         if self.state.status.phase == Phase::Fault {
@@ -750,6 +755,17 @@ impl Controller {
             }
         }
     }
+}
+
+/// True when a condition has held for longer than `timeout_s` of bus time; `since` remembers
+/// when it began (and forgets when it ends).
+fn lasted(since: &mut Option<u64>, active: bool, stamp_ns: u64, timeout_s: f64) -> bool {
+    if !active {
+        *since = None;
+        return false;
+    }
+    let start = *since.get_or_insert(stamp_ns);
+    (stamp_ns - start) as f64 * 1e-9 > timeout_s
 }
 
 /// A joint reference kept the limit margin inside the limits (|q3 + q4| too, by moving q3).

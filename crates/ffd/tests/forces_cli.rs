@@ -4,7 +4,7 @@
 use std::io::Write;
 use std::process::{Command, Output, Stdio};
 
-use ffkin::{DEFAULT_THETA_BAR_RAD, HandModel, Vec3, joints_2_to_5};
+use ffkin::{HandModel, Vec3};
 use serde_json::{Value, json};
 
 fn ffd_stdin(args: &[&str], input: &str) -> Output {
@@ -54,35 +54,25 @@ fn example3(form: &str) -> Value {
         "/../../config/objects/door_mirror.toml"
     );
     let mirror = ffgrasp::ObjectModel::load(path).unwrap();
-    let pose = mirror.initial;
-    let contacts: Vec<Value> = mirror
-        .contacts
-        .iter()
-        .map(|c| {
-            let f = hand.finger(c.finger);
-            let (p, n) = (pose.p_m + pose.r_hm * c.point, pose.r_hm * c.normal);
-            let q = f
-                .ik_nearest(
-                    0.0,
-                    &f.point_to_base(&p),
-                    &f.vector_to_base(&n),
-                    DEFAULT_THETA_BAR_RAD,
-                    &f.middle_joints(),
-                )
-                .unwrap();
-            let tip = f.point_to_hand(&f.fingertip(&q));
-            let limit = match form {
-                "finger" => json!({"finger": c.finger, "q": q.to_array()}),
-                _ => {
-                    let j = f.base_rotation() * joints_2_to_5(&f.jacobian(&q));
-                    let rows: Vec<Vec<f64>> =
-                        (0..3).map(|r| j.row(r).iter().copied().collect()).collect();
-                    json!({"jacobian": rows, "tau_max": f.tau_max().as_slice()})
+    let planner = ffgrasp::Planner::new(&hand, &mirror, ffgrasp::PlannerSettings::default());
+    let (contacts, q) = ffgrasp::grasp_contacts(&hand, &mirror, &planner.initial_config()).unwrap();
+    let contacts: Vec<Value> = (0..4)
+        .map(|i| {
+            let f = hand.finger(i);
+            let (c, q) = (&contacts[i], q[i]);
+            let limit = match (form, c.limit) {
+                ("finger", _) => json!({"finger": i, "q": q.to_array()}),
+                (_, ffgrasp::EdgeLimit::Joints { jacobian, tau_max }) => {
+                    let rows: Vec<Vec<f64>> = (0..3).map(|r| jacobian.row(r).iter().copied().collect()).collect();
+                    json!({"jacobian": rows, "tau_max": tau_max.as_slice()})
                 }
+                (_, ffgrasp::EdgeLimit::Cap(_)) => unreachable!("the planner's contacts carry Jacobians"),
             };
-            json!({"point": [tip.x, tip.y, tip.z], "normal": [n.x, n.y, n.z], "limit": limit})
+            let tip = f.point_to_hand(&f.fingertip(&q));
+            json!({"point": [tip.x, tip.y, tip.z], "normal": [c.normal.x, c.normal.y, c.normal.z], "limit": limit})
         })
         .collect();
+    let pose = mirror.initial;
     json!({"mass_kg": mirror.mass_kg, "gravity": [0.0, 9.81, 0.0], "com": [pose.p_m.x, pose.p_m.y, pose.p_m.z], "mu": mirror.mu, "edges": 8, "contacts": contacts})
 }
 

@@ -33,6 +33,7 @@ pub use object::{
 };
 pub use planner::{
     Evaluation, GraspConfig, HalfStep, Plan, PlanError, Planner, PlannerSettings, Unfit,
+    grasp_contacts,
 };
 pub use polyhedron::{ConstraintPolyhedron, EdgeLimit, FacetKind, MAX_FACETS, PolyhedronError};
 pub use settings::{GraspSettings, GraspSettingsBuilder, SettingsError};

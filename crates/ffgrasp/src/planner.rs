@@ -154,6 +154,54 @@ pub enum PlanError {
     SolverFailed,
 }
 
+/// The LP's contacts for a configuration: each contact in the hand frame by eq. (23)
+/// (p_c = p_m + R_m·ᵐp_c), the IK of its finger (Theorem 2 with Theorem 1, q1 = q_s for fingers
+/// 0 and 1, the candidate nearest the middle of the joint ranges), and the force limit from
+/// that finger's Jacobian and joint limits (Theorem 3). The finger that cannot reach its
+/// contact, and why, otherwise.
+pub fn grasp_contacts(
+    hand: &HandModel,
+    object: &ObjectModel,
+    config: &GraspConfig,
+) -> Result<([Contact; 4], [FingerJoints; 4]), (usize, IkError)> {
+    let pose = &config.pose;
+    let mut q = [FingerJoints::default(); 4];
+    let mut contacts = [Contact {
+        point: Vec3::zeros(),
+        normal: Vec3::z(),
+        tangent: None,
+        mu: object.mu,
+        limit: EdgeLimit::Cap(1.0),
+    }; 4];
+    for (i, contact) in contacts.iter_mut().enumerate() {
+        let f = hand.finger(i);
+        let p = pose.p_m + pose.r_hm * config.contacts[i].point;
+        let n = pose.r_hm * config.contacts[i].normal;
+        let q1 = if i < 2 { pose.q_s[i] } else { 0.0 };
+        let qi = f
+            .ik_nearest(
+                q1,
+                &f.point_to_base(&p),
+                &f.vector_to_base(&n),
+                object.theta_bar,
+                &f.middle_joints(),
+            )
+            .map_err(|e| (i, e))?;
+        q[i] = qi;
+        *contact = Contact {
+            point: p,
+            normal: n,
+            tangent: None,
+            mu: object.mu,
+            limit: EdgeLimit::Joints {
+                jacobian: f.base_rotation() * joints_2_to_5(&f.jacobian(&qi)),
+                tau_max: f.tau_max(),
+            },
+        };
+    }
+    Ok((contacts, q))
+}
+
 /// The planner for one object and hand.
 pub struct Planner<'a> {
     hand: &'a HandModel,
@@ -204,47 +252,20 @@ impl<'a> Planner<'a> {
             forces: [Vec3::zeros(); 4],
             disturbance: None,
         };
-        let mut contacts = [Contact {
-            point: Vec3::zeros(),
-            normal: Vec3::z(),
-            tangent: None,
-            mu: self.object.mu,
-            limit: EdgeLimit::Cap(1.0),
-        }; 4];
-        for (i, contact) in contacts.iter_mut().enumerate() {
-            let f = self.hand.finger(i);
-            // Eq. (23): p_c = p_m + R_m·ᵐp_c.
-            let p = pose.p_m + pose.r_hm * config.contacts[i].point;
-            let n = pose.r_hm * config.contacts[i].normal;
-            let q1 = if i < 2 { pose.q_s[i] } else { 0.0 };
-            match f.ik_nearest(
-                q1,
-                &f.point_to_base(&p),
-                &f.vector_to_base(&n),
-                self.object.theta_bar,
-                &f.middle_joints(),
-            ) {
-                Ok(q) => {
-                    eval.q[i] = q;
-                    *contact = Contact {
-                        point: p,
-                        normal: n,
-                        tangent: None,
-                        mu: self.object.mu,
-                        limit: EdgeLimit::Joints {
-                            jacobian: f.base_rotation() * joints_2_to_5(&f.jacobian(&q)),
-                            tau_max: f.tau_max(),
-                        },
-                    };
+        let contacts = match grasp_contacts(self.hand, self.object, config) {
+            Ok((contacts, q)) => {
+                eval.q = q;
+                for (i, c) in contacts.iter().enumerate() {
+                    eval.contacts_hand[i] = c.point;
+                    eval.normals_hand[i] = c.normal;
                 }
-                Err(error) => {
-                    eval.unfit = Some(Unfit::Unreachable { finger: i, error });
-                    return eval;
-                }
+                contacts
             }
-            eval.contacts_hand[i] = p;
-            eval.normals_hand[i] = n;
-        }
+            Err((finger, error)) => {
+                eval.unfit = Some(Unfit::Unreachable { finger, error });
+                return eval;
+            }
+        };
         let problem = GraspProblem {
             mass_kg: self.object.mass_kg,
             gravity_mps2: self.object.gravity_hand_mps2,
