@@ -13,7 +13,7 @@ use ffkin::{
 };
 use nalgebra::Vector3;
 use proptest::prelude::*;
-use support::{ChainJoint, finger_chain, pad_in_base, potential_energy};
+use support::{ChainJoint, finger_chain, link_masses_and_coms, pad_in_base, potential_energy};
 
 const CASES: u32 = 4000;
 
@@ -124,6 +124,59 @@ proptest! {
         let (pose, j2) = f.fk_and_jacobian(&FingerJoints::from_array(q));
         prop_assert_eq!(pose, f.fk(&FingerJoints::from_array(q)));
         prop_assert_eq!(j2, j);
+    }
+
+    /// The Jacobian of a point fixed on the pad equals central differences of that point on
+    /// the generic chain.
+    #[test]
+    fn pad_point_jacobian_equals_central_differences(finger in 0usize..4, unit in unit5(),
+                                                     c in [-20.0..20.0f64, -10.0..10.0f64, -5.0..5.0f64]) {
+        let fx = fixture();
+        let f = fx.hand.finger(finger);
+        let q = joints_in_range(f, unit).to_array();
+        let c_pad = Vector3::from(c);
+        let (c_base, j) = f.pad_point_and_jacobian(&FingerJoints::from_array(q), &c_pad);
+        let at = |q: [f64; 5]| pad_in_base(&fx.chains[finger], finger, q) * nalgebra::Point3::from(c_pad);
+        prop_assert!((at(q).coords - c_base).norm() < 1e-9);
+        let h = 1e-5;
+        let mut fd = Mat3x5::zeros();
+        for k in 0..5 {
+            let (mut qp, mut qm) = (q, q);
+            qp[k] += h;
+            qm[k] -= h;
+            fd.set_column(k, &((at(qp) - at(qm)) / (2.0 * h)));
+        }
+        prop_assert!((j - fd).norm() < 1e-6, "J {j} vs FD {fd}");
+    }
+
+    /// ½ q̇ᵀ M(q) q̇ equals the kinetic energy ½ Σ m |ċ|² of the URDF's link masses moving
+    /// with the generic chain (velocities by central differences); the potential energy
+    /// equals the generic chain's.
+    #[test]
+    fn link_mass_matrix_gives_the_kinetic_energy(finger in 0usize..4, unit in unit5(),
+                                                 qd in [-1.0..1.0f64, -1.0..1.0f64, -1.0..1.0f64, -1.0..1.0f64, -1.0..1.0f64],
+                                                 g in [-1.0..1.0f64, -1.0..1.0f64, -1.0..1.0f64]) {
+        let fx = fixture();
+        let f = fx.hand.finger(finger);
+        let q = joints_in_range(f, unit).to_array();
+        let qd = nalgebra::SVector::<f64, 5>::from(qd);
+        let m = f.link_mass_matrix(&FingerJoints::from_array(q));
+        prop_assert!((m - m.transpose()).norm() < 1e-12 * (1.0 + m.norm()));
+        let t_model = 0.5 * (qd.transpose() * m * qd)[0];
+        let h = 1e-6;
+        let qp: [f64; 5] = std::array::from_fn(|k| q[k] + h * qd[k]);
+        let qm: [f64; 5] = std::array::from_fn(|k| q[k] - h * qd[k]);
+        let (lp, lm) = (link_masses_and_coms(&fx.robot, &fx.chains[finger], finger, qp),
+                        link_masses_and_coms(&fx.robot, &fx.chains[finger], finger, qm));
+        let t_ref: f64 = lp.iter().zip(&lm).map(|((mass, cp), (_, cm))| {
+            let v = (cp - cm) / (2.0 * h);
+            0.5 * mass * v.norm_squared()
+        }).sum();
+        prop_assert!((t_model - t_ref).abs() < 1e-6 * (1.0 + t_ref), "T {t_model} vs {t_ref}");
+        let g_base = Vector3::from(g) * 9.81;
+        let u = f.link_potential_energy(&FingerJoints::from_array(q), &g_base);
+        let u_ref = potential_energy(&fx.robot, &fx.chains[finger], finger, q, g_base);
+        prop_assert!((u - u_ref).abs() < 1e-9 * (1.0 + u_ref.abs()));
     }
 
     /// IK(FK(q)) contains q, and every candidate reproduces the point, meets the limits and

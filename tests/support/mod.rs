@@ -128,17 +128,31 @@ pub fn potential_energy(
     q: [f64; 5],
     g_base: Vector3<f64>,
 ) -> f64 {
+    link_masses_and_coms(robot, chain, finger, q)
+        .iter()
+        .map(|(m, c)| -m * g_base.dot(c))
+        .sum()
+}
+
+/// Mass (kg) and centre of mass in Σi0 (mm) of every link of the generic chain.
+pub fn link_masses_and_coms(
+    robot: &Robot,
+    chain: &[ChainJoint],
+    finger: usize,
+    q: [f64; 5],
+) -> Vec<(f64, Vector3<f64>)> {
     let base = base_pose(chain, finger);
     let links: HashMap<&str, &urdf_rs::Link> =
         robot.links.iter().map(|l| (l.name.as_str(), l)).collect();
-    let mut u = 0.0;
-    for (name, pose) in link_poses(chain, q) {
-        let l = links[name.as_str()]; // A link without <inertial> has mass 0 here.
-        let com_link = Point3::from(Vector3::from(l.inertial.origin.xyz.0) * MM);
-        let com_base = base.inverse() * pose * com_link;
-        u -= l.inertial.mass.value * g_base.dot(&com_base.coords);
-    }
-    u
+    link_poses(chain, q)
+        .into_iter()
+        .map(|(name, pose)| {
+            let l = links[name.as_str()]; // A link without <inertial> has mass 0 here.
+            let com_link = Point3::from(Vector3::from(l.inertial.origin.xyz.0) * MM);
+            let com_base = base.inverse() * pose * com_link;
+            (l.inertial.mass.value, com_base.coords)
+        })
+        .collect()
 }
 
 /// The joints of one `<joint name=…>` block of a URDF text replaced by `f`.

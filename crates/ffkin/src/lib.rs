@@ -13,6 +13,7 @@
 //! | Theorem 3, eq. (19)–(22) | [`max_force_along`], [`Finger::max_force`] |
 //! | Fig. 9, eq. (29)–(30) | [`Finger::reachable_area`], [`ConvexPolygon`] |
 //! | §4 (gravity in eq. 46) | [`Finger::gravity_torques`] |
+//! | simulation | [`Finger::pad_point_and_jacobian`], [`Finger::link_mass_matrix`] |
 //! | Σi0 ↔ Σh | [`Finger::point_to_hand`], [`Finger::vector_to_base`], … |
 //!
 //! The corrections of `PAPER-NOTES.md` items 1–9 are applied and cited where they apply.
@@ -30,6 +31,7 @@
 //! assert!(sols.as_slice().iter().any(|c| (c.q4 - q.q4).abs() < 1e-9));
 //! ```
 
+pub mod dynamics;
 pub mod error;
 pub mod fk;
 pub mod ik;
@@ -42,6 +44,7 @@ pub mod reach;
 pub mod statics;
 pub mod urdf;
 
+pub use dynamics::Mat5;
 pub use error::ModelError;
 pub use fk::PadPose;
 pub use ik::{IK_LIMIT_TOL, IkError, IkSolutions};
