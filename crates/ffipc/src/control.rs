@@ -1,0 +1,162 @@
+//! The control service `<prefix>/control`: request-response, plus an event of the same name
+//! that wakes the server when a request was sent. The daemon is the [`ControlServer`]; every
+//! client uses [`crate::Client`].
+
+use core::time::Duration;
+
+use iceoryx2::active_request::ActiveRequest;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::server::Server;
+use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::{event, request_response};
+
+use crate::frames::*;
+use crate::services::{
+    IpcError, ServiceNames, Transport, event_service, port_error, service_name, settings,
+    transfer_error,
+};
+use crate::validate::{FrameError, ValidRequest};
+
+pub(crate) type ControlService =
+    request_response::PortFactory<Transport, ControlRequest, (), ControlResponse, ()>;
+
+/// Opens (`create == false`, a client: the daemon must be running) or creates the
+/// request-response service.
+pub(crate) fn control_service(
+    node: &Node<Transport>,
+    names: &ServiceNames,
+    create: bool,
+) -> Result<ControlService, IpcError> {
+    let name = names.control();
+    let builder = node
+        .service_builder(&service_name(&name)?)
+        .request_response::<ControlRequest, ControlResponse>()
+        .max_clients(settings::CONTROL_CLIENTS)
+        .max_servers(1)
+        .max_active_requests_per_client(settings::CONTROL_ACTIVE_PER_CLIENT)
+        .max_response_buffer_size(2);
+    if create {
+        builder
+            .open_or_create()
+            .map_err(|e| crate::services::open_only_error(&name, e, "daemon"))
+    } else {
+        builder
+            .open()
+            .map_err(|e| crate::services::open_only_error(&name, e, "daemon (ffd serve)"))
+    }
+}
+
+/// Names of the [`response_status`] codes.
+pub fn status_name(status: u32) -> &'static str {
+    match status {
+        response_status::OK => "ok",
+        response_status::BAD_REQUEST => "bad request",
+        response_status::LEASE_HELD => "lease held by another client",
+        response_status::UNKNOWN_OBJECT => "unknown object",
+        response_status::UNKNOWN_PLAN => "unknown plan",
+        response_status::PLAN_FAILED => "plan failed",
+        response_status::REFUSED => "refused in this phase",
+        response_status::BUSY => "busy",
+        response_status::INTERNAL => "internal error",
+        _ => "unknown status",
+    }
+}
+
+impl ControlResponse {
+    /// A response to `request` with status OK (code and request id echoed).
+    pub fn answering(request: &ControlRequest) -> Self {
+        Self {
+            code: request.code,
+            request_id: request.request_id,
+            ..Self::default()
+        }
+    }
+
+    /// The same response with an error status and message.
+    pub fn with_error(mut self, status: u32, message: &str) -> Self {
+        self.status = status;
+        self.message = fixed_str_lossy(message);
+        self
+    }
+}
+
+/// The daemon's side of the control service.
+pub struct ControlServer {
+    name: String,
+    _service: ControlService,
+    _event: event::PortFactory<Transport>,
+    server: Server<Transport, ControlRequest, (), ControlResponse, ()>,
+    listener: Listener<Transport>,
+}
+
+/// A received request, to be answered with [`Incoming::respond`].
+pub struct Incoming {
+    active: ActiveRequest<Transport, ControlRequest, (), ControlResponse, ()>,
+    /// The frame as received.
+    pub frame: ControlRequest,
+    /// Its validation.
+    pub request: Result<ValidRequest, FrameError>,
+}
+
+impl Incoming {
+    /// Sends the response (the client may have gone: that is not an error of the server's).
+    pub fn respond(self, response: &ControlResponse) -> Result<(), IpcError> {
+        if !self.active.is_connected() {
+            return Ok(());
+        }
+        self.active
+            .send_copy(*response)
+            .map_err(|e| transfer_error("control", "respond", e))
+    }
+}
+
+impl ControlServer {
+    /// Creates the control service; fails if another daemon serves this prefix.
+    pub fn new(node: &Node<Transport>, names: &ServiceNames) -> Result<Self, IpcError> {
+        let name = names.control();
+        let service = control_service(node, names, true)?;
+        let server = service
+            .server_builder()
+            .create()
+            .map_err(|e| port_error(&name, "server", e))?;
+        let event = event_service(node, &name)?;
+        let listener = event
+            .listener_builder()
+            .create()
+            .map_err(|e| port_error(&name, "listener", e))?;
+        Ok(Self {
+            name,
+            _service: service,
+            _event: event,
+            server,
+            listener,
+        })
+    }
+
+    /// The next request, without waiting.
+    pub fn try_receive(&self) -> Result<Option<Incoming>, IpcError> {
+        let active = self
+            .server
+            .receive()
+            .map_err(|e| transfer_error(&self.name, "receive", e))?;
+        Ok(active.map(|active| {
+            let frame = *active;
+            Incoming {
+                request: frame.validate(),
+                frame,
+                active,
+            }
+        }))
+    }
+
+    /// The next request, waiting up to `timeout` for a client's notification.
+    pub fn wait(&self, timeout: Duration) -> Result<Option<Incoming>, IpcError> {
+        if let Some(r) = self.try_receive()? {
+            return Ok(Some(r));
+        }
+        self.listener
+            .timed_wait(|_| {}, timeout)
+            .map_err(|e| transfer_error(&self.name, "wait", e))?;
+        self.try_receive()
+    }
+}

@@ -1,0 +1,614 @@
+//! Service names, service settings and the ports of each side, over iceoryx2.
+//!
+//! | service | pattern | payload | writer → reader |
+//! |---|---|---|---|
+//! | `<prefix>/bus/feedback` | publish-subscribe + event | [`BusFeedback`] | bus → daemon |
+//! | `<prefix>/bus/command` | publish-subscribe + event | [`BusCommand`] | daemon → bus |
+//! | `<prefix>/state` | publish-subscribe | [`HandState`] | daemon → clients |
+//! | `<prefix>/control` | request-response + event | [`ControlRequest`] / [`ControlResponse`] | client ↔ daemon |
+//! | `<prefix>/sim/truth` | publish-subscribe | [`SimTruth`] | simulator → tests |
+//! | `<prefix>/sim/control` | request-response | [`SimRequest`] / [`SimResponse`] | tests → simulator |
+//!
+//! Every received frame is validated before it is handed out; a frame that fails is counted by
+//! the caller and dropped.
+
+use core::fmt::Debug;
+use core::time::Duration;
+
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::{event, publish_subscribe};
+
+use crate::frames::*;
+use crate::validate::FrameError;
+
+/// The iceoryx2 service type of every ffhand port: inter-process, and thread-safe so that one
+/// node can serve a daemon's threads.
+pub type Transport = ipc_threadsafe::Service;
+
+/// An iceoryx2 node of ffhand's transport.
+pub type IpcNode = Node<Transport>;
+
+/// The default service prefix.
+pub const DEFAULT_PREFIX: &str = "ffhand";
+
+/// Settings of the publish-subscribe services: `(max_publishers, max_subscribers,
+/// subscriber_buffer, history)`. Buffers overflow safely (the oldest sample goes): every
+/// reader wants the newest data, and sequence numbers tell it what it missed.
+pub mod settings {
+    /// Bus feedback: one bus; the daemon, a recorder and monitors may read. No history: a
+    /// late reader must not act on an old cycle.
+    pub const BUS_FEEDBACK: (usize, usize, usize, usize) = (1, 4, 4, 0);
+    /// Bus command: one daemon commands; the bus and monitors read.
+    pub const BUS_COMMAND: (usize, usize, usize, usize) = (1, 4, 4, 0);
+    /// Hand state: one daemon; up to 16 clients; history 1 so a new client sees the latest.
+    pub const STATE: (usize, usize, usize, usize) = (1, 16, 2, 1);
+    /// Simulator truth: one simulator; tests read the latest.
+    pub const SIM_TRUTH: (usize, usize, usize, usize) = (1, 8, 2, 1);
+    /// Control: up to 16 clients, one server, 2 requests in flight per client.
+    pub const CONTROL_CLIENTS: usize = 16;
+    /// Requests a client may have in flight.
+    pub const CONTROL_ACTIVE_PER_CLIENT: usize = 2;
+    /// Notifiers per event service (the bus events have one writer; control has one per client).
+    pub const EVENT_NOTIFIERS: usize = 16;
+    /// Listeners per event service.
+    pub const EVENT_LISTENERS: usize = 4;
+}
+
+/// What can go wrong with shared memory (never a frame's content: see [`FrameError`]).
+#[derive(Debug, thiserror::Error)]
+pub enum IpcError {
+    /// The service prefix is not a valid service name part.
+    #[error("invalid service prefix {prefix:?}: {why}")]
+    BadPrefix {
+        /// The prefix.
+        prefix: String,
+        /// What is wrong.
+        why: &'static str,
+    },
+    /// The iceoryx2 node could not be created.
+    #[error("cannot create the iceoryx2 node: {0}")]
+    Node(String),
+    /// A service that must already exist does not.
+    #[error("service {service} does not exist: is the {owner} running with this prefix?")]
+    NotRunning {
+        /// Service name.
+        service: String,
+        /// Who creates it.
+        owner: &'static str,
+    },
+    /// The service exists with settings or types that this build cannot use.
+    #[error(
+        "service {service} exists with incompatible settings ({detail}): another ffhand version or program uses this prefix"
+    )]
+    Incompatible {
+        /// Service name.
+        service: String,
+        /// iceoryx2's reason.
+        detail: String,
+    },
+    /// The service could not be opened or created for another reason.
+    #[error("service {service}: cannot open or create: {detail}")]
+    Service {
+        /// Service name.
+        service: String,
+        /// iceoryx2's reason.
+        detail: String,
+    },
+    /// A port (publisher, subscriber, ...) could not be created: often another process
+    /// already holds the single writer's place.
+    #[error("service {service}: cannot create a {port}: {detail}")]
+    Port {
+        /// Service name.
+        service: String,
+        /// Port kind.
+        port: &'static str,
+        /// iceoryx2's reason.
+        detail: String,
+    },
+    /// Sending or receiving failed.
+    #[error("service {service}: {what} failed: {detail}")]
+    Transfer {
+        /// Service name.
+        service: String,
+        /// "send", "receive", "notify", "wait".
+        what: &'static str,
+        /// iceoryx2's reason.
+        detail: String,
+    },
+    /// A SIGINT or SIGTERM arrived while waiting.
+    #[error("interrupted by a termination request")]
+    Interrupted,
+}
+
+/// The names of every service under one prefix.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ServiceNames {
+    prefix: String,
+}
+
+impl ServiceNames {
+    /// Names under `prefix` (`[A-Za-z0-9_-]` segments joined by `/`, at most 64 bytes).
+    pub fn new(prefix: &str) -> Result<Self, IpcError> {
+        let bad = |why| IpcError::BadPrefix {
+            prefix: prefix.to_string(),
+            why,
+        };
+        if prefix.is_empty() || prefix.len() > 64 {
+            return Err(bad("must be 1 to 64 bytes"));
+        }
+        if prefix.split('/').any(|seg| {
+            seg.is_empty()
+                || !seg
+                    .bytes()
+                    .all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-')
+        }) {
+            return Err(bad("segments of [A-Za-z0-9_-] separated by single '/'"));
+        }
+        Ok(Self {
+            prefix: prefix.to_string(),
+        })
+    }
+
+    /// The prefix.
+    pub fn prefix(&self) -> &str {
+        &self.prefix
+    }
+
+    /// `<prefix>/bus/feedback`.
+    pub fn bus_feedback(&self) -> String {
+        format!("{}/bus/feedback", self.prefix)
+    }
+    /// `<prefix>/bus/command`.
+    pub fn bus_command(&self) -> String {
+        format!("{}/bus/command", self.prefix)
+    }
+    /// `<prefix>/state`.
+    pub fn state(&self) -> String {
+        format!("{}/state", self.prefix)
+    }
+    /// `<prefix>/control`.
+    pub fn control(&self) -> String {
+        format!("{}/control", self.prefix)
+    }
+    /// `<prefix>/sim/truth`.
+    pub fn sim_truth(&self) -> String {
+        format!("{}/sim/truth", self.prefix)
+    }
+    /// `<prefix>/sim/control`.
+    pub fn sim_control(&self) -> String {
+        format!("{}/sim/control", self.prefix)
+    }
+}
+
+/// An iceoryx2 node for one process (or one daemon), after removing the resources that dead
+/// processes (killed with SIGKILL) left behind. Returns the node and the number of dead nodes
+/// cleaned.
+pub fn node(name: &str) -> Result<(Node<Transport>, u64), IpcError> {
+    let node_name = NodeName::new(name).map_err(|e| IpcError::Node(format!("{name:?}: {e:?}")))?;
+    let node = NodeBuilder::new()
+        .name(&node_name)
+        .create::<Transport>()
+        .map_err(|e| IpcError::Node(format!("{e:?}")))?;
+    let cleaned = node.try_cleanup_dead_nodes();
+    Ok((node, cleaned.cleanups))
+}
+
+/// True (and no error) if a SIGINT or SIGTERM has arrived (iceoryx2's signal handling).
+pub fn termination_requested(node: &Node<Transport>) -> bool {
+    node.wait(Duration::ZERO).is_err()
+}
+
+pub(crate) fn service_name(name: &str) -> Result<ServiceName, IpcError> {
+    ServiceName::new(name).map_err(|e| IpcError::Service {
+        service: name.to_string(),
+        detail: format!("{e:?}"),
+    })
+}
+
+/// iceoryx2 open/create errors are nested enums; the variants whose names start with
+/// `Incompatible` or `DoesNotSupport` mean "exists with other settings".
+fn open_error(name: &str, e: impl Debug, owner: Option<&'static str>) -> IpcError {
+    let detail = format!("{e:?}");
+    let innermost = detail
+        .rsplit('(')
+        .next()
+        .unwrap_or(&detail)
+        .trim_end_matches(')');
+    if innermost.starts_with("Incompatible") || innermost.starts_with("DoesNotSupport") {
+        IpcError::Incompatible {
+            service: name.to_string(),
+            detail: innermost.to_string(),
+        }
+    } else if innermost == "DoesNotExist" {
+        IpcError::NotRunning {
+            service: name.to_string(),
+            owner: owner.unwrap_or("owner"),
+        }
+    } else {
+        IpcError::Service {
+            service: name.to_string(),
+            detail,
+        }
+    }
+}
+
+pub(crate) fn port_error(name: &str, port: &'static str, e: impl Debug) -> IpcError {
+    IpcError::Port {
+        service: name.to_string(),
+        port,
+        detail: format!("{e:?}"),
+    }
+}
+
+pub(crate) fn transfer_error(name: &str, what: &'static str, e: impl Debug) -> IpcError {
+    IpcError::Transfer {
+        service: name.to_string(),
+        what,
+        detail: format!("{e:?}"),
+    }
+}
+
+/// Opens (or creates) a publish-subscribe service with the given settings.
+pub(crate) fn pubsub<T: Debug + ZeroCopySend + Copy + 'static>(
+    node: &Node<Transport>,
+    name: &str,
+    (max_publishers, max_subscribers, buffer, history): (usize, usize, usize, usize),
+) -> Result<publish_subscribe::PortFactory<Transport, T, ()>, IpcError> {
+    node.service_builder(&service_name(name)?)
+        .publish_subscribe::<T>()
+        .max_publishers(max_publishers)
+        .max_subscribers(max_subscribers)
+        .subscriber_max_buffer_size(buffer)
+        .history_size(history)
+        .enable_safe_overflow(true)
+        .open_or_create()
+        .map_err(|e| open_error(name, e, None))
+}
+
+/// Opens (or creates) an event service.
+pub(crate) fn event_service(
+    node: &Node<Transport>,
+    name: &str,
+) -> Result<event::PortFactory<Transport>, IpcError> {
+    node.service_builder(&service_name(name)?)
+        .event()
+        .max_notifiers(settings::EVENT_NOTIFIERS)
+        .max_listeners(settings::EVENT_LISTENERS)
+        .open_or_create()
+        .map_err(|e| open_error(name, e, None))
+}
+
+pub(crate) fn open_only_error(name: &str, e: impl Debug, owner: &'static str) -> IpcError {
+    open_error(name, e, Some(owner))
+}
+
+/// One side's end of a publish-subscribe service plus its event: a publisher that notifies.
+struct Writer<T: Debug + ZeroCopySend + Copy + 'static> {
+    name: String,
+    _service: publish_subscribe::PortFactory<Transport, T, ()>,
+    _event: Option<event::PortFactory<Transport>>,
+    publisher: Publisher<Transport, T, ()>,
+    notifier: Option<Notifier<Transport>>,
+}
+
+impl<T: Debug + ZeroCopySend + Copy + 'static> Writer<T> {
+    fn new(
+        node: &Node<Transport>,
+        name: String,
+        settings: (usize, usize, usize, usize),
+        with_event: bool,
+    ) -> Result<Self, IpcError> {
+        let service = pubsub::<T>(node, &name, settings)?;
+        let publisher = service
+            .publisher_builder()
+            .create()
+            .map_err(|e| port_error(&name, "publisher", e))?;
+        let (event, notifier) = if with_event {
+            let event = event_service(node, &name)?;
+            let notifier = event
+                .notifier_builder()
+                .create()
+                .map_err(|e| port_error(&name, "notifier", e))?;
+            (Some(event), Some(notifier))
+        } else {
+            (None, None)
+        };
+        Ok(Self {
+            name,
+            _service: service,
+            _event: event,
+            publisher,
+            notifier,
+        })
+    }
+
+    /// Publishes a copy of `frame` and notifies the listeners.
+    fn send(&self, frame: &T) -> Result<(), IpcError> {
+        self.publisher
+            .send_copy(*frame)
+            .map_err(|e| transfer_error(&self.name, "send", e))?;
+        if let Some(n) = &self.notifier {
+            n.notify()
+                .map_err(|e| transfer_error(&self.name, "notify", e))?;
+        }
+        Ok(())
+    }
+}
+
+/// What a reader got.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Received<T> {
+    /// A frame that passed validation.
+    Frame(T),
+    /// A frame that failed: count it and go on.
+    Bad(FrameError),
+}
+
+/// One side's end of a publish-subscribe service plus its event: a subscriber that can wait.
+struct Reader<T: Debug + ZeroCopySend + Copy + 'static> {
+    name: String,
+    _service: publish_subscribe::PortFactory<Transport, T, ()>,
+    _event: Option<event::PortFactory<Transport>>,
+    subscriber: Subscriber<Transport, T, ()>,
+    listener: Option<Listener<Transport>>,
+    validate: fn(&T) -> Result<(), FrameError>,
+}
+
+impl<T: Debug + ZeroCopySend + Copy + 'static> Reader<T> {
+    fn new(
+        node: &Node<Transport>,
+        name: String,
+        settings: (usize, usize, usize, usize),
+        with_event: bool,
+        validate: fn(&T) -> Result<(), FrameError>,
+    ) -> Result<Self, IpcError> {
+        let service = pubsub::<T>(node, &name, settings)?;
+        let subscriber = service
+            .subscriber_builder()
+            .create()
+            .map_err(|e| port_error(&name, "subscriber", e))?;
+        let (event, listener) = if with_event {
+            let event = event_service(node, &name)?;
+            let listener = event
+                .listener_builder()
+                .create()
+                .map_err(|e| port_error(&name, "listener", e))?;
+            (Some(event), Some(listener))
+        } else {
+            (None, None)
+        };
+        Ok(Self {
+            name,
+            _service: service,
+            _event: event,
+            subscriber,
+            listener,
+            validate,
+        })
+    }
+
+    /// The next buffered frame, if any (validated).
+    fn try_receive(&self) -> Result<Option<Received<T>>, IpcError> {
+        let sample = self
+            .subscriber
+            .receive()
+            .map_err(|e| transfer_error(&self.name, "receive", e))?;
+        Ok(sample.map(|s| {
+            let frame = *s;
+            match (self.validate)(&frame) {
+                Ok(()) => Received::Frame(frame),
+                Err(e) => Received::Bad(e),
+            }
+        }))
+    }
+
+    /// The newest buffered frame, skipping older ones; bad frames among them are counted in
+    /// `bad` and skipped.
+    fn latest(&self, bad: &mut u64) -> Result<Option<T>, IpcError> {
+        let mut last = None;
+        while let Some(r) = self.try_receive()? {
+            match r {
+                Received::Frame(f) => last = Some(f),
+                Received::Bad(_) => *bad += 1,
+            }
+        }
+        Ok(last)
+    }
+
+    /// Waits up to `timeout` for the event (or returns at once if a frame is buffered), then
+    /// returns the next frame.
+    fn wait(&self, timeout: Duration) -> Result<Option<Received<T>>, IpcError> {
+        if let Some(r) = self.try_receive()? {
+            return Ok(Some(r));
+        }
+        match &self.listener {
+            Some(l) => {
+                l.timed_wait(|_| {}, timeout)
+                    .map_err(|e| wait_error(&self.name, e))?;
+            }
+            None => std::thread::sleep(timeout.min(Duration::from_millis(1))),
+        }
+        self.try_receive()
+    }
+}
+
+fn wait_error(name: &str, e: impl Debug) -> IpcError {
+    let detail = format!("{e:?}");
+    if detail.contains("Interrupt") {
+        IpcError::Interrupted
+    } else {
+        transfer_error(name, "wait", detail)
+    }
+}
+
+/// The drives' side of the bus (a simulator or a bus driver): publishes feedback, reads
+/// commands.
+pub struct BusDrive {
+    feedback: Writer<BusFeedback>,
+    command: Reader<BusCommand>,
+}
+
+impl BusDrive {
+    /// Opens both bus services; fails if another drive already publishes feedback.
+    pub fn new(node: &Node<Transport>, names: &ServiceNames) -> Result<Self, IpcError> {
+        Ok(Self {
+            feedback: Writer::new(node, names.bus_feedback(), settings::BUS_FEEDBACK, true)?,
+            command: Reader::new(
+                node,
+                names.bus_command(),
+                settings::BUS_COMMAND,
+                true,
+                BusCommand::validate,
+            )?,
+        })
+    }
+
+    /// Publishes one cycle's feedback and notifies.
+    pub fn publish(&self, feedback: &BusFeedback) -> Result<(), IpcError> {
+        self.feedback.send(feedback)
+    }
+
+    /// The next command frame, without waiting.
+    pub fn try_command(&self) -> Result<Option<Received<BusCommand>>, IpcError> {
+        self.command.try_receive()
+    }
+
+    /// The next command frame, waiting up to `timeout`.
+    pub fn wait_command(
+        &self,
+        timeout: Duration,
+    ) -> Result<Option<Received<BusCommand>>, IpcError> {
+        self.command.wait(timeout)
+    }
+}
+
+/// The controller's side of the bus: reads feedback, publishes commands.
+pub struct BusMaster {
+    feedback: Reader<BusFeedback>,
+    command: Writer<BusCommand>,
+}
+
+impl BusMaster {
+    /// Opens both bus services; fails if another controller already publishes commands.
+    pub fn new(node: &Node<Transport>, names: &ServiceNames) -> Result<Self, IpcError> {
+        Ok(Self {
+            feedback: Reader::new(
+                node,
+                names.bus_feedback(),
+                settings::BUS_FEEDBACK,
+                true,
+                BusFeedback::validate,
+            )?,
+            command: Writer::new(node, names.bus_command(), settings::BUS_COMMAND, true)?,
+        })
+    }
+
+    /// The next feedback frame, waiting up to `timeout` (the bus deadline).
+    pub fn wait_feedback(
+        &self,
+        timeout: Duration,
+    ) -> Result<Option<Received<BusFeedback>>, IpcError> {
+        self.feedback.wait(timeout)
+    }
+
+    /// The next feedback frame, without waiting.
+    pub fn try_feedback(&self) -> Result<Option<Received<BusFeedback>>, IpcError> {
+        self.feedback.try_receive()
+    }
+
+    /// Publishes a command and notifies the bus.
+    pub fn publish(&self, command: &BusCommand) -> Result<(), IpcError> {
+        self.command.send(command)
+    }
+}
+
+/// The daemon's state publisher.
+pub struct StatePublisher(Writer<HandState>);
+
+impl StatePublisher {
+    /// Opens `<prefix>/state`; fails if another daemon publishes it.
+    pub fn new(node: &Node<Transport>, names: &ServiceNames) -> Result<Self, IpcError> {
+        Ok(Self(Writer::new(
+            node,
+            names.state(),
+            settings::STATE,
+            false,
+        )?))
+    }
+
+    /// Publishes one state.
+    pub fn publish(&self, state: &HandState) -> Result<(), IpcError> {
+        self.0.send(state)
+    }
+}
+
+/// A reader of `<prefix>/state`.
+pub struct StateSubscriber(Reader<HandState>);
+
+impl StateSubscriber {
+    /// Opens `<prefix>/state`.
+    pub fn new(node: &Node<Transport>, names: &ServiceNames) -> Result<Self, IpcError> {
+        Ok(Self(Reader::new(
+            node,
+            names.state(),
+            settings::STATE,
+            false,
+            HandState::validate,
+        )?))
+    }
+
+    /// The newest state received since the last call; bad frames are counted in `bad`.
+    pub fn latest(&self, bad: &mut u64) -> Result<Option<HandState>, IpcError> {
+        self.0.latest(bad)
+    }
+}
+
+/// The simulator's truth publisher.
+pub struct TruthPublisher(Writer<SimTruth>);
+
+impl TruthPublisher {
+    /// Opens `<prefix>/sim/truth`.
+    pub fn new(node: &Node<Transport>, names: &ServiceNames) -> Result<Self, IpcError> {
+        Ok(Self(Writer::new(
+            node,
+            names.sim_truth(),
+            settings::SIM_TRUTH,
+            false,
+        )?))
+    }
+
+    /// Publishes one cycle's truth.
+    pub fn publish(&self, truth: &SimTruth) -> Result<(), IpcError> {
+        self.0.send(truth)
+    }
+}
+
+/// A reader of `<prefix>/sim/truth` (tests and the demo; never the daemon).
+pub struct TruthSubscriber(Reader<SimTruth>);
+
+impl TruthSubscriber {
+    /// Opens `<prefix>/sim/truth`.
+    pub fn new(node: &Node<Transport>, names: &ServiceNames) -> Result<Self, IpcError> {
+        Ok(Self(Reader::new(
+            node,
+            names.sim_truth(),
+            settings::SIM_TRUTH,
+            false,
+            SimTruth::validate,
+        )?))
+    }
+
+    /// The next buffered truth frame.
+    pub fn try_receive(&self) -> Result<Option<Received<SimTruth>>, IpcError> {
+        self.0.try_receive()
+    }
+
+    /// The newest truth since the last call.
+    pub fn latest(&self, bad: &mut u64) -> Result<Option<SimTruth>, IpcError> {
+        self.0.latest(bad)
+    }
+}

@@ -1,0 +1,362 @@
+//! The simulator's configuration (`config/ffsim.toml`): every key has a default and a
+//! comment there; unknown keys are refused with their name.
+
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+
+/// Why a configuration, scenario or fault cannot be used.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{source_name}: {what}")]
+pub struct ConfigError {
+    /// File (or "command line").
+    pub source_name: String,
+    /// What is wrong, naming the key.
+    pub what: String,
+}
+
+impl ConfigError {
+    pub(crate) fn new(source_name: impl Into<String>, what: impl Into<String>) -> Self {
+        Self {
+            source_name: source_name.into(),
+            what: what.into(),
+        }
+    }
+}
+
+/// How the bus advances.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum BusMode {
+    /// Paced by the clock, one cycle per period.
+    #[default]
+    Realtime,
+    /// One cycle per command answering the previous feedback: deterministic, for tests.
+    Lockstep,
+}
+
+/// `[bus]`.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BusConfig {
+    /// Bus rate, Hz (250..=4000).
+    pub rate_hz: f64,
+    /// Realtime or lockstep.
+    pub mode: BusMode,
+    /// Lockstep: re-publish the last feedback when no command came for this long, s.
+    pub resend_s: f64,
+    /// Physics steps per bus cycle.
+    pub substeps: usize,
+}
+
+impl Default for BusConfig {
+    fn default() -> Self {
+        Self {
+            rate_hz: 1000.0,
+            mode: BusMode::Realtime,
+            resend_s: 0.1,
+            substeps: 4,
+        }
+    }
+}
+
+/// `[drives]`: per joint q1..q5, the same for every finger.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DriveConfig {
+    /// Motor torque limits, N·m (RSF-5A 1.4, RSF-3A 0.3; §2.1).
+    pub motor_torque_nm: [f64; 5],
+    /// Motors per joint (joint 3 has two).
+    pub motors: [f64; 5],
+    /// Gear ratio output:motor (q2 1:2, q3 1:4, q4 1:4).
+    pub gear_ratio: [f64; 5],
+    /// Transmission of the prismatic joints: joint force per motor torque, N per N·m
+    /// (q1 ball screw 1 mm pitch: 2π/0.001; q5 rack and pinion 1:4 on a 10 mm pinion: 400).
+    pub transmission_n_per_nm: [f64; 5],
+    /// Reflected drive inertia at the joint: kg (q1, q5), kg·mm² (q2..q4). Estimates.
+    pub reflected_inertia: [f64; 5],
+    /// Static friction band: N (q1, q5), N·mm (q2..q4).
+    pub static_friction: [f64; 5],
+    /// Coulomb (sliding) friction, same units.
+    pub coulomb_friction: [f64; 5],
+    /// Viscous friction per unit velocity: N·s/mm or N·mm·s/rad.
+    pub viscous_friction: [f64; 5],
+    /// Below this speed a joint may stick (mm/s or rad/s).
+    pub stick_velocity: f64,
+    /// Position-mode servo stiffness: N/mm or N·mm/rad.
+    pub position_kp: [f64; 5],
+    /// Position-mode servo damping: N·s/mm or N·mm·s/rad.
+    pub position_kd: [f64; 5],
+    /// Encoder resolution: mm or rad per count.
+    pub encoder_resolution: [f64; 5],
+    /// Measurement noise of the effort (current sensing), standard deviation, N or N·mm.
+    pub effort_noise: [f64; 5],
+}
+
+impl Default for DriveConfig {
+    fn default() -> Self {
+        Self {
+            motor_torque_nm: [1.4, 1.4, 1.4, 1.4, 0.3],
+            motors: [1.0, 1.0, 2.0, 1.0, 1.0],
+            gear_ratio: [1.0, 2.0, 4.0, 4.0, 1.0],
+            transmission_n_per_nm: [2.0 * std::f64::consts::PI / 0.001, 0.0, 0.0, 0.0, 400.0],
+            reflected_inertia: [10.0, 150.0, 600.0, 300.0, 0.2],
+            static_friction: [2.0, 4.0, 8.0, 4.0, 0.15],
+            coulomb_friction: [1.5, 3.0, 6.0, 3.0, 0.1],
+            viscous_friction: [0.01, 2.0, 4.0, 2.0, 0.001],
+            stick_velocity: 1.0e-3,
+            position_kp: [2000.0, 2.0e5, 4.0e5, 2.0e5, 50.0],
+            position_kd: [9.0, 400.0, 800.0, 400.0, 0.2],
+            encoder_resolution: [1.0e-4, 1.0e-5, 1.0e-5, 1.0e-5, 1.0e-4],
+            effort_noise: [0.0, 0.2, 0.2, 0.2, 0.01],
+        }
+    }
+}
+
+impl DriveConfig {
+    /// Joint effort limit k (0-based): N (prismatic) or N·mm (revolute).
+    pub fn effort_limit(&self, k: usize) -> f64 {
+        let motor = self.motor_torque_nm[k] * self.motors[k];
+        if k == 0 || k == 4 {
+            motor * self.transmission_n_per_nm[k]
+        } else {
+            motor * self.gear_ratio[k] * 1000.0
+        }
+    }
+}
+
+/// `[contact]`: the urethane pads and the seat.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ContactConfig {
+    /// Pad half-extents along X5 and Y5, mm (a flat rectangle at the 5th frame).
+    pub pad_half_size_mm: [f64; 2],
+    /// Sample points of the pad along X5 and Y5 (the pressure is integrated over them).
+    pub pad_samples: [usize; 2],
+    /// Normal stiffness of a whole pad, N/mm.
+    pub normal_stiffness_n_per_mm: f64,
+    /// Normal damping of a whole pad, N·s/mm.
+    pub normal_damping_ns_per_mm: f64,
+    /// Tangential (stick) stiffness of a pad, N/mm.
+    pub tangential_stiffness_n_per_mm: f64,
+    /// Tangential damping of a pad, N·s/mm.
+    pub tangential_damping_ns_per_mm: f64,
+    /// Friction coefficient; 0: the object model's μ.
+    pub mu: f64,
+    /// Seat stiffness, N/mm (its rotational hold is as stiff at the part's radius of gyration).
+    pub seat_stiffness_n_per_mm: f64,
+    /// Seat damping, N·s/mm.
+    pub seat_damping_ns_per_mm: f64,
+}
+
+impl Default for ContactConfig {
+    fn default() -> Self {
+        Self {
+            pad_half_size_mm: [10.0, 6.0],
+            pad_samples: [3, 3],
+            normal_stiffness_n_per_mm: 20.0,
+            normal_damping_ns_per_mm: 0.05,
+            tangential_stiffness_n_per_mm: 20.0,
+            tangential_damping_ns_per_mm: 0.05,
+            mu: 0.0,
+            seat_stiffness_n_per_mm: 200.0,
+            seat_damping_ns_per_mm: 0.5,
+        }
+    }
+}
+
+/// One fault (`[[fault]]`, or `--fault kind,at=S,...`).
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FaultConfig {
+    /// drop_feedback, latency_spike, frozen_encoder, dead_motor, stalled_bus.
+    pub kind: String,
+    /// Bus time when it starts, s.
+    #[serde(default)]
+    pub at_s: f64,
+    /// How long, s (0: forever).
+    #[serde(default)]
+    pub duration_s: f64,
+    /// Axis 0..18 (frozen_encoder, dead_motor).
+    #[serde(default)]
+    pub axis: u32,
+    /// Probability (drop_feedback) or delay in ms (latency_spike).
+    #[serde(default)]
+    pub value: f64,
+}
+
+/// The whole configuration.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SimConfig {
+    /// Service prefix.
+    pub prefix: String,
+    /// Seed of the measurement noise and the dropped frames.
+    pub seed: u64,
+    /// Hand URDF; empty: the embedded `config/hand.urdf`.
+    pub hand: PathBuf,
+    /// Object model (TOML, as `ffd plan` reads).
+    pub object: PathBuf,
+    /// Scenario file; empty: the built-in §5 motion.
+    pub scenario: PathBuf,
+    /// Start the scenario at bus time 0 instead of on request.
+    pub start_scenario: bool,
+    /// Initial joints per finger q1..q5 (mm, rad); the default opens the hand.
+    pub initial_joints: [[f64; 5]; 4],
+    /// Stop after this much bus time, s (0: run until SIGINT/SIGTERM).
+    pub duration_s: f64,
+    /// `[bus]`.
+    pub bus: BusConfig,
+    /// `[drives]`.
+    pub drives: DriveConfig,
+    /// `[contact]`.
+    pub contact: ContactConfig,
+    /// `[[fault]]`.
+    pub fault: Vec<FaultConfig>,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        Self {
+            prefix: "ffhand".into(),
+            seed: 1,
+            hand: PathBuf::new(),
+            object: PathBuf::from("config/objects/door_mirror.toml"),
+            scenario: PathBuf::new(),
+            start_scenario: false,
+            initial_joints: [
+                [0.0, -0.2, 0.3, 0.3, 0.0],
+                [0.0, 0.2, -0.3, -0.3, 0.0],
+                [0.0, -0.2, 0.3, 0.3, 0.0],
+                [0.0, 0.2, -0.3, -0.3, 0.0],
+            ],
+            duration_s: 0.0,
+            bus: BusConfig::default(),
+            drives: DriveConfig::default(),
+            contact: ContactConfig::default(),
+            fault: Vec::new(),
+        }
+    }
+}
+
+impl SimConfig {
+    /// Reads a configuration file; relative paths in it are relative to the working directory.
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        let name = path.display().to_string();
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| ConfigError::new(&name, format!("cannot read: {e}")))?;
+        let cfg: SimConfig = toml::from_str(&text)
+            .map_err(|e| ConfigError::new(&name, e.to_string().replace('\n', " ")))?;
+        cfg.check(&name)?;
+        Ok(cfg)
+    }
+
+    /// Checks ranges (also after command-line overrides).
+    pub fn check(&self, name: &str) -> Result<(), ConfigError> {
+        let err = |what: String| Err(ConfigError::new(name, what));
+        if !(250.0..=4000.0).contains(&self.bus.rate_hz) {
+            return err(format!(
+                "bus.rate_hz = {} is outside 250..=4000",
+                self.bus.rate_hz
+            ));
+        }
+        if !(1..=32).contains(&self.bus.substeps) {
+            return err(format!(
+                "bus.substeps = {} is outside 1..=32",
+                self.bus.substeps
+            ));
+        }
+        if !(self.bus.resend_s > 0.0) {
+            return err("bus.resend_s must be positive".into());
+        }
+        let d = &self.drives;
+        for (key, v) in [
+            ("drives.motor_torque_nm", &d.motor_torque_nm),
+            ("drives.motors", &d.motors),
+            ("drives.reflected_inertia", &d.reflected_inertia),
+            ("drives.encoder_resolution", &d.encoder_resolution),
+        ] {
+            if let Some(k) = v.iter().position(|x| !(x.is_finite() && *x > 0.0)) {
+                return err(format!("{key}[{k}] = {} must be positive", v[k]));
+            }
+        }
+        for (key, v) in [
+            ("drives.gear_ratio", &d.gear_ratio),
+            ("drives.transmission_n_per_nm", &d.transmission_n_per_nm),
+            ("drives.static_friction", &d.static_friction),
+            ("drives.coulomb_friction", &d.coulomb_friction),
+            ("drives.viscous_friction", &d.viscous_friction),
+            ("drives.position_kp", &d.position_kp),
+            ("drives.position_kd", &d.position_kd),
+            ("drives.effort_noise", &d.effort_noise),
+        ] {
+            if let Some(k) = v.iter().position(|x| !(x.is_finite() && *x >= 0.0)) {
+                return err(format!("{key}[{k}] = {} must be finite and ≥ 0", v[k]));
+            }
+        }
+        for k in 0..5 {
+            if d.coulomb_friction[k] > d.static_friction[k] {
+                return err(format!(
+                    "drives.coulomb_friction[{k}] exceeds drives.static_friction[{k}]"
+                ));
+            }
+            if !(d.effort_limit(k) > 0.0) {
+                return err(format!("drives: joint q{} has no effort limit", k + 1));
+            }
+        }
+        let c = &self.contact;
+        if c.pad_samples.iter().any(|&n| !(1..=9).contains(&n)) {
+            return err("contact.pad_samples must be 1..=9 each".into());
+        }
+        for (key, v) in [
+            (
+                "contact.pad_half_size_mm",
+                c.pad_half_size_mm[0].min(c.pad_half_size_mm[1]),
+            ),
+            (
+                "contact.normal_stiffness_n_per_mm",
+                c.normal_stiffness_n_per_mm,
+            ),
+            (
+                "contact.tangential_stiffness_n_per_mm",
+                c.tangential_stiffness_n_per_mm,
+            ),
+            ("contact.seat_stiffness_n_per_mm", c.seat_stiffness_n_per_mm),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return err(format!("{key} must be positive"));
+            }
+        }
+        for (key, v) in [
+            (
+                "contact.normal_damping_ns_per_mm",
+                c.normal_damping_ns_per_mm,
+            ),
+            (
+                "contact.tangential_damping_ns_per_mm",
+                c.tangential_damping_ns_per_mm,
+            ),
+            ("contact.seat_damping_ns_per_mm", c.seat_damping_ns_per_mm),
+            ("contact.mu", c.mu),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return err(format!("{key} must be finite and ≥ 0"));
+            }
+        }
+        if !(self.duration_s.is_finite() && self.duration_s >= 0.0) {
+            return err("duration_s must be finite and ≥ 0".into());
+        }
+        if self
+            .initial_joints
+            .as_flattened()
+            .iter()
+            .any(|v| !v.is_finite())
+        {
+            return err("initial_joints must be finite".into());
+        }
+        for f in &self.fault {
+            crate::faults::Fault::from_config(f).map_err(|what| ConfigError::new(name, what))?;
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,173 @@
+//! `ffsim`: the servo-bus simulator process.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::Parser;
+use ffsim::config::{BusMode, SimConfig};
+use ffsim::faults::Fault;
+use ffsim::{Scenario, Simulator};
+
+/// The ffhand servo-bus simulator: drives, joint friction, encoders, pad–object contact, the
+/// object on its seat, the arm's scripted motion and fault injection, on
+/// `<prefix>/bus/feedback` and `<prefix>/bus/command` (iceoryx2), with ground truth on
+/// `<prefix>/sim/truth`.
+///
+/// Exit status: 0 after SIGINT/SIGTERM or --duration-s, 2 for a bad configuration, 1 when
+/// shared memory fails (for example another simulator serves the prefix).
+#[derive(Parser, Debug)]
+#[command(name = "ffsim", version)]
+struct Args {
+    /// Configuration file (TOML); without it, the built-in defaults (as config/ffsim.toml).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Service prefix (overrides the configuration's).
+    #[arg(long)]
+    prefix: Option<String>,
+    /// Bus rate, Hz (250..=4000).
+    #[arg(long)]
+    rate_hz: Option<f64>,
+    /// Lockstep: advance one cycle per command answering the last feedback (deterministic).
+    #[arg(long)]
+    lockstep: bool,
+    /// Seed of the noise and the dropped frames.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Object model (TOML).
+    #[arg(long)]
+    object: Option<PathBuf>,
+    /// Hand URDF (default: the embedded config/hand.urdf).
+    #[arg(long)]
+    hand: Option<PathBuf>,
+    /// Scenario of the arm's motion (TOML; default: the built-in lift, rotate, bank).
+    #[arg(long)]
+    scenario: Option<PathBuf>,
+    /// Start the scenario at once instead of on a START_SCENARIO request.
+    #[arg(long)]
+    start_scenario: bool,
+    /// A fault: KIND[,at=S][,duration=S][,axis=N][,value=V]; KIND is drop_feedback
+    /// (value = probability), latency_spike (value = ms), frozen_encoder, dead_motor
+    /// (axis = 0..18) or stalled_bus. Repeatable.
+    #[arg(long = "fault", value_name = "SPEC")]
+    faults: Vec<String>,
+    /// Stop after this much bus time, s.
+    #[arg(long)]
+    duration_s: Option<f64>,
+}
+
+fn main() -> ExitCode {
+    let args = Args::parse();
+    let config = match configure(&args) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("ffsim: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let sim = match build(&config) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("ffsim: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    match serve(&config, sim) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("ffsim: {e}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+fn configure(args: &Args) -> Result<SimConfig, String> {
+    let mut c = match &args.config {
+        Some(p) => SimConfig::load(p).map_err(|e| e.to_string())?,
+        None => SimConfig::default(),
+    };
+    if let Some(p) = &args.prefix {
+        c.prefix = p.clone();
+    }
+    if let Some(r) = args.rate_hz {
+        c.bus.rate_hz = r;
+    }
+    if args.lockstep {
+        c.bus.mode = BusMode::Lockstep;
+    }
+    if let Some(s) = args.seed {
+        c.seed = s;
+    }
+    if let Some(o) = &args.object {
+        c.object = o.clone();
+    }
+    if let Some(h) = &args.hand {
+        c.hand = h.clone();
+    }
+    if let Some(s) = &args.scenario {
+        c.scenario = s.clone();
+    }
+    if args.start_scenario {
+        c.start_scenario = true;
+    }
+    if let Some(d) = args.duration_s {
+        c.duration_s = d;
+    }
+    for spec in &args.faults {
+        let f = Fault::parse(spec)?;
+        c.fault.push(ffsim::config::FaultConfig {
+            kind: spec.split(',').next().unwrap_or("").trim().to_string(),
+            at_s: f.at_s,
+            duration_s: f.duration_s,
+            axis: f.axis as u32,
+            value: f.value,
+        });
+    }
+    c.check("command line").map_err(|e| e.to_string())?;
+    Ok(c)
+}
+
+fn build(c: &SimConfig) -> Result<Simulator, String> {
+    let hand = if c.hand.as_os_str().is_empty() {
+        ffkin::HandModel::default_hand()
+    } else {
+        ffkin::HandModel::from_urdf_file(&c.hand).map_err(|e| e.to_string())?
+    };
+    let object = ffgrasp::ObjectModel::load(&c.object).map_err(|e| e.to_string())?;
+    let scenario = if c.scenario.as_os_str().is_empty() {
+        Scenario::builtin()
+    } else {
+        Scenario::load(&c.scenario).map_err(|e| e.to_string())?
+    };
+    Simulator::new(c, hand, &object, scenario)
+}
+
+fn serve(c: &SimConfig, mut sim: Simulator) -> Result<(), String> {
+    let (ports, cleaned) = ffsim::run::Ports::open(&c.prefix).map_err(|e| e.to_string())?;
+    if cleaned > 0 {
+        eprintln!("ffsim: removed the shared memory of {cleaned} dead process(es)");
+    }
+    eprintln!(
+        "ffsim: {} bus at {} Hz under prefix {:?}, object {}",
+        match c.bus.mode {
+            BusMode::Lockstep => "lockstep",
+            BusMode::Realtime => "real-time",
+        },
+        c.bus.rate_hz,
+        c.prefix,
+        c.object.display()
+    );
+    let stats = ffsim::run::run(&ports, &mut sim, c.bus.mode, c.bus.resend_s, c.duration_s)
+        .map_err(|e| e.to_string())?;
+    eprintln!(
+        "ffsim: stopped at {:.3} s bus time: {} cycles, {} frames published, {} withheld, {} commands ({} bad), {} missed, {} overruns",
+        sim.time_s(),
+        stats.cycles,
+        stats.published,
+        stats.withheld,
+        stats.commands,
+        stats.bad_commands,
+        stats.missed_commands,
+        stats.overruns
+    );
+    Ok(())
+}

@@ -1,0 +1,209 @@
+//! The simulator process: the bus loop over iceoryx2 in real time or lockstep.
+
+use std::time::{Duration, Instant};
+
+use ffipc::{
+    BusDrive, IpcError, Received, ServiceNames, SimControlServer, SimResponse, TruthPublisher,
+    WIRE_VERSION, fixed_str_lossy, response_status, sim_request_code,
+};
+
+use crate::config::BusMode;
+use crate::sim::{Fate, Simulator};
+
+/// Counters of one run (printed at exit).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct RunStats {
+    /// Bus cycles run.
+    pub cycles: u64,
+    /// Feedback frames published.
+    pub published: u64,
+    /// Frames dropped or withheld by faults.
+    pub withheld: u64,
+    /// Commands applied.
+    pub commands: u64,
+    /// Command frames that failed validation.
+    pub bad_commands: u64,
+    /// Cycles without a fresh command (real time) or re-sent feedback (lockstep).
+    pub missed_commands: u64,
+    /// Real time: cycles that started late by more than a period.
+    pub overruns: u64,
+}
+
+/// The ports of a running simulator.
+pub struct Ports {
+    node: ffipc::IpcNode,
+    bus: BusDrive,
+    truth: TruthPublisher,
+    control: SimControlServer,
+}
+
+impl Ports {
+    /// Opens the bus, truth and sim-control services under `prefix` (after cleaning what dead
+    /// processes left).
+    pub fn open(prefix: &str) -> Result<(Self, u64), IpcError> {
+        let names = ServiceNames::new(prefix)?;
+        let (node, cleaned) = ffipc::node("ffsim")?;
+        let bus = BusDrive::new(&node, &names)?;
+        let truth = TruthPublisher::new(&node, &names)?;
+        let control = SimControlServer::new(&node, &names)?;
+        Ok((
+            Self {
+                node,
+                bus,
+                truth,
+                control,
+            },
+            cleaned,
+        ))
+    }
+}
+
+fn publish(
+    ports: &Ports,
+    sim: &mut Simulator,
+    stats: &mut RunStats,
+    realtime: bool,
+) -> Result<bool, IpcError> {
+    let fb = sim.feedback();
+    match sim.fate() {
+        Fate::Publish { delay_ms } => {
+            if realtime && delay_ms > 0.0 {
+                std::thread::sleep(Duration::from_secs_f64(delay_ms * 1e-3));
+            }
+            ports.bus.publish(&fb)?;
+            stats.published += 1;
+            ports.truth.publish(&sim.truth())?;
+            Ok(true)
+        }
+        Fate::Dropped | Fate::Stalled => {
+            stats.withheld += 1;
+            ports.truth.publish(&sim.truth())?;
+            Ok(false)
+        }
+    }
+}
+
+fn serve_requests(ports: &Ports, sim: &mut Simulator) -> Result<(), IpcError> {
+    while let Some(req) = ports.control.try_receive()? {
+        let mut resp = SimResponse {
+            version: WIRE_VERSION,
+            code: req.frame.code,
+            ..SimResponse::default()
+        };
+        match req.valid {
+            Err(e) => {
+                resp.status = response_status::BAD_REQUEST;
+                resp.message = fixed_str_lossy(&e.to_string());
+            }
+            Ok(()) => match req.frame.code {
+                sim_request_code::START_SCENARIO => sim.start_scenario(),
+                sim_request_code::INJECT_FAULT => {
+                    let f = &req.frame;
+                    if let Err(e) = sim.inject(f.fault_kind, f.axis, f.duration_s, f.value) {
+                        resp.status = response_status::BAD_REQUEST;
+                        resp.message = fixed_str_lossy(&e);
+                    }
+                }
+                sim_request_code::CLEAR_FAULTS => sim.clear_faults(),
+                _ => {}
+            },
+        }
+        resp.sim_time_s = sim.time_s();
+        resp.scenario_running = u32::from(sim.scenario_time_s().is_some());
+        resp.scenario_time_s = sim.scenario_time_s().unwrap_or(0.0);
+        resp.scenario_length_s = sim.scenario_length_s();
+        req.respond(&resp)?;
+    }
+    Ok(())
+}
+
+/// Runs the bus until SIGINT/SIGTERM or `duration_s` of bus time (0: no limit).
+pub fn run(
+    ports: &Ports,
+    sim: &mut Simulator,
+    mode: BusMode,
+    resend_s: f64,
+    duration_s: f64,
+) -> Result<RunStats, IpcError> {
+    let mut stats = RunStats::default();
+    let period = Duration::from_nanos(sim.period_ns());
+    let done = |sim: &Simulator| duration_s > 0.0 && sim.time_s() >= duration_s;
+    match mode {
+        BusMode::Lockstep => {
+            let mut published = publish(ports, sim, &mut stats, false)?;
+            let mut last_sent = Instant::now();
+            while !done(sim) && !ffipc::termination_requested(&ports.node) {
+                serve_requests(ports, sim)?;
+                if published {
+                    // Wait for the command that answers this feedback; re-send if it is slow.
+                    let seq = sim.sequence();
+                    match ports.bus.wait_command(Duration::from_millis(10)) {
+                        Ok(Some(Received::Frame(c))) if c.answers_sequence == seq => {
+                            sim.apply(&c);
+                            stats.commands += 1;
+                        }
+                        Ok(Some(Received::Frame(_))) => continue, // an older cycle's answer
+                        Ok(Some(Received::Bad(_))) => {
+                            stats.bad_commands += 1;
+                            continue;
+                        }
+                        Ok(None) => {
+                            if last_sent.elapsed().as_secs_f64() >= resend_s {
+                                let truth = sim.truth();
+                                ports.bus.publish(&sim.last_feedback())?;
+                                ports.truth.publish(&truth)?;
+                                stats.missed_commands += 1;
+                                last_sent = Instant::now();
+                            }
+                            continue;
+                        }
+                        Err(IpcError::Interrupted) => break,
+                        Err(e) => return Err(e),
+                    }
+                } else {
+                    sim.command_missed();
+                }
+                sim.advance();
+                stats.cycles += 1;
+                published = publish(ports, sim, &mut stats, false)?;
+                last_sent = Instant::now();
+            }
+        }
+        BusMode::Realtime => {
+            let start = Instant::now();
+            let mut next = start;
+            let mut fresh = false;
+            publish(ports, sim, &mut stats, true)?;
+            while !done(sim) && !ffipc::termination_requested(&ports.node) {
+                next += period;
+                let now = Instant::now();
+                if now < next {
+                    std::thread::sleep(next - now);
+                } else if now - next > period {
+                    stats.overruns += 1;
+                    next = now; // do not try to catch up a burst of cycles
+                }
+                serve_requests(ports, sim)?;
+                while let Some(r) = ports.bus.try_command()? {
+                    match r {
+                        Received::Frame(c) => {
+                            sim.apply(&c);
+                            stats.commands += 1;
+                            fresh = true;
+                        }
+                        Received::Bad(_) => stats.bad_commands += 1,
+                    }
+                }
+                if !fresh {
+                    sim.command_missed();
+                    stats.missed_commands += 1;
+                }
+                fresh = false;
+                sim.advance();
+                stats.cycles += 1;
+                publish(ports, sim, &mut stats, true)?;
+            }
+        }
+    }
+    Ok(stats)
+}

@@ -1,0 +1,378 @@
+//! The simulator's deterministic core: bus cycles over the [`World`], the drives' sensors
+//! (encoder resolution, seeded effort noise), the scenario and the faults. No clock, no I/O:
+//! the same configuration, seed and commands give the same feedback stream, bit for bit.
+
+use ffgrasp::ObjectModel;
+use ffipc::{
+    AXES, AxisFeedback, BusCommand, BusFeedback, SimTruth, WIRE_VERSION, axis_joint, axis_mode,
+    axis_status, bus_status,
+};
+use ffkin::{HandModel, Vec3};
+use nalgebra::UnitQuaternion;
+use parry3d_f64::math::Vector as PVec;
+
+use crate::config::SimConfig;
+use crate::faults::{Fault, Faults};
+use crate::scenario::Scenario;
+use crate::world::{Body, DriveInput, World};
+
+/// SplitMix64: a small, seedable, portable generator (the noise must not depend on a crate's
+/// version).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct SplitMix64(u64);
+
+impl SplitMix64 {
+    /// Seeded.
+    pub fn new(seed: u64) -> Self {
+        Self(seed)
+    }
+
+    /// Next 64 bits.
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+
+    /// Uniform in [0, 1).
+    pub fn uniform(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// Standard normal (Box–Muller).
+    pub fn normal(&mut self) -> f64 {
+        let u1 = self.uniform().max(1e-300);
+        let u2 = self.uniform();
+        (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+    }
+}
+
+/// What happens to this cycle's feedback frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Fate {
+    /// Published (after `delay_ms`).
+    Publish {
+        /// Extra latency, ms.
+        delay_ms: f64,
+    },
+    /// Dropped (counted in the sequence).
+    Dropped,
+    /// The bus is stalled.
+    Stalled,
+}
+
+/// The simulator.
+#[derive(Clone, Debug)]
+pub struct Simulator {
+    world: World,
+    faults: Faults,
+    scenario: Scenario,
+    scenario_start_ns: Option<u64>,
+    rng: SplitMix64,
+    period_ns: u64,
+    substeps: usize,
+    time_ns: u64,
+    sequence: u64,
+    inputs: [[DriveInput; 5]; 4],
+    resolution: [f64; 5],
+    effort_noise: [f64; 5],
+    frozen: [Option<f64>; AXES],
+    last_position: [f64; AXES],
+    lockstep: bool,
+    command_missed: bool,
+    last_feedback: BusFeedback,
+}
+
+impl Simulator {
+    /// A simulator of `hand` and `object` on its seat in its initial pose, the drives holding
+    /// the configured initial joints until the first command.
+    pub fn new(
+        config: &SimConfig,
+        hand: HandModel,
+        object: &ObjectModel,
+        scenario: Scenario,
+    ) -> Result<Self, String> {
+        let mesh = object.mesh.as_ref().ok_or_else(|| {
+            format!(
+                "{}: the simulator needs a mesh, not a point cloud",
+                object.path.display()
+            )
+        })?;
+        let vertices: Vec<PVec> = mesh.vertices().to_vec();
+        let body = Body::from_mesh(&vertices, mesh.indices(), object.mass_kg, object.mu)
+            .map_err(|e| format!("{}: {e}", object.path.display()))?;
+        let rotation = UnitQuaternion::from_rotation_matrix(&object.initial.r_hm);
+        let motion = scenario.at(0.0);
+        let world = World::new(
+            hand,
+            config.drives.clone(),
+            config.contact.clone(),
+            body,
+            config.initial_joints,
+            (object.initial.p_m, rotation),
+            motion.gravity_hand_mps2,
+        );
+        let mut inputs = [[DriveInput::default(); 5]; 4];
+        for (i, finger) in inputs.iter_mut().enumerate() {
+            for (k, d) in finger.iter_mut().enumerate() {
+                *d = DriveInput {
+                    mode: axis_mode::POSITION,
+                    position: world.fingers[i].q[k],
+                    effort: 0.0,
+                    dead: false,
+                };
+            }
+        }
+        let faults = config
+            .fault
+            .iter()
+            .map(Fault::from_config)
+            .collect::<Result<Vec<_>, _>>()?;
+        let period_ns = (1e9 / config.bus.rate_hz).round() as u64;
+        let mut sim = Self {
+            world,
+            faults: Faults::new(faults),
+            scenario,
+            scenario_start_ns: config.start_scenario.then_some(0),
+            rng: SplitMix64::new(config.seed),
+            period_ns,
+            substeps: config.bus.substeps,
+            time_ns: 0,
+            sequence: 0,
+            inputs,
+            resolution: config.drives.encoder_resolution,
+            effort_noise: config.drives.effort_noise,
+            frozen: [None; AXES],
+            last_position: [0.0; AXES],
+            lockstep: config.bus.mode == crate::config::BusMode::Lockstep,
+            command_missed: false,
+            last_feedback: BusFeedback::default(),
+        };
+        for a in 0..AXES {
+            sim.last_position[a] = sim.encoder(a);
+        }
+        Ok(sim)
+    }
+
+    /// The world (for tests and the truth).
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+
+    /// The world, mutable (tests set up situations).
+    pub fn world_mut(&mut self) -> &mut World {
+        &mut self.world
+    }
+
+    /// Bus period, ns.
+    pub fn period_ns(&self) -> u64 {
+        self.period_ns
+    }
+
+    /// Bus time, s.
+    pub fn time_s(&self) -> f64 {
+        self.time_ns as f64 * 1e-9
+    }
+
+    /// Time since the scenario started, s (`None` before).
+    pub fn scenario_time_s(&self) -> Option<f64> {
+        self.scenario_start_ns
+            .map(|t0| (self.time_ns.saturating_sub(t0)) as f64 * 1e-9)
+    }
+
+    /// The scenario's length, s.
+    pub fn scenario_length_s(&self) -> f64 {
+        self.scenario.length_s()
+    }
+
+    /// Starts the scenario's motion now (a second start is ignored).
+    pub fn start_scenario(&mut self) {
+        self.scenario_start_ns.get_or_insert(self.time_ns);
+    }
+
+    /// Adds a fault starting now.
+    pub fn inject(
+        &mut self,
+        kind: u32,
+        axis: u32,
+        duration_s: f64,
+        value: f64,
+    ) -> Result<(), String> {
+        let f = Fault::new(kind, self.time_s(), duration_s, axis, value)?;
+        self.faults.push(f);
+        Ok(())
+    }
+
+    /// Removes every fault (a frozen encoder reads again).
+    pub fn clear_faults(&mut self) {
+        self.faults.clear();
+        self.frozen = [None; AXES];
+    }
+
+    /// Takes a validated command as the drives' set-points.
+    pub fn apply(&mut self, command: &BusCommand) {
+        for (a, c) in command.axes.iter().enumerate() {
+            if let Some((i, joint)) = axis_joint(a) {
+                let d = &mut self.inputs[i][joint - 1];
+                d.mode = c.mode;
+                d.position = c.position;
+                d.effort = c.effort;
+            }
+        }
+        self.command_missed = false;
+    }
+
+    /// Notes that no command came for the last feedback (the drives keep the last one).
+    pub fn command_missed(&mut self) {
+        self.command_missed = true;
+    }
+
+    /// One bus cycle of physics under the scenario's motion and the faults.
+    pub fn advance(&mut self) {
+        let t = self.time_s();
+        for a in 0..AXES {
+            if let Some((i, joint)) = axis_joint(a) {
+                self.inputs[i][joint - 1].dead = self.faults.motor_dead(t, a);
+            }
+        }
+        let motion = self.scenario.at(self.scenario_time_s().unwrap_or(0.0));
+        self.world.gravity_hand_mps2 = motion.gravity_hand_mps2;
+        self.world.seat.offset_mm = motion.seat_offset_mm;
+        let dt = self.period_ns as f64 * 1e-9 / self.substeps as f64;
+        for _ in 0..self.substeps {
+            self.world.step(&self.inputs, dt);
+        }
+        self.time_ns += self.period_ns;
+    }
+
+    /// The fate of the next feedback frame (draws from the seeded generator only when a drop
+    /// fault is active).
+    pub fn fate(&mut self) -> Fate {
+        let t = self.time_s();
+        if self.faults.stalled(t) {
+            return Fate::Stalled;
+        }
+        let p = self.faults.drop_probability(t);
+        if p > 0.0 && self.rng.uniform() < p {
+            return Fate::Dropped;
+        }
+        Fate::Publish {
+            delay_ms: self.faults.delay_ms(t),
+        }
+    }
+
+    fn encoder(&self, a: usize) -> f64 {
+        let Some((i, joint)) = axis_joint(a) else {
+            return 0.0;
+        };
+        let q = self.frozen[a].unwrap_or(self.world.fingers[i].q[joint - 1]);
+        let r = self.resolution[joint - 1];
+        (q / r).round() * r
+    }
+
+    /// Measures the drives and returns the next feedback frame (every call takes a new
+    /// sequence number, published or not).
+    pub fn feedback(&mut self) -> BusFeedback {
+        let t = self.time_s();
+        self.sequence += 1;
+        let period_s = self.period_ns as f64 * 1e-9;
+        let mut fb = BusFeedback {
+            version: WIRE_VERSION,
+            bus_status: bus_status::SIMULATED
+                | if self.lockstep {
+                    bus_status::LOCKSTEP
+                } else {
+                    0
+                }
+                | if self.command_missed {
+                    bus_status::COMMAND_MISSED
+                } else {
+                    0
+                },
+            sequence: self.sequence,
+            stamp_ns: self.time_ns,
+            axes: [AxisFeedback::default(); AXES],
+        };
+        for a in 0..AXES {
+            let Some((i, joint)) = axis_joint(a) else {
+                continue;
+            };
+            let k = joint - 1;
+            if self.faults.encoder_frozen(t, a) {
+                if self.frozen[a].is_none() {
+                    self.frozen[a] = Some(self.world.fingers[i].q[k]);
+                }
+            } else {
+                self.frozen[a] = None;
+            }
+            let position = self.encoder(a);
+            let velocity = (position - self.last_position[a]) / period_s;
+            self.last_position[a] = position;
+            let dead = self.inputs[i][k].dead;
+            let noise = self.effort_noise[k] * self.rng.normal();
+            let f = &self.world.fingers[i];
+            fb.axes[a] = AxisFeedback {
+                position,
+                velocity,
+                effort: if dead { 0.0 } else { f.effort[k] + noise },
+                status: if dead {
+                    axis_status::FAULT
+                } else {
+                    axis_status::ENABLED
+                        | if f.saturated[k] {
+                            axis_status::SATURATED
+                        } else {
+                            0
+                        }
+                },
+                reserved: 0,
+            };
+        }
+        self.last_feedback = fb;
+        fb
+    }
+
+    /// The last feedback frame made (for a lockstep re-send).
+    pub fn last_feedback(&self) -> BusFeedback {
+        self.last_feedback
+    }
+
+    /// The last feedback frame's sequence number.
+    pub fn sequence(&self) -> u64 {
+        self.sequence
+    }
+
+    /// The ground truth of the current state, tagged with the last feedback's sequence.
+    pub fn truth(&self) -> SimTruth {
+        let w = &self.world;
+        let q = w.object.rotation;
+        let mut truth = SimTruth {
+            version: WIRE_VERSION,
+            sequence: self.sequence,
+            stamp_ns: self.time_ns,
+            on_seat: u32::from(w.seat_force_n > 0.0),
+            object_position_mm: w.object.position_mm.into(),
+            object_rotation_wxyz: [q.w, q.i, q.j, q.k],
+            gravity_hand_mps2: w.gravity_hand_mps2.into(),
+            ..SimTruth::default()
+        };
+        for (i, pad) in w.pads.iter().enumerate() {
+            if pad.active {
+                truth.contact_mask |= 1 << i;
+            }
+            if pad.slipping {
+                truth.slip_mask |= 1 << i;
+            }
+            truth.contact_force_hand[i] = pad.force_hand.into();
+            truth.slip_mm[i] = pad.slip_mm;
+        }
+        truth
+    }
+
+    /// Gravity in Σh now, m/s².
+    pub fn gravity_hand_mps2(&self) -> Vec3 {
+        self.world.gravity_hand_mps2
+    }
+}
