@@ -31,8 +31,8 @@ use iceoryx2::service::port_factory::event;
 use crate::control::{ControlService, control_service, status_name};
 use crate::frames::*;
 use crate::services::{
-    DEFAULT_PREFIX, IpcError, ServiceNames, StateSubscriber, Transport, event_service, node,
-    port_error, transfer_error,
+    DEFAULT_PREFIX, IpcError, ServiceNames, Signals, StateSubscriber, Transport, event_service,
+    node, port_error, transfer_error,
 };
 use crate::validate::{FrameError, ObjectName, ObjectPoseHand, Request};
 
@@ -150,7 +150,7 @@ impl ClientBuilder {
             Some(id) => id,
             None => fresh_client_id(),
         };
-        let (node, _) = node(&format!("ffhand-client-{client_id:016x}"))?;
+        let (node, _) = node(&format!("ffhand-client-{client_id:016x}"), Signals::Leave)?;
         let service = control_service(&node, &names, false)?;
         let port = service
             .client_builder()

@@ -19,8 +19,9 @@ pub use client::{Client, ClientBuilder, ClientError, PlanRequest};
 pub use control::{ControlServer, Incoming, status_name};
 pub use frames::*;
 pub use services::{
-    BusDrive, BusMaster, DEFAULT_PREFIX, IpcError, IpcNode, Received, ServiceNames, StatePublisher,
-    StateSubscriber, Transport, TruthPublisher, TruthSubscriber, node, termination_requested,
+    BusDrive, BusMaster, DEFAULT_PREFIX, IpcError, IpcNode, Received, ServiceNames, Signals,
+    StatePublisher, StateSubscriber, Transport, TruthPublisher, TruthSubscriber, node,
+    termination_requested,
 };
 pub use sim_control::{SimControl, SimControlServer, SimIncoming};
 pub use validate::{FrameError, ObjectName, ObjectPoseHand, Request, ValidRequest};

@@ -184,15 +184,38 @@ impl ServiceNames {
     }
 }
 
+/// Who handles SIGINT and SIGTERM in a process with a node.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Signals {
+    /// iceoryx2 catches them and [`termination_requested`] reports them: for the daemon and
+    /// the simulator, which must finish their work and files before they exit.
+    Handle,
+    /// The application keeps its own handling (a client library must not take Ctrl-C away).
+    Leave,
+}
+
 /// An iceoryx2 node for one process (or one daemon), after removing the resources that dead
 /// processes (killed with SIGKILL) left behind. Returns the node and the number of dead nodes
 /// cleaned.
-pub fn node(name: &str) -> Result<(Node<Transport>, u64), IpcError> {
+pub fn node(name: &str, signals: Signals) -> Result<(Node<Transport>, u64), IpcError> {
+    // iceoryx2 warns on stderr when it runs on its default configuration, which ffhand does
+    // on purpose; errors still show.
+    set_log_level(LogLevel::Error);
     let node_name = NodeName::new(name).map_err(|e| IpcError::Node(format!("{name:?}: {e:?}")))?;
+    let mode = match signals {
+        Signals::Handle => SignalHandlingMode::HandleTerminationRequests,
+        Signals::Leave => SignalHandlingMode::Disabled,
+    };
     let node = NodeBuilder::new()
         .name(&node_name)
+        .signal_handling_mode(mode)
         .create::<Transport>()
         .map_err(|e| IpcError::Node(format!("{e:?}")))?;
+    if signals == Signals::Handle {
+        // iceoryx2 installs its handlers on the first query: do it now, so that a SIGTERM
+        // that arrives before the first loop turn is caught, not fatal.
+        let _ = termination_requested(&node);
+    }
     let cleaned = node.try_cleanup_dead_nodes();
     Ok((node, cleaned.cleanups))
 }

@@ -266,7 +266,7 @@ impl SimConfig {
                 self.bus.substeps
             ));
         }
-        if !(self.bus.resend_s > 0.0) {
+        if self.bus.resend_s.is_nan() || self.bus.resend_s <= 0.0 {
             return err("bus.resend_s must be positive".into());
         }
         let d = &self.drives;
@@ -300,7 +300,7 @@ impl SimConfig {
                     "drives.coulomb_friction[{k}] exceeds drives.static_friction[{k}]"
                 ));
             }
-            if !(d.effort_limit(k) > 0.0) {
+            if d.effort_limit(k).is_nan() || d.effort_limit(k) <= 0.0 {
                 return err(format!("drives: joint q{} has no effort limit", k + 1));
             }
         }

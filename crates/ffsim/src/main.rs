@@ -64,6 +64,20 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
+    // Shared memory first: from here on SIGINT/SIGTERM are caught and end the run cleanly.
+    let (ports, cleaned) = match ffsim::run::Ports::open(&config.prefix) {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("ffsim: {e}");
+            return ExitCode::from(match e {
+                ffipc::IpcError::BadPrefix { .. } => 2,
+                _ => 1,
+            });
+        }
+    };
+    if cleaned > 0 {
+        eprintln!("ffsim: removed the shared memory of {cleaned} dead process(es)");
+    }
     let sim = match build(&config) {
         Ok(s) => s,
         Err(e) => {
@@ -71,7 +85,7 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    match serve(&config, sim) {
+    match serve(&config, &ports, sim) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("ffsim: {e}");
@@ -141,11 +155,7 @@ fn build(c: &SimConfig) -> Result<Simulator, String> {
     Simulator::new(c, hand, &object, scenario)
 }
 
-fn serve(c: &SimConfig, mut sim: Simulator) -> Result<(), String> {
-    let (ports, cleaned) = ffsim::run::Ports::open(&c.prefix).map_err(|e| e.to_string())?;
-    if cleaned > 0 {
-        eprintln!("ffsim: removed the shared memory of {cleaned} dead process(es)");
-    }
+fn serve(c: &SimConfig, ports: &ffsim::run::Ports, mut sim: Simulator) -> Result<(), String> {
     eprintln!(
         "ffsim: {} bus at {} Hz under prefix {:?}, object {}",
         match c.bus.mode {
@@ -156,7 +166,7 @@ fn serve(c: &SimConfig, mut sim: Simulator) -> Result<(), String> {
         c.prefix,
         c.object.display()
     );
-    let stats = ffsim::run::run(&ports, &mut sim, c.bus.mode, c.bus.resend_s, c.duration_s)
+    let stats = ffsim::run::run(ports, &mut sim, c.bus.mode, c.bus.resend_s, c.duration_s)
         .map_err(|e| e.to_string())?;
     eprintln!(
         "ffsim: stopped at {:.3} s bus time: {} cycles, {} frames published, {} withheld, {} commands ({} bad), {} missed, {} overruns",

@@ -42,7 +42,7 @@ impl Ports {
     /// processes left).
     pub fn open(prefix: &str) -> Result<(Self, u64), IpcError> {
         let names = ServiceNames::new(prefix)?;
-        let (node, cleaned) = ffipc::node("ffsim")?;
+        let (node, cleaned) = ffipc::node("ffsim", ffipc::Signals::Handle)?;
         let bus = BusDrive::new(&node, &names)?;
         let truth = TruthPublisher::new(&node, &names)?;
         let control = SimControlServer::new(&node, &names)?;

@@ -424,7 +424,7 @@ impl World {
     pub fn step(&mut self, inputs: &[[DriveInput; 5]; 4], dt: f64) {
         let eval = self.contacts();
         let d = &self.drives;
-        for i in 0..4 {
+        for (i, finger_inputs) in inputs.iter().enumerate() {
             let finger = self.hand.finger(i);
             let q = self.joints(i);
             let has_q1 = finger.has_base_joint;
@@ -438,7 +438,7 @@ impl World {
                 if k == 0 && !has_q1 {
                     continue;
                 }
-                let input = inputs[i][k];
+                let input = finger_inputs[k];
                 let raw = if input.dead {
                     0.0
                 } else {

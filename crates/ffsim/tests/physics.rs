@@ -148,9 +148,9 @@ fn squeeze_and_load(load_factor: f64) -> (f64, f64, f64) {
     for n in 0..2000 {
         w.gravity_hand_mps2 = Vec3::new(0.0, 0.0, -g * (n as f64 / 1000.0).min(1.0));
         w.step(&inputs, DT);
-        for p in 0..2 {
-            if w.pads[p].active {
-                slip = slip.max(w.pads[p].slip_mm - slip0[p]);
+        for (pad, s0) in w.pads.iter().zip(slip0) {
+            if pad.active {
+                slip = slip.max(pad.slip_mm - s0);
             }
         }
     }

@@ -1,0 +1,189 @@
+//! The simulator's core is deterministic: the same seed and commands give bit-identical
+//! feedback; the seed drives the noise; faults shape the stream as configured.
+
+use ffgrasp::ObjectModel;
+use ffipc::{
+    AXES, AxisCommand, BusCommand, Frame, WIRE_VERSION, axis_mode, axis_status, fault_kind,
+};
+use ffkin::HandModel;
+use ffsim::config::FaultConfig;
+use ffsim::{Fate, Scenario, SimConfig, Simulator};
+
+fn root(p: &str) -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../..")
+        .join(p)
+}
+
+fn simulator(config: &SimConfig) -> Simulator {
+    let object = ObjectModel::load(root("config/objects/door_mirror.toml")).unwrap();
+    Simulator::new(
+        config,
+        HandModel::default_hand(),
+        &object,
+        Scenario::builtin(),
+    )
+    .unwrap()
+}
+
+/// A command stream that moves every joint: torque on q2..q4 and q5, position on q1.
+fn command(n: u64, answers: u64) -> BusCommand {
+    let mut c = BusCommand {
+        version: WIRE_VERSION,
+        sequence: n,
+        answers_sequence: answers,
+        ..BusCommand::default()
+    };
+    for (a, axis) in c.axes.iter_mut().enumerate() {
+        let (_, joint) = ffipc::axis_joint(a).unwrap();
+        let phase = (n as f64 * 0.01 + a as f64).sin();
+        *axis = if joint == 1 {
+            AxisCommand {
+                mode: axis_mode::POSITION,
+                position: 5.0 + phase,
+                ..AxisCommand::default()
+            }
+        } else {
+            AxisCommand {
+                mode: axis_mode::TORQUE,
+                effort: if joint == 5 {
+                    2.0 * phase
+                } else {
+                    150.0 * phase
+                },
+                ..AxisCommand::default()
+            }
+        };
+    }
+    c
+}
+
+fn run(config: &SimConfig, cycles: u64) -> Vec<u8> {
+    let mut sim = simulator(config);
+    let mut stream = Vec::new();
+    let mut fb = sim.feedback();
+    for n in 1..=cycles {
+        stream.extend_from_slice(fb.as_bytes());
+        stream.extend_from_slice(sim.truth().as_bytes());
+        assert!(fb.validate().is_ok());
+        sim.apply(&command(n, fb.sequence));
+        sim.advance();
+        if let Fate::Dropped = sim.fate() {
+            stream.push(0xDD);
+        }
+        fb = sim.feedback();
+    }
+    stream
+}
+
+#[test]
+fn same_seed_and_commands_give_identical_feedback() {
+    let config = SimConfig {
+        fault: vec![FaultConfig {
+            kind: "drop_feedback".into(),
+            at_s: 0.1,
+            duration_s: 0.1,
+            axis: 0,
+            value: 0.3,
+        }],
+        ..SimConfig::default()
+    };
+    let a = run(&config, 400);
+    let b = run(&config, 400);
+    assert_eq!(a, b);
+    assert!(a.contains(&0xDD), "the drop fault dropped nothing");
+    // Another seed changes the noise (and the drops), so the seed is what makes it repeatable.
+    let c = run(&SimConfig { seed: 2, ..config }, 400);
+    assert_ne!(a, c);
+}
+
+#[test]
+fn the_open_hand_leaves_the_part_resting_on_its_seat() {
+    let mut sim = simulator(&SimConfig::default());
+    let p0 = sim.world().object.position_mm;
+    let q0 = sim.world().fingers;
+    for _ in 0..1000 {
+        sim.advance();
+    }
+    let t = sim.truth();
+    assert_eq!(t.contact_mask, 0);
+    assert_eq!(t.on_seat, 1);
+    assert!((sim.world().object.position_mm - p0).norm() < 1e-3);
+    for (a, b) in sim.world().fingers.iter().zip(&q0) {
+        for k in 0..5 {
+            assert!(
+                (a.q[k] - b.q[k]).abs() < 1e-3,
+                "drives hold the initial posture"
+            );
+        }
+    }
+    let fb = sim.feedback();
+    assert!(fb.validate().is_ok());
+    assert!(fb.axes.iter().all(|a| a.status & axis_status::ENABLED != 0));
+    assert_eq!(fb.stamp_ns, 1_000_000_000);
+}
+
+#[test]
+fn faults_shape_the_stream() {
+    let mut sim = simulator(&SimConfig::default());
+    sim.inject(fault_kind::DEAD_MOTOR, 7, 0.0, 0.0).unwrap();
+    sim.inject(fault_kind::FROZEN_ENCODER, 3, 0.0, 0.0).unwrap();
+    let mut c = command(1, 1);
+    c.axes[3] = AxisCommand {
+        mode: axis_mode::TORQUE,
+        effort: 500.0,
+        ..AxisCommand::default()
+    };
+    sim.apply(&c);
+    sim.advance();
+    let f1 = sim.feedback();
+    for _ in 0..100 {
+        sim.advance();
+    }
+    let f2 = sim.feedback();
+    assert_eq!(f2.axes[7].status, axis_status::FAULT);
+    assert_eq!(f2.axes[7].effort, 0.0);
+    assert_eq!(f1.axes[3].position, f2.axes[3].position, "frozen encoder");
+    let moving = sim.world().fingers[0].q[3];
+    assert!(
+        (moving - f2.axes[3].position).abs() > 1e-3,
+        "the joint itself moved"
+    );
+    sim.inject(fault_kind::STALLED_BUS, 0, 0.05, 0.0).unwrap();
+    assert_eq!(sim.fate(), Fate::Stalled);
+    for _ in 0..60 {
+        sim.advance();
+    }
+    assert!(
+        matches!(sim.fate(), Fate::Publish { .. }),
+        "the stall ends after 50 ms"
+    );
+    sim.clear_faults();
+    sim.advance();
+    let f3 = sim.feedback();
+    assert_ne!(f3.axes[7].status, axis_status::FAULT);
+    assert!(f3.axes.len() == AXES);
+}
+
+#[test]
+fn config_ffsim_toml_is_the_defaults_and_unknown_keys_are_refused() {
+    let loaded = SimConfig::load(&root("config/ffsim.toml")).unwrap();
+    assert_eq!(
+        loaded,
+        SimConfig::default(),
+        "config/ffsim.toml documents the defaults"
+    );
+    let dir = std::env::temp_dir().join(format!("ffsim_cfg_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let bad = dir.join("bad.toml");
+    std::fs::write(&bad, "[drives]\ngear_ratios = [1, 2, 4, 4, 1]\n").unwrap();
+    let e = SimConfig::load(&bad).unwrap_err().to_string();
+    assert!(e.contains("gear_ratios"), "{e}");
+    std::fs::write(&bad, "[bus]\nrate_hz = 10000.0\n").unwrap();
+    let e = SimConfig::load(&bad).unwrap_err().to_string();
+    assert!(e.contains("bus.rate_hz"), "{e}");
+    std::fs::write(&bad, "[[fault]]\nkind = \"gremlins\"\n").unwrap();
+    let e = SimConfig::load(&bad).unwrap_err().to_string();
+    assert!(e.contains("fault.kind"), "{e}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
