@@ -250,3 +250,42 @@ fn every_request_type_crosses_between_two_processes() {
     assert_eq!(b.acquire_lease().unwrap().lease_holder, 22);
     assert_eq!(b.reset_fault().unwrap().code, request_code::RESET_FAULT);
 }
+
+#[test]
+fn an_opener_with_incompatible_settings_gets_a_clear_error() {
+    let prefix = format!("ffipc_incompat_{}", std::process::id());
+    let names = ServiceNames::new(&prefix).unwrap();
+    let (node, _) = ffipc::node("ffipc-test-incompat", Signals::Leave).unwrap();
+    // Someone else made <prefix>/state with room for two subscribers only, and
+    // <prefix>/bus/feedback with another payload type.
+    let _state = node
+        .service_builder(&names.state().as_str().try_into().unwrap())
+        .publish_subscribe::<HandState>()
+        .max_subscribers(2)
+        .create()
+        .unwrap();
+    let _bus = node
+        .service_builder(&names.bus_feedback().as_str().try_into().unwrap())
+        .publish_subscribe::<u64>()
+        .create()
+        .unwrap();
+    match StatePublisher::new(&node, &names) {
+        Err(IpcError::Incompatible { service, detail }) => {
+            assert!(service.ends_with("/state"));
+            assert!(detail.contains("Subscribers"), "{detail}");
+        }
+        Err(e) => panic!("expected Incompatible, got {e}"),
+        Ok(_) => panic!("opened a service that cannot hold 16 subscribers"),
+    }
+    match BusMaster::new(&node, &names) {
+        Err(e @ IpcError::Incompatible { .. }) => {
+            let text = e.to_string();
+            assert!(
+                text.contains("/bus/feedback") && text.contains("IncompatibleTypes"),
+                "{text}"
+            );
+        }
+        Err(e) => panic!("expected Incompatible, got {e}"),
+        Ok(_) => panic!("opened a service of another payload type"),
+    }
+}

@@ -187,3 +187,22 @@ fn config_ffsim_toml_is_the_defaults_and_unknown_keys_are_refused() {
     assert!(e.contains("fault.kind"), "{e}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn a_4_khz_bus_stamps_every_250_us() {
+    let config = SimConfig {
+        bus: ffsim::config::BusConfig {
+            rate_hz: 4000.0,
+            ..Default::default()
+        },
+        ..SimConfig::default()
+    };
+    let mut sim = simulator(&config);
+    let a = sim.feedback();
+    sim.advance();
+    let b = sim.feedback();
+    assert_eq!(
+        (b.sequence - a.sequence, b.stamp_ns - a.stamp_ns),
+        (1, 250_000)
+    );
+}
