@@ -25,9 +25,11 @@ pub fn simplex(a: &[Vec<f64>], b: &[f64], c: &[f64]) -> Option<(f64, Vec<f64>)> 
         t[i][rhs] = sign * b[i];
     }
     let mut basis: Vec<usize> = (n..n + m).collect();
+    // Pivot tolerances scale with the coefficients, not with the right-hand side (a 10 kN
+    // force cap in b must not hide a 1e-8 coefficient).
     let scale = t
         .iter()
-        .flat_map(|r| r.iter())
+        .flat_map(|r| r[..rhs].iter())
         .fold(1.0f64, |s, v| s.max(v.abs()));
     let eps = 1e-11 * scale;
 
@@ -134,8 +136,13 @@ pub fn printed_lp_max_t(
     let nc = points.len();
     let nf = 3 * nc;
     let m_ineq: usize = polyhedra.iter().map(|p| p.len()).sum();
-    // x = (f⁺ (nf), f⁻ (nf), t⁺, t⁻, slacks (m_ineq)).
-    let n = 2 * nf + 2 + m_ineq;
+    // A box x_j ≤ BOX on f± and t± that never binds at the optimum (the polyhedra are
+    // bounded, and checked below): it keeps the dense tableau from declaring a numerically
+    // drifted column unbounded.
+    const BOX: f64 = 1.0e6;
+    let n_box = 2 * nf + 2;
+    // x = (f⁺ (nf), f⁻ (nf), t⁺, t⁻, slacks (m_ineq), box slacks (n_box)).
+    let n = 2 * nf + 2 + m_ineq + n_box;
     let mut a = Vec::new();
     let mut b = Vec::new();
     // Force rows: Σ f_i = −W; moment rows: Σ p_i × f_i = −p_m × W.
@@ -173,10 +180,24 @@ pub fn printed_lp_max_t(
             b.push(poly.b(l));
         }
     }
+    for j in 0..n_box {
+        let mut row = vec![0.0; n];
+        row[j] = 1.0;
+        row[2 * nf + 2 + m_ineq + j] = 1.0;
+        a.push(row);
+        b.push(BOX);
+    }
     let mut c = vec![0.0; n];
     c[2 * nf] = -1.0;
     c[2 * nf + 1] = 1.0;
-    simplex(&a, &b, &c).map(|(v, _)| -v)
+    simplex(&a, &b, &c).map(|(v, x)| {
+        let free = (0..nf).map(|j| x[j] - x[nf + j]).chain([x[2 * nf] - x[2 * nf + 1]]);
+        assert!(
+            free.map(f64::abs).fold(0.0, f64::max) < 0.5 * BOX,
+            "the box binds: the printed LP would be unbounded"
+        );
+        -v
+    })
 }
 
 #[test]
