@@ -11,7 +11,7 @@ use ffgrasp::{
 use ffkin::{Mat3x4, Vec3, Vec4};
 use nalgebra::DMatrix;
 use proptest::prelude::*;
-use support::printed_lp_max_t;
+use support::{printed_lp_max_t, printed_lp_max_t_checked};
 
 /// Checks the KKT conditions of the last solve in Clarabel's convention (min qᵀx,
 /// Ax + s = b, s ∈ {0}⁶ × R₊; dual Aᵀz + q = 0, z_ineq ≥ 0), rebuilding A and b from the
@@ -413,7 +413,7 @@ fn random_contact() -> impl Strategy<Value = Contact> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 96, failure_persistence: None, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: 256, failure_persistence: None, ..ProptestConfig::default() })]
 
     /// Random problems: Clarabel's optimum equals the simplex optimum of the printed LP, and
     /// the certificate holds; infeasible exactly when the simplex says so.
@@ -431,14 +431,19 @@ proptest! {
         let mut solver = GraspSolver::new(settings);
         let sol = solver.solve(&problem).unwrap();
         let points: Vec<Vec3> = contacts.iter().map(|c| c.point).collect();
-        let simplex = printed_lp_max_t(&points, &problem.com, &(problem.gravity_mps2 * mass), solver.polyhedra());
+        let checked = printed_lp_max_t_checked(&points, &problem.com, &(problem.gravity_mps2 * mass), solver.polyhedra(), 1e-7);
+        // A reference whose own answer breaks the printed constraints lost its digits: such
+        // rare ill-conditioned draws are rejected (proptest counts and bounds rejections);
+        // Clarabel's KKT certificate is checked on every optimal solve regardless.
+        if sol.status == GraspStatus::Optimal {
+            check_certificate(&solver, &problem, &sol);
+        }
+        prop_assume!(checked.is_none_or(|(_, ok)| ok));
+        let simplex = checked.map(|(t, _)| t);
         match (sol.status, simplex) {
             (GraspStatus::Infeasible, None) => {}
             (GraspStatus::Optimal | GraspStatus::OptimalReducedAccuracy, Some(t)) => {
                 prop_assert!((t - sol.d_min).abs() < 1e-5 * (1.0 + t.abs()), "simplex {} vs clarabel {}", t, sol.d_min);
-                if sol.status == GraspStatus::Optimal {
-                    check_certificate(&solver, &problem, &sol);
-                }
             }
             (status, s) => prop_assert!(false, "clarabel {:?} but simplex {:?}", status, s),
         }

@@ -191,13 +191,64 @@ pub fn printed_lp_max_t(
     c[2 * nf] = -1.0;
     c[2 * nf + 1] = 1.0;
     simplex(&a, &b, &c).map(|(v, x)| {
-        let free = (0..nf).map(|j| x[j] - x[nf + j]).chain([x[2 * nf] - x[2 * nf + 1]]);
+        remember_forces(&x, nf);
+        let free = (0..nf)
+            .map(|j| x[j] - x[nf + j])
+            .chain([x[2 * nf] - x[2 * nf + 1]]);
         assert!(
             free.map(f64::abs).fold(0.0, f64::max) < 0.5 * BOX,
             "the box binds: the printed LP would be unbounded"
         );
         -v
     })
+}
+
+/// [`printed_lp_max_t`], and whether the dense tableau's own answer satisfies the printed
+/// constraints (equilibrium and every row a·f + t ≤ b) to `tol` relative to the data: a
+/// tableau without refactorisation loses digits on ill-conditioned draws (10 kN caps beside
+/// 10 N ones), and then its optimum is no reference.
+pub fn printed_lp_max_t_checked(
+    points: &[Vec3],
+    com: &Vec3,
+    weight: &Vec3,
+    polyhedra: &[ConstraintPolyhedron],
+    tol: f64,
+) -> Option<(f64, bool)> {
+    let t = printed_lp_max_t(points, com, weight, polyhedra)?;
+    let forces = PRINTED_LP_FORCES.with(|f| f.borrow().clone());
+    let mut sum = -*weight;
+    let mut moment = -com.cross(weight);
+    let mut scale: f64 = weight.norm().max(1.0);
+    let mut ok = true;
+    for (i, (p, poly)) in points.iter().zip(polyhedra).enumerate() {
+        let f = forces[i];
+        sum -= f;
+        moment -= p.cross(&f);
+        scale = scale.max(f.norm());
+        for l in 0..poly.len() {
+            ok &= poly.a(l).dot(&f) + t <= poly.b(l) + tol * (1.0 + poly.b(l).abs());
+        }
+    }
+    ok &= sum.norm() <= tol * scale && moment.norm() <= tol * scale * 100.0;
+    Some((t, ok))
+}
+
+thread_local! {
+    /// The forces of the last [`printed_lp_max_t`] solution.
+    static PRINTED_LP_FORCES: std::cell::RefCell<Vec<Vec3>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
+fn remember_forces(x: &[f64], nf: usize) {
+    let forces = (0..nf / 3)
+        .map(|i| {
+            Vec3::new(
+                x[3 * i] - x[nf + 3 * i],
+                x[3 * i + 1] - x[nf + 3 * i + 1],
+                x[3 * i + 2] - x[nf + 3 * i + 2],
+            )
+        })
+        .collect();
+    PRINTED_LP_FORCES.with(|f| *f.borrow_mut() = forces);
 }
 
 #[test]
