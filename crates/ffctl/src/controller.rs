@@ -588,7 +588,10 @@ impl Controller {
             step
         };
         let p_d = fs.p0_hand + fs.offset;
-        let q1 = if i < 2 { self.state.q_s[i] } else { 0.0 };
+        // q1 as the reference holds it: q_s moved inside the joint-limit margins (a planned
+        // q_s on its limit, as the door mirror's (0, 0), would otherwise make every IK
+        // solution "jump" by the margin and be refused).
+        let q1 = if i < 2 { fs.q_ref.q1 } else { 0.0 };
         if let Ok(q) = f.ik_fixed_q34(q1, &f.point_to_base(&p_d), fs.q34_hold, &fs.q_ref) {
             if continues(&fs.q_ref, &q) {
                 fs.q_ref = q;

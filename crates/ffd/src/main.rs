@@ -12,11 +12,15 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 mod args;
+mod client_cmd;
+mod demo;
 mod forces;
 mod json_in;
 mod kin;
 mod plan;
 mod polyhedron;
+mod record;
+mod serve;
 mod svg;
 
 /// The ffhand daemon and command-line tool: kinematics and grasp forces of the four-fingered
@@ -42,6 +46,65 @@ enum Command {
     /// in turns); text, --json, or an SVG like Fig. 14. Exit 1 when the initial grasp is
     /// unreachable or infeasible.
     Plan(plan::PlanArgs),
+    /// The daemon: the real-time loop over the servo bus, the planner, the client service
+    /// and the recording (runs until SIGINT/SIGTERM; a systemd `Type=notify` service).
+    Serve(ServeArgs),
+    /// The servo-bus simulator (the same as the `ffsim` binary).
+    Sim(ffsim::cli::Args),
+    /// The client API from the shell: status, plan, grasp, release, abort, watch, …
+    Client(client_cmd::ClientArgs),
+    /// The main job: the door-mirror pick of §5 on the built-in simulator — plan, grasp,
+    /// lift, rotate, bank, hold, put back, release — with a summary (--json for one JSON
+    /// object). Exit 0 only on success.
+    Demo(demo::DemoArgs),
+}
+
+/// `ffd serve`.
+#[derive(Debug, clap::Args)]
+struct ServeArgs {
+    /// Configuration (TOML, see config/ffd.toml); without it the built-in defaults.
+    #[arg(long)]
+    config: Option<std::path::PathBuf>,
+    /// Service prefix (overrides the configuration's).
+    #[arg(long)]
+    prefix: Option<String>,
+    /// Write an MCAP recording here (overrides the configuration's `recording.path`).
+    #[arg(long)]
+    recording: Option<std::path::PathBuf>,
+}
+
+fn serve_main(args: ServeArgs) -> Result<(), CliError> {
+    let mut daemon = serve::Daemon::load(args.config.as_deref()).map_err(CliError::input)?;
+    let mut cfg = daemon.config().clone();
+    if let Some(p) = args.prefix {
+        cfg.prefix = p;
+    }
+    if let Some(r) = args.recording {
+        cfg.recording.path = r;
+    }
+    cfg.check().map_err(CliError::input)?;
+    let text = toml_text_of(args.config.as_deref());
+    daemon = serve::Daemon::from_config(cfg, text).map_err(CliError::input)?;
+    eprintln!(
+        "ffd: serving under prefix {:?}{}",
+        daemon.config().prefix,
+        if daemon.config().recording.path.as_os_str().is_empty() { String::new() } else { format!(", recording to {}", daemon.config().recording.path.display()) }
+    );
+    match serve::run(daemon) {
+        Ok(path) => {
+            if let Some(p) = path {
+                eprintln!("ffd: stopped; recording {} finished", p.display());
+            } else {
+                eprintln!("ffd: stopped");
+            }
+            Ok(())
+        }
+        Err(e) => Err(CliError::domain(e)),
+    }
+}
+
+fn toml_text_of(path: Option<&std::path::Path>) -> String {
+    path.and_then(|p| std::fs::read_to_string(p).ok()).unwrap_or_default()
 }
 
 /// A failure with its exit status: 1 for a domain answer, 2 for bad input.
@@ -90,6 +153,10 @@ fn main() -> ExitCode {
         Command::Forces(args) => forces::run(args),
         Command::Polyhedron(args) => polyhedron::run(args),
         Command::Plan(args) => plan::run(args),
+        Command::Serve(args) => serve_main(args),
+        Command::Sim(args) => return ffsim::cli::main_with(args),
+        Command::Client(args) => client_cmd::run(args),
+        Command::Demo(args) => demo::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -149,14 +149,21 @@ impl ControlServer {
         }))
     }
 
-    /// The next request, waiting up to `timeout` for a client's notification.
+    /// The next request, waiting up to `timeout` for a client's notification (a stale
+    /// notification does not end the wait early).
     pub fn wait(&self, timeout: Duration) -> Result<Option<Incoming>, IpcError> {
-        if let Some(r) = self.try_receive()? {
-            return Ok(Some(r));
+        let deadline = std::time::Instant::now() + timeout;
+        loop {
+            if let Some(r) = self.try_receive()? {
+                return Ok(Some(r));
+            }
+            let left = deadline.saturating_duration_since(std::time::Instant::now());
+            if left.is_zero() {
+                return Ok(None);
+            }
+            self.listener
+                .timed_wait(|_| {}, left)
+                .map_err(|e| transfer_error(&self.name, "wait", e))?;
         }
-        self.listener
-            .timed_wait(|_| {}, timeout)
-            .map_err(|e| transfer_error(&self.name, "wait", e))?;
-        self.try_receive()
     }
 }

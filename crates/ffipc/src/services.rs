@@ -442,20 +442,27 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Reader<T> {
         Ok(last)
     }
 
-    /// Waits up to `timeout` for the event (or returns at once if a frame is buffered), then
-    /// returns the next frame.
+    /// The next frame, waiting up to `timeout` for it. A notification can be older than the
+    /// frame it announced (the frame was taken before the notification was), so a wake-up
+    /// without a frame waits on for the rest of the timeout: `None` means `timeout` passed.
     fn wait(&self, timeout: Duration) -> Result<Option<Received<T>>, IpcError> {
-        if let Some(r) = self.try_receive()? {
-            return Ok(Some(r));
-        }
-        match &self.listener {
-            Some(l) => {
-                l.timed_wait(|_| {}, timeout)
-                    .map_err(|e| wait_error(&self.name, e))?;
+        let deadline = std::time::Instant::now() + timeout;
+        loop {
+            if let Some(r) = self.try_receive()? {
+                return Ok(Some(r));
             }
-            None => std::thread::sleep(timeout.min(Duration::from_millis(1))),
+            let left = deadline.saturating_duration_since(std::time::Instant::now());
+            if left.is_zero() {
+                return Ok(None);
+            }
+            match &self.listener {
+                Some(l) => {
+                    l.timed_wait(|_| {}, left)
+                        .map_err(|e| wait_error(&self.name, e))?;
+                }
+                None => std::thread::sleep(left.min(Duration::from_millis(1))),
+            }
         }
-        self.try_receive()
     }
 }
 

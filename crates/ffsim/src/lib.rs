@@ -16,7 +16,9 @@
 //! | [`faults`] | fault injection |
 //! | [`config`] | `config/ffsim.toml` |
 //! | [`run`] | the process: real-time or lockstep bus over iceoryx2 |
+//! | [`cli`] | the command line (`ffsim`, `ffd sim`) |
 
+pub mod cli;
 pub mod config;
 pub mod faults;
 pub mod run;

@@ -1,0 +1,476 @@
+//! `ffd demo`: the paper's §5 experiment end to end on the simulator. Starts the simulator
+//! and the daemon (this binary's `sim` and `serve`) under a private service prefix, then, as
+//! a client and as the arm, plans the door-mirror grasp, grasps, lifts, rotates and banks the
+//! part (the simulator's scenario), holds, puts it back and releases, and sums up.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use clap::Args;
+use ffctl::Phase;
+use ffipc::{Client, HandState, PlanRequest, ServiceNames, SimControl, SimTruth, TruthSubscriber};
+
+use crate::serve::wire_map::{phase_name, reason_name};
+use crate::{CliError, print_json};
+
+/// `ffd demo`.
+#[derive(Debug, Args)]
+pub struct DemoArgs {
+    /// Print the summary as one JSON object (the last line of stdout).
+    #[arg(long)]
+    json: bool,
+    /// Write the daemon's MCAP recording here (default: a file in the temporary directory).
+    #[arg(long)]
+    recording: Option<PathBuf>,
+    /// The arm's motion (TOML, as config/scenarios/pick_rotate_bank.toml; default built in).
+    #[arg(long)]
+    scenario: Option<PathBuf>,
+    /// Object model (default config/objects/door_mirror.toml).
+    #[arg(long, default_value = "config/objects/door_mirror.toml")]
+    object: PathBuf,
+    /// Run the bus in lockstep (deterministic, as fast as the machine allows) instead of
+    /// real time.
+    #[arg(long)]
+    lockstep: bool,
+    /// Service prefix (default: a private one per run).
+    #[arg(long)]
+    prefix: Option<String>,
+    /// Give up after this much wall time, s.
+    #[arg(long, default_value_t = 300.0)]
+    timeout_s: f64,
+    /// Every half second of bus time, print each finger's estimated, reference and true
+    /// (simulator) force.
+    #[arg(long)]
+    verbose: bool,
+}
+
+/// Child processes, stopped (SIGTERM, then SIGKILL after 10 s) on every exit path.
+struct Children(Vec<(&'static str, Child)>);
+
+impl Children {
+    fn stop(&mut self, name: &str) -> Option<std::process::ExitStatus> {
+        let pos = self.0.iter().position(|(n, _)| *n == name)?;
+        let (_, mut child) = self.0.remove(pos);
+        terminate(&mut child)
+    }
+}
+
+fn terminate(child: &mut Child) -> Option<std::process::ExitStatus> {
+    if let Ok(Some(s)) = child.try_wait() {
+        return Some(s);
+    }
+    // SAFETY: kill(2) on our own child.
+    unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
+    let start = Instant::now();
+    while start.elapsed() < Duration::from_secs(10) {
+        if let Ok(Some(s)) = child.try_wait() {
+            return Some(s);
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let _ = child.kill();
+    child.wait().ok()
+}
+
+impl Drop for Children {
+    fn drop(&mut self) {
+        for (_, c) in self.0.iter_mut().rev() {
+            terminate(c);
+        }
+    }
+}
+
+/// One step of the demo with its bus times.
+#[derive(Clone, Debug)]
+struct Step {
+    name: String,
+    start_s: f64,
+    end_s: f64,
+    outcome: String,
+}
+
+struct Progress {
+    steps: Vec<Step>,
+    json: bool,
+}
+
+impl Progress {
+    fn begin(&mut self, name: &str, t: f64) {
+        if let Some(last) = self.steps.last_mut() {
+            if last.outcome == "running" {
+                last.end_s = t;
+                last.outcome = "ok".into();
+            }
+        }
+        if !self.json {
+            println!("  {t:8.3} s  {name}");
+        } else {
+            eprintln!("ffd demo: {t:8.3} s  {name}");
+        }
+        self.steps.push(Step {
+            name: name.into(),
+            start_s: t,
+            end_s: t,
+            outcome: "running".into(),
+        });
+    }
+
+    fn end(&mut self, t: f64, outcome: &str) {
+        if let Some(last) = self.steps.last_mut() {
+            if last.outcome == "running" {
+                last.end_s = t;
+                last.outcome = outcome.into();
+            }
+        }
+    }
+}
+
+/// What the run measured.
+#[derive(Default)]
+struct Figures {
+    hold_samples: u64,
+    force_error_sum: f64,
+    min_margin: f64,
+    max_slip_mm: f64,
+    max_drift_mm: f64,
+    lifted: bool,
+    last_state: Option<HandState>,
+    last_truth: Option<SimTruth>,
+}
+
+fn stamp_s(s: &HandState) -> f64 {
+    s.stamp_ns as f64 * 1e-9
+}
+
+fn norm(v: [f64; 3]) -> f64 {
+    (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
+}
+
+fn spawn(exe: &Path, args: &[String], log: &Path) -> Result<Child, CliError> {
+    let file = std::fs::File::create(log).map_err(|e| CliError::input(format!("{}: {e}", log.display())))?;
+    Command::new(exe)
+        .args(args)
+        .stdout(Stdio::null())
+        .stderr(file)
+        .spawn()
+        .map_err(|e| CliError::input(format!("cannot start {}: {e}", exe.display())))
+}
+
+/// The built-in scenario's segments (name, start, end in scenario time).
+const SEGMENTS: [(&str, f64, f64); 7] = [
+    ("lift", 0.0, 2.0),
+    ("hold lifted", 2.0, 3.0),
+    ("rotate", 3.0, 6.0),
+    ("hold rotated", 6.0, 7.0),
+    ("bank", 7.0, 10.0),
+    ("hold banked", 10.0, 12.0),
+    ("turn back and put down", 12.0, 18.0),
+];
+
+/// Runs the demo.
+pub fn run(args: DemoArgs) -> Result<(), CliError> {
+    let exe = std::env::current_exe().map_err(|e| CliError::input(format!("cannot find this program: {e}")))?;
+    let object = args.object.canonicalize().map_err(|e| CliError::input(format!("{}: {e}", args.object.display())))?;
+    let objects_dir = object.parent().unwrap_or(Path::new(".")).to_path_buf();
+    let object_name = object.file_stem().and_then(|s| s.to_str()).unwrap_or("door_mirror").to_string();
+    let prefix = args.prefix.clone().unwrap_or_else(|| format!("ffdemo_{}", std::process::id()));
+    ServiceNames::new(&prefix).map_err(|e| CliError::input(e.to_string()))?;
+    let tmp = std::env::temp_dir();
+    let recording = args.recording.clone().unwrap_or_else(|| tmp.join(format!("ffd-demo-{}.mcap", std::process::id())));
+    let config = tmp.join(format!("ffd-demo-{}.toml", std::process::id()));
+    // A lockstep bus runs at the machine's pace: a generous wall-clock timeout there; the
+    // controller's own stale check works on bus time either way.
+    let bus_timeout = if args.lockstep { 2.0 } else { 0.05 };
+    std::fs::write(
+        &config,
+        format!(
+            "prefix = {prefix:?}\nobjects = {:?}\n[bus]\ntimeout_s = {bus_timeout}\n[recording]\npath = {:?}\n",
+            objects_dir.display().to_string(),
+            recording.display().to_string()
+        ),
+    )
+    .map_err(|e| CliError::input(format!("{}: {e}", config.display())))?;
+    let mut sim_args = vec!["sim".to_string(), "--prefix".into(), prefix.clone(), "--object".into(), object.display().to_string()];
+    if let Some(s) = &args.scenario {
+        sim_args.extend(["--scenario".into(), s.display().to_string()]);
+    }
+    if args.lockstep {
+        sim_args.push("--lockstep".into());
+    }
+    let sim_log = tmp.join(format!("ffd-demo-{}-sim.log", std::process::id()));
+    let serve_log = tmp.join(format!("ffd-demo-{}-serve.log", std::process::id()));
+    let mut children = Children(Vec::new());
+    children.0.push(("sim", spawn(&exe, &sim_args, &sim_log)?));
+    children.0.push((
+        "serve",
+        spawn(&exe, &["serve".into(), "--config".into(), config.display().to_string()], &serve_log)?,
+    ));
+    let result = drive(&args, &prefix, &object_name, &mut children, &recording);
+    let _ = std::fs::remove_file(&config);
+    if result.is_err() {
+        for log in [&serve_log, &sim_log] {
+            if let Ok(text) = std::fs::read_to_string(log) {
+                for line in text.lines().rev().take(3).collect::<Vec<_>>().into_iter().rev() {
+                    eprintln!("  {}: {line}", log.display());
+                }
+            }
+        }
+    }
+    drop(children);
+    result
+}
+
+fn drive(args: &DemoArgs, prefix: &str, object: &str, children: &mut Children, recording: &Path) -> Result<(), CliError> {
+    let wall = Instant::now();
+    let deadline = wall + Duration::from_secs_f64(args.timeout_s);
+    let fail = |what: String| CliError::domain(what);
+    let (node, _) = ffipc::node(&format!("ffd-demo-{}", std::process::id()), ffipc::Signals::Handle).map_err(|e| fail(e.to_string()))?;
+    let names = ServiceNames::new(prefix).map_err(|e| fail(e.to_string()))?;
+    // The daemon needs a moment to start: connect with retries.
+    let client = loop {
+        match Client::builder().prefix(prefix).timeout(Duration::from_secs(5)).plan_timeout(Duration::from_secs(120)).connect() {
+            Ok(c) => break c,
+            Err(e) => {
+                if Instant::now() > wall + Duration::from_secs(30) {
+                    return Err(fail(format!("the daemon did not come up: {e}")));
+                }
+                std::thread::sleep(Duration::from_millis(50));
+            }
+        }
+    };
+    let sim = loop {
+        match SimControl::connect(&node, &names, Duration::from_secs(5)) {
+            Ok(s) => break s,
+            Err(e) => {
+                if Instant::now() > wall + Duration::from_secs(30) {
+                    return Err(fail(format!("the simulator did not come up: {e}")));
+                }
+                std::thread::sleep(Duration::from_millis(50));
+            }
+        }
+    };
+    let truth = TruthSubscriber::new(&node, &names).map_err(|e| fail(e.to_string()))?;
+    let mut progress = Progress { steps: Vec::new(), json: args.json };
+    if !args.json {
+        println!("ffd demo: the {object} on the simulator (prefix {prefix}, {} bus)", if args.lockstep { "lockstep" } else { "real-time" });
+    }
+    client.acquire_lease().map_err(|e| fail(e.to_string()))?;
+    let first = client.wait_state(Duration::from_secs(10)).map_err(|e| fail(e.to_string()))?;
+    progress.begin("plan", stamp_s(&first));
+    let t_plan = Instant::now();
+    let plan = client.plan(&PlanRequest::named(object).map_err(|e| fail(e.to_string()))?).map_err(|e| fail(e.to_string()))?;
+    let plan_ms = t_plan.elapsed().as_secs_f64() * 1e3;
+    if !args.json {
+        println!(
+            "             plan {}: d_min {:.2} N, ξ {:.1} N, ξ_eq {:.1} N, q_s ({:.1}, {:.1}) mm ({plan_ms:.0} ms)",
+            plan.plan_id, plan.d_min, plan.xi, plan.xi_eq, plan.q_s_mm[0], plan.q_s_mm[1]
+        );
+    }
+    client.grasp(plan.plan_id).map_err(|e| fail(e.to_string()))?;
+    let mut fig = Figures {
+        min_margin: f64::INFINITY,
+        ..Figures::default()
+    };
+    let mut bad = 0u64;
+    let mut last_phase = u32::MAX;
+    let mut hold_since: Option<f64> = None;
+    let mut hold_pose: Option<[f64; 3]> = None;
+    let mut scenario_started = false;
+    let mut segment = usize::MAX;
+    let mut released = false;
+    let mut sent_gravity = [f64::NAN; 3];
+    let mut last_orientation = Instant::now();
+    let mut outcome: Result<(), String> = Ok(());
+    let mut next_report = 0.0;
+    loop {
+        if ffipc::termination_requested(&node) {
+            outcome = Err("interrupted".into());
+            break;
+        }
+        if Instant::now() > deadline {
+            outcome = Err(format!("gave up after {} s", args.timeout_s));
+            break;
+        }
+        let Ok(s) = client.wait_state(Duration::from_secs(5)) else {
+            outcome = Err("the daemon stopped publishing its state".into());
+            break;
+        };
+        if let Ok(Some(t)) = truth.latest(&mut bad) {
+            fig.last_truth = Some(t);
+        }
+        let t = stamp_s(&s);
+        if args.verbose && t >= next_report {
+            next_report = t + 0.5;
+            let tr = fig.last_truth.unwrap_or_default();
+            let line: Vec<String> = (0..4)
+                .map(|i| {
+                    format!(
+                        "f{i} est {:5.1} ref {:5.1} true {:5.1}{}",
+                        norm(s.force_mean_hand[i]),
+                        norm(s.force_ref_hand[i]),
+                        norm(tr.contact_force_hand[i]),
+                        if tr.contact_mask & (1 << i) != 0 { "*" } else { " " }
+                    )
+                })
+                .collect();
+            eprintln!("  {t:8.3} s {:8} {} | d {:.2} slip {:.2}", phase_name(s.phase), line.join("  "), s.margin_min, tr.slip_mm.iter().cloned().fold(0.0, f64::max));
+            if std::env::var_os("FFD_DEMO_VECTORS").is_some() {
+                for i in 0..4 {
+                    let a = ffipc::FINGER_FIRST_AXIS[i];
+                    eprintln!("      f{i} est {:6.1?} ref {:6.1?} true {:6.1?} margin {:.2} q {:.3?} effort {:.0?}", s.force_mean_hand[i], s.force_ref_hand[i], tr.contact_force_hand[i], s.margin[i], &s.positions[a..a + 4], &s.efforts[a..a + 4]);
+                }
+            }
+        }
+        if s.phase != last_phase && !scenario_started {
+            last_phase = s.phase;
+            let name = phase_name(s.phase);
+            if s.phase == Phase::Fault as u32 {
+                progress.end(t, "fault");
+                outcome = Err(format!("the controller faulted: {}", reason_name(s.reason)));
+                break;
+            }
+            if s.phase != Phase::Idle as u32 {
+                progress.begin(name, t);
+            }
+        }
+        if s.phase == Phase::Fault as u32 {
+            progress.end(t, "fault");
+            outcome = Err(format!("the controller faulted: {}", reason_name(s.reason)));
+            break;
+        }
+        if s.phase == Phase::Hold as u32 {
+            hold_since.get_or_insert(t);
+            let (mut err, mut refn) = (0.0, 0.0);
+            for i in 0..4 {
+                let d = [0, 1, 2].map(|k| s.force_mean_hand[i][k] - s.force_ref_hand[i][k]);
+                err += norm(d);
+                refn += norm(s.force_ref_hand[i]);
+            }
+            // Once converged (the first second of Hold is the controller settling).
+            if hold_since.is_some_and(|h| t - h > 1.0) && refn > 0.0 {
+                fig.hold_samples += 1;
+                fig.force_error_sum += err / refn;
+                fig.min_margin = fig.min_margin.min(s.margin_min);
+            }
+            if let Some(tr) = &fig.last_truth {
+                if hold_since.is_some_and(|h| t - h > 1.0) {
+                    let p = tr.object_position_mm;
+                    let p0 = *hold_pose.get_or_insert(p);
+                    fig.max_drift_mm = fig.max_drift_mm.max(norm([p[0] - p0[0], p[1] - p0[1], p[2] - p0[2]]));
+                    fig.max_slip_mm = fig.max_slip_mm.max(tr.slip_mm.iter().cloned().fold(0.0, f64::max));
+                }
+            }
+        }
+        // Converged and settled: the arm starts moving.
+        if !scenario_started && hold_since.is_some_and(|h| t - h > 1.5) {
+            sim.start_scenario().map_err(|e| fail(e.to_string()))?;
+            scenario_started = true;
+        }
+        if scenario_started && !released {
+            let st = sim.status().map_err(|e| fail(e.to_string()))?;
+            let ts = st.scenario_time_s;
+            if let Some(k) = SEGMENTS.iter().position(|(_, a, b)| ts >= *a && ts < *b) {
+                if k != segment && args.scenario.is_none() {
+                    segment = k;
+                    progress.begin(SEGMENTS[k].0, t);
+                }
+            } else if args.scenario.is_some() && segment == usize::MAX {
+                segment = 0;
+                progress.begin("scenario", t);
+            }
+            if let Some(tr) = &fig.last_truth {
+                if tr.on_seat == 0 {
+                    fig.lifted = true;
+                }
+                // The arm controller's job: tell the daemon how the hand is turned.
+                let g = tr.gravity_hand_mps2;
+                let moved = norm([g[0] - sent_gravity[0], g[1] - sent_gravity[1], g[2] - sent_gravity[2]]);
+                if !(moved < 0.01) && last_orientation.elapsed() > Duration::from_millis(5) {
+                    client.set_orientation(g).map_err(|e| fail(e.to_string()))?;
+                    sent_gravity = g;
+                    last_orientation = Instant::now();
+                }
+            }
+            if ts >= st.scenario_length_s + 0.5 {
+                progress.begin("release", t);
+                client.release().map_err(|e| fail(e.to_string()))?;
+                released = true;
+            }
+            if s.phase != Phase::Hold as u32 {
+                outcome = Err(format!("the grasp was lost during the motion ({})", phase_name(s.phase)));
+                break;
+            }
+        }
+        if released && s.phase == Phase::Idle as u32 {
+            progress.end(t, "ok");
+            fig.last_state = Some(s);
+            break;
+        }
+        fig.last_state = Some(s);
+    }
+    // Stop the daemon first: the recording is finished on SIGTERM.
+    let serve_status = children.stop("serve");
+    children.stop("sim");
+    let last = fig.last_state.unwrap_or_default();
+    let t_end = stamp_s(&last);
+    if outcome.is_err() {
+        progress.end(t_end, "failed");
+    }
+    let force_error_pct = if fig.hold_samples > 0 { 100.0 * fig.force_error_sum / fig.hold_samples as f64 } else { f64::NAN };
+    let mut checks = vec![
+        ("the part was lifted off its seat", fig.lifted),
+        ("force tracking error in Hold under 10 %", force_error_pct < 10.0),
+        ("slip under 1 mm", fig.max_slip_mm < 1.0),
+        ("the daemon stopped cleanly", serve_status.is_some_and(|s| s.success())),
+    ];
+    if args.lockstep {
+        checks.push(("no deadline miss (lockstep)", last.stats.deadline_misses == 0));
+    }
+    let success = outcome.is_ok() && checks.iter().all(|(_, ok)| *ok);
+    let finite = |v: f64| if v.is_finite() { serde_json::json!(v) } else { serde_json::Value::Null };
+    let summary = serde_json::json!({
+        "success": success,
+        "error": outcome.as_ref().err(),
+        "failed_checks": checks.iter().filter(|(_, ok)| !ok).map(|(n, _)| *n).collect::<Vec<_>>(),
+        "phases": progress.steps.iter().map(|s| serde_json::json!({"name": s.name, "start": s.start_s, "end": s.end_s, "outcome": s.outcome})).collect::<Vec<_>>(),
+        "plan": {"plan_id": plan.plan_id, "d_min": plan.d_min, "xi": plan.xi, "xi_eq": plan.xi_eq, "q_s": plan.q_s_mm, "plan_ms": plan_ms},
+        "force_error_pct": finite(force_error_pct),
+        "min_margin": finite(fig.min_margin),
+        "max_slip_mm": fig.max_slip_mm,
+        "max_object_drift_mm": fig.max_drift_mm,
+        "lifted": fig.lifted,
+        "deadline_misses": last.stats.deadline_misses,
+        "stale_frames": last.stats.stale_frames,
+        "bad_frames": last.stats.bad_frames,
+        "replans": last.stats.replans,
+        "max_cycle_us": last.stats.max_cycle_ns as f64 * 1e-3,
+        "cycles": last.stats.cycles,
+        "bus": if args.lockstep { "lockstep" } else { "real-time" },
+        "wall_s": wall.elapsed().as_secs_f64(),
+        "recording": recording.display().to_string(),
+    });
+    if args.json {
+        print_json(&summary)?;
+    } else {
+        println!("summary:");
+        println!("  plan:            d_min {:.2} N, ξ {:.1} N, ξ_eq {:.1} N", plan.d_min, plan.xi, plan.xi_eq);
+        println!("  force error:     {force_error_pct:.2} % (mean |f − f_ref| / |f_ref| in Hold)");
+        println!("  least margin d:  {:.2} N", fig.min_margin);
+        println!("  slip:            {:.3} mm at the pads (simulator truth); object drift {:.2} mm", fig.max_slip_mm, fig.max_drift_mm);
+        println!(
+            "  loop:            {} cycles, {} deadline misses, {} stale frames, {} force re-solves, max cycle {:.1} µs",
+            last.stats.cycles, last.stats.deadline_misses, last.stats.stale_frames, last.stats.replans, last.stats.max_cycle_ns as f64 * 1e-3
+        );
+        println!("  recording:       {}", recording.display());
+        for (name, ok) in &checks {
+            println!("  {} {name}", if *ok { "✓" } else { "✗" });
+        }
+        println!("{}", if success { "success" } else { "FAILED" });
+    }
+    match (outcome, success) {
+        (Err(e), _) => Err(CliError::domain(format!("demo failed: {e}"))),
+        (Ok(()), false) => Err(CliError::domain("demo failed: see the checks above")),
+        (Ok(()), true) => Ok(()),
+    }
+}

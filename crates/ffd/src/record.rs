@@ -1,0 +1,386 @@
+//! MCAP recording: the RT thread hands each tick to a recorder thread through a bounded
+//! lock-free ring (a full ring drops and counts, never blocks); the recorder writes chunked,
+//! zstd-compressed MCAP.
+//!
+//! Channels (message encoding, schema):
+//!
+//! | topic | encoding | content |
+//! |---|---|---|
+//! | `/bus/feedback` | `ffhand-wire-v1` | every `BusFeedback` frame as received (raw bytes, docs/wire.md) |
+//! | `/bus/command` | `ffhand-wire-v1` | every `BusCommand` frame as sent |
+//! | `/ffd/inputs` | `ffhand-inputs-v1` | what the tick got besides the feedback: gravity and the applied request ([`encode_inputs`]) |
+//! | `/hand/joint_states` | `json` | positions and efforts (every `decimation`-th cycle) |
+//! | `/hand/forces` | `json` | estimated forces, bounds and references per finger |
+//! | `/hand/margins` | `json` | live margins d, their least, ξ |
+//! | `/hand/phase` | `json` | phase changes with reason |
+//! | `/hand/plan` | `json` | plans made |
+//!
+//! The metadata record `ffd` holds the daemon's configuration and the hand URDF, so that
+//! `ffd replay` builds the same controller. The raw channels are what replay uses; the JSON
+//! ones are for people (Foxglove opens them).
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::Path;
+
+use ffctl::{GraspTarget, MAX_MARGIN_ROWS, MarginRows, Request};
+use ffipc::{BusCommand, BusFeedback, Frame, HandState};
+use ffkin::Vec3;
+
+/// One tick as the RT thread hands it over.
+#[derive(Clone, Copy, Debug)]
+pub struct TickRecord {
+    /// The feedback the tick ran on (as received, or synthesized for a silent bus).
+    pub feedback: BusFeedback,
+    /// The command it produced.
+    pub command: BusCommand,
+    /// The state published.
+    pub state: HandState,
+    /// Gravity of the tick's inputs, m/s².
+    pub gravity: [f64; 3],
+    /// Request applied at this tick (`Request::None` mostly), by index into the request ring
+    /// order: the request itself travels in [`RequestRecord`].
+    pub has_request: bool,
+    /// The controller was reset to its initial state before this tick (a new bus session).
+    pub restarted: bool,
+    /// Wall time, ns since the Unix epoch.
+    pub wall_ns: u64,
+}
+
+/// A request applied at a tick (rare, large: a grasp target).
+#[derive(Clone, Copy, Debug)]
+pub struct RequestRecord {
+    /// The feedback sequence of the tick.
+    pub sequence: u64,
+    /// The request.
+    pub request: Request,
+}
+
+const KIND_NONE: u32 = 0;
+const KIND_GRASP: u32 = 1;
+const KIND_UPDATE: u32 = 2;
+const KIND_RELEASE: u32 = 3;
+const KIND_ABORT: u32 = 4;
+const KIND_RESET: u32 = 5;
+/// Flag bit of [`encode_inputs`]: the controller restarted before this tick.
+const FLAG_RESTART: u32 = 1;
+
+fn put_f64s(out: &mut Vec<u8>, v: &[f64]) {
+    for x in v {
+        out.extend_from_slice(&x.to_le_bytes());
+    }
+}
+
+fn put_vecs(out: &mut Vec<u8>, v: &[Vec3]) {
+    for x in v {
+        put_f64s(out, x.as_slice());
+    }
+}
+
+/// Bytes of one tick's inputs: `u64 sequence, f64[3] gravity, u32 kind, u32 flags`, then the
+/// request's payload (little endian): GRASP `u32 plan_id, u32 0, f64[2] q_s, f64[4][3]
+/// contacts, normals, forces, then per contact u64 rows, f64[62][3] a, f64[62] b`; UPDATE
+/// `f64[4][3]` forces.
+pub fn encode_inputs(sequence: u64, gravity: &[f64; 3], request: &Request, restarted: bool) -> Vec<u8> {
+    let mut out = Vec::with_capacity(40);
+    out.extend_from_slice(&sequence.to_le_bytes());
+    put_f64s(&mut out, gravity);
+    let kind = match request {
+        Request::None => KIND_NONE,
+        Request::Grasp(_) => KIND_GRASP,
+        Request::UpdateForces(_) => KIND_UPDATE,
+        Request::Release => KIND_RELEASE,
+        Request::Abort => KIND_ABORT,
+        Request::ResetFault => KIND_RESET,
+    };
+    out.extend_from_slice(&kind.to_le_bytes());
+    out.extend_from_slice(&(if restarted { FLAG_RESTART } else { 0 }).to_le_bytes());
+    match request {
+        Request::Grasp(t) => {
+            out.extend_from_slice(&t.plan_id.to_le_bytes());
+            out.extend_from_slice(&0u32.to_le_bytes());
+            put_f64s(&mut out, &t.q_s);
+            put_vecs(&mut out, &t.contacts_hand);
+            put_vecs(&mut out, &t.normals_hand);
+            put_vecs(&mut out, &t.forces_hand);
+            for p in &t.polyhedra {
+                out.extend_from_slice(&(p.len as u64).to_le_bytes());
+                put_vecs(&mut out, &p.a);
+                put_f64s(&mut out, &p.b);
+            }
+        }
+        Request::UpdateForces(f) => put_vecs(&mut out, f),
+        _ => {}
+    }
+    out
+}
+
+struct Reader<'a>(&'a [u8]);
+
+impl Reader<'_> {
+    fn take<const N: usize>(&mut self) -> Result<[u8; N], String> {
+        if self.0.len() < N {
+            return Err("inputs record too short".into());
+        }
+        let (a, b) = self.0.split_at(N);
+        self.0 = b;
+        Ok(a.try_into().unwrap_or([0; N]))
+    }
+    fn u32(&mut self) -> Result<u32, String> {
+        Ok(u32::from_le_bytes(self.take()?))
+    }
+    fn u64(&mut self) -> Result<u64, String> {
+        Ok(u64::from_le_bytes(self.take()?))
+    }
+    fn f64(&mut self) -> Result<f64, String> {
+        Ok(f64::from_le_bytes(self.take()?))
+    }
+    fn vec3(&mut self) -> Result<Vec3, String> {
+        Ok(Vec3::new(self.f64()?, self.f64()?, self.f64()?))
+    }
+    fn vecs<const N: usize>(&mut self) -> Result<[Vec3; N], String> {
+        let mut v = [Vec3::zeros(); N];
+        for x in v.iter_mut() {
+            *x = self.vec3()?;
+        }
+        Ok(v)
+    }
+}
+
+/// One tick's decoded inputs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DecodedInputs {
+    /// Feedback sequence of the tick.
+    pub sequence: u64,
+    /// Gravity, m/s².
+    pub gravity: [f64; 3],
+    /// The request.
+    pub request: Request,
+    /// The controller restarted before the tick.
+    pub restarted: bool,
+}
+
+/// The inverse of [`encode_inputs`].
+pub fn decode_inputs(bytes: &[u8]) -> Result<DecodedInputs, String> {
+    let mut r = Reader(bytes);
+    let sequence = r.u64()?;
+    let gravity = [r.f64()?, r.f64()?, r.f64()?];
+    let kind = r.u32()?;
+    let flags = r.u32()?;
+    let request = match kind {
+        KIND_NONE => Request::None,
+        KIND_GRASP => {
+            let plan_id = r.u32()?;
+            r.u32()?;
+            let q_s = [r.f64()?, r.f64()?];
+            let contacts_hand = r.vecs::<4>()?;
+            let normals_hand = r.vecs::<4>()?;
+            let forces_hand = r.vecs::<4>()?;
+            let mut polyhedra = [MarginRows::NONE; 4];
+            for p in polyhedra.iter_mut() {
+                p.len = (r.u64()? as usize).min(MAX_MARGIN_ROWS);
+                p.a = r.vecs::<MAX_MARGIN_ROWS>()?;
+                for b in p.b.iter_mut() {
+                    *b = r.f64()?;
+                }
+            }
+            Request::Grasp(GraspTarget {
+                plan_id,
+                q_s,
+                contacts_hand,
+                normals_hand,
+                forces_hand,
+                polyhedra,
+            })
+        }
+        KIND_UPDATE => Request::UpdateForces(r.vecs::<4>()?),
+        KIND_RELEASE => Request::Release,
+        KIND_ABORT => Request::Abort,
+        KIND_RESET => Request::ResetFault,
+        k => return Err(format!("unknown request kind {k} in an inputs record")),
+    };
+    if !r.0.is_empty() {
+        return Err("inputs record has trailing bytes".into());
+    }
+    Ok(DecodedInputs {
+        sequence,
+        gravity,
+        request,
+        restarted: flags & FLAG_RESTART != 0,
+    })
+}
+
+/// Channel ids of an open recording.
+struct Channels {
+    feedback: u16,
+    command: u16,
+    inputs: u16,
+    joints: u16,
+    forces: u16,
+    margins: u16,
+    phase: u16,
+    plan: u16,
+}
+
+/// An MCAP recording being written.
+pub struct Recording {
+    writer: mcap::Writer<BufWriter<File>>,
+    ch: Channels,
+    seq: u32,
+    decimation: u32,
+    ticks: u64,
+    last_phase: Option<(u32, u32)>,
+    /// Ticks written.
+    pub written: u64,
+}
+
+fn schema(w: &mut mcap::Writer<BufWriter<File>>, name: &str, props: serde_json::Value) -> Result<u16, mcap::McapError> {
+    let s = serde_json::json!({"type": "object", "title": name, "properties": props});
+    w.add_schema(name, "jsonschema", s.to_string().as_bytes())
+}
+
+fn array(items: &str) -> serde_json::Value {
+    serde_json::json!({"type": "array", "items": {"type": items}})
+}
+
+impl Recording {
+    /// Creates `path` and writes the header, schemas, channels and the metadata.
+    pub fn create(path: &Path, chunk_bytes: u64, decimation: u32, config_text: &str, hand_urdf: &str) -> Result<Self, String> {
+        let file = File::create(path).map_err(|e| format!("{}: cannot create: {e}", path.display()))?;
+        let opts = mcap::WriteOptions::new()
+            .compression(Some(mcap::Compression::Zstd))
+            .chunk_size(Some(chunk_bytes))
+            .profile("")
+            .library(concat!("ffd ", env!("CARGO_PKG_VERSION")));
+        let mcap_err = |e: mcap::McapError| format!("{}: {e}", path.display());
+        let mut w = opts.create(BufWriter::new(file)).map_err(mcap_err)?;
+        let none = BTreeMap::new();
+        let raw_fb = w.add_schema("ffhand.BusFeedback", "", b"").map_err(mcap_err)?;
+        let raw_cmd = w.add_schema("ffhand.BusCommand", "", b"").map_err(mcap_err)?;
+        let raw_in = w.add_schema("ffhand.TickInputs", "", b"").map_err(mcap_err)?;
+        let j = schema(&mut w, "ffhand.JointStates", serde_json::json!({"stamp_ns": {"type": "integer"}, "position": array("number"), "effort": array("number")})).map_err(mcap_err)?;
+        let f = schema(&mut w, "ffhand.Forces", serde_json::json!({"stamp_ns": {"type": "integer"}, "fingers": {"type": "array", "items": {"type": "object", "properties": {"estimate": array("number"), "lower": array("number"), "upper": array("number"), "reference": array("number")}}}})).map_err(mcap_err)?;
+        let m = schema(&mut w, "ffhand.Margins", serde_json::json!({"stamp_ns": {"type": "integer"}, "margin": array("number"), "margin_min": {"type": "number"}, "xi": {"type": "number"}})).map_err(mcap_err)?;
+        let p = schema(&mut w, "ffhand.Phase", serde_json::json!({"stamp_ns": {"type": "integer"}, "phase": {"type": "string"}, "reason": {"type": "string"}, "plan_id": {"type": "integer"}})).map_err(mcap_err)?;
+        let pl = schema(&mut w, "ffhand.Plan", serde_json::json!({"plan_id": {"type": "integer"}, "object": {"type": "string"}, "d_min": {"type": "number"}, "xi": {"type": "number"}, "xi_eq": {"type": "number"}})).map_err(mcap_err)?;
+        let ch = Channels {
+            feedback: w.add_channel(raw_fb, "/bus/feedback", "ffhand-wire-v1", &none).map_err(mcap_err)?,
+            command: w.add_channel(raw_cmd, "/bus/command", "ffhand-wire-v1", &none).map_err(mcap_err)?,
+            inputs: w.add_channel(raw_in, "/ffd/inputs", "ffhand-inputs-v1", &none).map_err(mcap_err)?,
+            joints: w.add_channel(j, "/hand/joint_states", "json", &none).map_err(mcap_err)?,
+            forces: w.add_channel(f, "/hand/forces", "json", &none).map_err(mcap_err)?,
+            margins: w.add_channel(m, "/hand/margins", "json", &none).map_err(mcap_err)?,
+            phase: w.add_channel(p, "/hand/phase", "json", &none).map_err(mcap_err)?,
+            plan: w.add_channel(pl, "/hand/plan", "json", &none).map_err(mcap_err)?,
+        };
+        let mut meta = BTreeMap::new();
+        meta.insert("config".to_string(), config_text.to_string());
+        meta.insert("hand_urdf".to_string(), hand_urdf.to_string());
+        meta.insert("wire_version".to_string(), ffipc::WIRE_VERSION.to_string());
+        w.write_metadata(&mcap::records::Metadata {
+            name: "ffd".into(),
+            metadata: meta,
+        })
+        .map_err(mcap_err)?;
+        Ok(Self {
+            writer: w,
+            ch,
+            seq: 0,
+            decimation,
+            ticks: 0,
+            last_phase: None,
+            written: 0,
+        })
+    }
+
+    fn put(&mut self, channel: u16, time: u64, data: &[u8]) -> Result<(), String> {
+        self.seq = self.seq.wrapping_add(1);
+        self.writer
+            .write_to_known_channel(
+                &mcap::records::MessageHeader {
+                    channel_id: channel,
+                    sequence: self.seq,
+                    log_time: time,
+                    publish_time: time,
+                },
+                data,
+            )
+            .map_err(|e| format!("recording: {e}"))
+    }
+
+    /// Writes one tick (and its request, if any).
+    pub fn tick(&mut self, t: &TickRecord, request: Option<&Request>) -> Result<(), String> {
+        let time = t.wall_ns;
+        self.put(self.ch.feedback, time, t.feedback.as_bytes())?;
+        let inputs = encode_inputs(t.feedback.sequence, &t.gravity, request.unwrap_or(&Request::None), t.restarted);
+        self.put(self.ch.inputs, time, &inputs)?;
+        self.put(self.ch.command, time, t.command.as_bytes())?;
+        let s = &t.state;
+        let phase = (s.phase, s.reason);
+        if self.last_phase != Some(phase) {
+            self.last_phase = Some(phase);
+            let msg = serde_json::json!({"stamp_ns": s.stamp_ns, "phase": crate::serve::wire_map::phase_name(s.phase), "reason": crate::serve::wire_map::reason_name(s.reason), "plan_id": s.plan_id});
+            self.put(self.ch.phase, time, msg.to_string().as_bytes())?;
+        }
+        if self.ticks % u64::from(self.decimation) == 0 {
+            let j = serde_json::json!({"stamp_ns": s.stamp_ns, "position": s.positions.to_vec(), "effort": s.efforts.to_vec()});
+            self.put(self.ch.joints, time, j.to_string().as_bytes())?;
+            let fingers: Vec<_> = (0..4)
+                .map(|i| serde_json::json!({"estimate": s.force_mean_hand[i], "lower": s.force_lower_hand[i], "upper": s.force_upper_hand[i], "reference": s.force_ref_hand[i]}))
+                .collect();
+            let f = serde_json::json!({"stamp_ns": s.stamp_ns, "fingers": fingers});
+            self.put(self.ch.forces, time, f.to_string().as_bytes())?;
+            let finite = |v: f64| if v.is_finite() { serde_json::json!(v) } else { serde_json::Value::Null };
+            let m = serde_json::json!({"stamp_ns": s.stamp_ns, "margin": s.margin.iter().map(|v| finite(*v)).collect::<Vec<_>>(), "margin_min": finite(s.margin_min), "xi": s.xi});
+            self.put(self.ch.margins, time, m.to_string().as_bytes())?;
+        }
+        self.ticks += 1;
+        self.written += 1;
+        Ok(())
+    }
+
+    /// Writes a plan (from the control thread).
+    pub fn plan(&mut self, wall_ns: u64, plan: &serde_json::Value) -> Result<(), String> {
+        self.put(self.ch.plan, wall_ns, plan.to_string().as_bytes())
+    }
+
+    /// Finishes the file (summary, end magic).
+    pub fn finish(mut self) -> Result<(), String> {
+        self.writer.finish().map_err(|e| format!("recording: {e}"))?;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn inputs_round_trip() {
+        let mut target = GraspTarget {
+            plan_id: 9,
+            q_s: [1.0, 2.0],
+            contacts_hand: [Vec3::new(1.0, 2.0, 3.0); 4],
+            normals_hand: [Vec3::z(); 4],
+            forces_hand: [Vec3::new(-1.0, 0.5, 0.25); 4],
+            polyhedra: [MarginRows::NONE; 4],
+        };
+        target.polyhedra[2].len = 3;
+        target.polyhedra[2].a[1] = Vec3::x();
+        target.polyhedra[2].b[1] = 42.0;
+        for (r, restarted) in [
+            (Request::None, false),
+            (Request::Grasp(target), true),
+            (Request::UpdateForces([Vec3::y(); 4]), false),
+            (Request::Release, false),
+            (Request::Abort, false),
+            (Request::ResetFault, false),
+        ] {
+            let bytes = encode_inputs(77, &[0.0, 9.81, -0.5], &r, restarted);
+            let d = decode_inputs(&bytes).unwrap();
+            assert_eq!(d, DecodedInputs { sequence: 77, gravity: [0.0, 9.81, -0.5], request: r, restarted });
+            assert!(decode_inputs(&bytes[..bytes.len() - 1]).is_err());
+        }
+    }
+}

@@ -1,0 +1,62 @@
+//! The controller against the simulator in one process, tick for tick (no shared memory):
+//! the daemon's mapping, the planner's target and ffsim's physics.
+
+#[cfg(test)]
+mod tests {
+    use ffctl::{Controller, ControllerConfig, Inputs, Phase, Request};
+    use ffgrasp::ObjectModel;
+    use ffkin::{HandModel, Vec3};
+    use ffsim::{Scenario, SimConfig, Simulator};
+
+    use crate::serve::wire_map;
+
+    fn root(p: &str) -> std::path::PathBuf {
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").join(p)
+    }
+
+    #[test]
+    #[ignore = "diagnostic"]
+    fn grasp_converges_on_the_simulator() {
+        let hand = HandModel::default_hand();
+        let plan = super::super::plan_object(&hand, &root("config/objects"), 1, "door_mirror", None, false).unwrap();
+        let object = ObjectModel::load(root("config/objects/door_mirror.toml")).unwrap();
+        let mut config = SimConfig::default();
+        if let Ok(h) = std::env::var("PAD") {
+            let v: Vec<f64> = h.split(',').map(|x| x.parse().unwrap()).collect();
+            config.contact.pad_half_size_mm = [v[0], v[1]];
+        }
+        let mut sim = Simulator::new(&config, hand.clone(), &object, Scenario::builtin()).unwrap();
+        let mut ctl = Controller::new(&hand, ControllerConfig::default()).unwrap();
+        let g = Vec3::new(0.0, 9.81, 0.0);
+        let mut request = Request::Grasp(plan.target);
+        let mut cmd = ffctl::Command::default();
+        for n in 0..20000u64 {
+            let fb = sim.feedback();
+            let feedback = wire_map::feedback(&fb);
+            ctl.tick(&feedback, &Inputs { request, gravity_hand: g }, &mut cmd);
+            request = Request::None;
+            sim.apply(&wire_map::command(&cmd, n + 1));
+            sim.advance();
+            let st = ctl.snapshot();
+            if n % 1000 == 0 {
+                let t = sim.truth();
+                let f = &st.fingers[1];
+                eprintln!(
+                    "{:6} {:?} f1 est {:.1?} ref {:.1?} true {:.1?} off {:.2?} int {:.2?} qref {:.3?} q {:.3?}",
+                    n,
+                    st.status.phase,
+                    f.force_filtered.as_slice(),
+                    st.status.force_ref[1].as_slice(),
+                    t.contact_force_hand[1],
+                    f.offset.as_slice(),
+                    f.force_integral.as_slice(),
+                    f.q_ref.to_array(),
+                    &fb.axes[5..10].iter().map(|a| a.position).collect::<Vec<_>>()
+                );
+            }
+            if st.status.phase == Phase::Fault {
+                panic!("fault {:?}", st.status.reason);
+            }
+        }
+    }
+}

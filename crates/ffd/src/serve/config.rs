@@ -1,0 +1,256 @@
+//! The daemon's configuration (`config/ffd.toml`): every key has a default and a comment
+//! there; unknown keys are refused with their name.
+
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+
+/// `[bus]`.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BusConfig {
+    /// Nominal bus period, s.
+    pub period_s: f64,
+    /// No feedback frame for this long (wall clock) is a stale bus: the controller goes to
+    /// its safe state.
+    pub timeout_s: f64,
+    /// A command later than this after its feedback is a deadline miss, s (real-time buses;
+    /// a lockstep bus waits and has no deadline).
+    pub deadline_s: f64,
+}
+
+impl Default for BusConfig {
+    fn default() -> Self {
+        Self {
+            period_s: 0.001,
+            timeout_s: 0.02,
+            deadline_s: 0.0005,
+        }
+    }
+}
+
+/// What the safe state does.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SafeStateName {
+    /// Hold the joints with bounded torques.
+    #[default]
+    Hold,
+    /// Back the fingertips off the part.
+    Open,
+}
+
+/// `[controller]`: the ffctl settings a site tunes (the rest keep ffctl's defaults).
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ControllerSection {
+    /// Safe state: "hold" or "open".
+    pub safe_state: SafeStateName,
+    /// Joint friction interval of eq. (48), upper bounds for q2..q5 (N·mm, N).
+    pub friction_pos: [f64; 4],
+    /// Its lower-bound magnitudes.
+    pub friction_neg: [f64; 4],
+    /// Bus stamps further apart than this are stale, s.
+    pub stale_timeout_s: f64,
+    /// Timeouts of Preshape, Approach, Squeeze, Release, s.
+    pub phase_timeout_s: [f64; 4],
+    /// Effort bound of the safe state, fraction of each joint's limit.
+    pub safe_effort_fraction: f64,
+    /// K_fp, K_fi of eq. (50): mm/N, mm/(N·s).
+    pub force_gains: [f64; 2],
+}
+
+impl Default for ControllerSection {
+    fn default() -> Self {
+        let c = ffctl::ControllerConfig::default();
+        Self {
+            safe_state: SafeStateName::Hold,
+            friction_pos: c.friction_pos.into(),
+            friction_neg: c.friction_neg.into(),
+            stale_timeout_s: c.stale_timeout_s,
+            phase_timeout_s: c.phase_timeout_s,
+            safe_effort_fraction: c.safe_effort_fraction,
+            force_gains: [c.gains.kfp, c.gains.kfi],
+        }
+    }
+}
+
+/// `[planner]`.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlannerSection {
+    /// While a grasp is held, the force LP is re-solved for the current gravity this often, Hz.
+    pub replan_hz: f64,
+    /// A gravity direction change below this does not re-solve, degrees.
+    pub replan_min_angle_deg: f64,
+}
+
+impl Default for PlannerSection {
+    fn default() -> Self {
+        Self {
+            replan_hz: 50.0,
+            replan_min_angle_deg: 0.2,
+        }
+    }
+}
+
+/// `[recording]`.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RecordingSection {
+    /// MCAP file to write; "" = no recording. `{time}` is replaced by the start time.
+    pub path: PathBuf,
+    /// The JSON joint-state/force channels get every N-th cycle (the raw frames get all).
+    pub decimation: u32,
+    /// Records the RT thread may queue for the recorder; a full queue drops and counts.
+    pub queue_capacity: usize,
+    /// MCAP chunk size, bytes.
+    pub chunk_bytes: u64,
+}
+
+impl Default for RecordingSection {
+    fn default() -> Self {
+        Self {
+            path: PathBuf::new(),
+            decimation: 10,
+            queue_capacity: 65536,
+            chunk_bytes: 256 * 1024,
+        }
+    }
+}
+
+/// `[rt]`.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RtSection {
+    /// SCHED_FIFO priority of the RT thread (1..=99); 0 = the normal scheduler.
+    pub priority: i32,
+    /// CPU the RT thread is pinned to; -1 = any.
+    pub cpu: i32,
+    /// Lock the daemon's memory (mlockall) so that the RT thread never page-faults.
+    pub mlockall: bool,
+}
+
+impl Default for RtSection {
+    fn default() -> Self {
+        Self {
+            priority: 0,
+            cpu: -1,
+            mlockall: false,
+        }
+    }
+}
+
+/// The daemon's configuration.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DaemonConfig {
+    /// iceoryx2 service prefix.
+    pub prefix: String,
+    /// Hand URDF; "" = the embedded `config/hand.urdf`.
+    pub hand: PathBuf,
+    /// Object library: `<objects>/<name>.toml`.
+    pub objects: PathBuf,
+    /// Gravity in Σh until a client sets the orientation, m/s² (the hand above the part).
+    pub gravity_hand_mps2: [f64; 3],
+    /// A lease whose holder sends nothing for this long expires, s.
+    pub lease_timeout_s: f64,
+    /// `[bus]`.
+    pub bus: BusConfig,
+    /// `[controller]`.
+    pub controller: ControllerSection,
+    /// `[planner]`.
+    pub planner: PlannerSection,
+    /// `[recording]`.
+    pub recording: RecordingSection,
+    /// `[rt]`.
+    pub rt: RtSection,
+}
+
+impl Default for DaemonConfig {
+    fn default() -> Self {
+        Self {
+            prefix: ffipc::DEFAULT_PREFIX.into(),
+            hand: PathBuf::new(),
+            objects: PathBuf::from("config/objects"),
+            gravity_hand_mps2: [0.0, 9.81, 0.0],
+            lease_timeout_s: 30.0,
+            bus: BusConfig::default(),
+            controller: ControllerSection::default(),
+            planner: PlannerSection::default(),
+            recording: RecordingSection::default(),
+            rt: RtSection::default(),
+        }
+    }
+}
+
+impl DaemonConfig {
+    /// Reads and checks a configuration file.
+    pub fn load(path: &Path) -> Result<Self, String> {
+        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
+        Self::parse(&text, &path.display().to_string())
+    }
+
+    /// Parses and checks a configuration text.
+    pub fn parse(text: &str, name: &str) -> Result<Self, String> {
+        let c: DaemonConfig = toml::from_str(text).map_err(|e| format!("{name}: {}", e.to_string().replace('\n', " ")))?;
+        c.check().map_err(|e| format!("{name}: {e}"))?;
+        Ok(c)
+    }
+
+    /// Range checks, naming the key.
+    pub fn check(&self) -> Result<(), String> {
+        let positive = |key: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(format!("{key} = {v} must be positive"))
+            }
+        };
+        positive("bus.period_s", self.bus.period_s)?;
+        positive("bus.timeout_s", self.bus.timeout_s)?;
+        positive("bus.deadline_s", self.bus.deadline_s)?;
+        positive("lease_timeout_s", self.lease_timeout_s)?;
+        positive("planner.replan_hz", self.planner.replan_hz)?;
+        positive("controller.stale_timeout_s", self.controller.stale_timeout_s)?;
+        if !(self.planner.replan_min_angle_deg >= 0.0) {
+            return Err("planner.replan_min_angle_deg must be ≥ 0".into());
+        }
+        if self.recording.decimation == 0 {
+            return Err("recording.decimation must be at least 1".into());
+        }
+        if self.recording.queue_capacity < 16 {
+            return Err("recording.queue_capacity must be at least 16".into());
+        }
+        if !(0..=99).contains(&self.rt.priority) {
+            return Err(format!("rt.priority = {} is outside 0..=99", self.rt.priority));
+        }
+        if self.gravity_hand_mps2.iter().any(|g| !g.is_finite()) {
+            return Err("gravity_hand_mps2 must be finite".into());
+        }
+        ffipc::ServiceNames::new(&self.prefix).map_err(|e| format!("prefix: {e}"))?;
+        self.controller_config().map(|_| ())
+    }
+
+    /// The ffctl configuration.
+    pub fn controller_config(&self) -> Result<ffctl::ControllerConfig, String> {
+        let s = &self.controller;
+        let mut c = ffctl::ControllerConfig {
+            nominal_period_s: self.bus.period_s,
+            stale_timeout_s: s.stale_timeout_s,
+            phase_timeout_s: s.phase_timeout_s,
+            safe_effort_fraction: s.safe_effort_fraction,
+            safe_state: match s.safe_state {
+                SafeStateName::Hold => ffctl::SafeState::HoldPosition,
+                SafeStateName::Open => ffctl::SafeState::Open,
+            },
+            friction_pos: s.friction_pos.into(),
+            friction_neg: s.friction_neg.into(),
+            ..ffctl::ControllerConfig::default()
+        };
+        c.gains.kfp = s.force_gains[0];
+        c.gains.kfi = s.force_gains[1];
+        c.validate().map_err(|e| format!("controller: {e}"))?;
+        Ok(c)
+    }
+}

@@ -1,0 +1,184 @@
+//! The simulator's command line (`ffsim`, and `ffd sim`).
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::Parser;
+
+use crate::config::{BusMode, SimConfig};
+use crate::faults::Fault;
+use crate::{Scenario, Simulator};
+
+/// The ffhand servo-bus simulator: drives, joint friction, encoders, pad–object contact, the
+/// object on its seat, the arm's scripted motion and fault injection, on
+/// `<prefix>/bus/feedback` and `<prefix>/bus/command` (iceoryx2), with ground truth on
+/// `<prefix>/sim/truth`.
+///
+/// Exit status: 0 after SIGINT/SIGTERM or --duration-s, 2 for a bad configuration, 1 when
+/// shared memory fails (for example another simulator serves the prefix).
+#[derive(Parser, Debug, Clone)]
+#[command(name = "ffsim", version)]
+pub struct Args {
+    /// Configuration file (TOML); without it, the built-in defaults (as config/ffsim.toml).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Service prefix (overrides the configuration's).
+    #[arg(long)]
+    pub prefix: Option<String>,
+    /// Bus rate, Hz (250..=4000).
+    #[arg(long)]
+    pub rate_hz: Option<f64>,
+    /// Lockstep: advance one cycle per command answering the last feedback (deterministic).
+    #[arg(long)]
+    pub lockstep: bool,
+    /// Seed of the noise and the dropped frames.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Object model (TOML).
+    #[arg(long)]
+    pub object: Option<PathBuf>,
+    /// Hand URDF (default: the embedded config/hand.urdf).
+    #[arg(long)]
+    pub hand: Option<PathBuf>,
+    /// Scenario of the arm's motion (TOML; default: the built-in lift, rotate, bank).
+    #[arg(long)]
+    pub scenario: Option<PathBuf>,
+    /// Start the scenario at once instead of on a START_SCENARIO request.
+    #[arg(long)]
+    pub start_scenario: bool,
+    /// A fault: KIND[,at=S][,duration=S][,axis=N][,value=V]; KIND is drop_feedback
+    /// (value = probability), latency_spike (value = ms), frozen_encoder, dead_motor
+    /// (axis = 0..18) or stalled_bus. Repeatable.
+    #[arg(long = "fault", value_name = "SPEC")]
+    pub faults: Vec<String>,
+    /// Stop after this much bus time, s.
+    #[arg(long)]
+    pub duration_s: Option<f64>,
+}
+
+/// Runs the simulator as `ffsim` does.
+pub fn main_with(args: Args) -> ExitCode {
+    let config = match configure(&args) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("ffsim: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    // Shared memory first: from here on SIGINT/SIGTERM are caught and end the run cleanly.
+    let (ports, cleaned) = match crate::run::Ports::open(&config.prefix) {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("ffsim: {e}");
+            return ExitCode::from(match e {
+                ffipc::IpcError::BadPrefix { .. } => 2,
+                _ => 1,
+            });
+        }
+    };
+    if cleaned > 0 {
+        eprintln!("ffsim: removed the shared memory of {cleaned} dead process(es)");
+    }
+    let sim = match build(&config) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("ffsim: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    match serve(&config, &ports, sim) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("ffsim: {e}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+fn configure(args: &Args) -> Result<SimConfig, String> {
+    let mut c = match &args.config {
+        Some(p) => SimConfig::load(p).map_err(|e| e.to_string())?,
+        None => SimConfig::default(),
+    };
+    if let Some(p) = &args.prefix {
+        c.prefix = p.clone();
+    }
+    if let Some(r) = args.rate_hz {
+        c.bus.rate_hz = r;
+    }
+    if args.lockstep {
+        c.bus.mode = BusMode::Lockstep;
+    }
+    if let Some(s) = args.seed {
+        c.seed = s;
+    }
+    if let Some(o) = &args.object {
+        c.object = o.clone();
+    }
+    if let Some(h) = &args.hand {
+        c.hand = h.clone();
+    }
+    if let Some(s) = &args.scenario {
+        c.scenario = s.clone();
+    }
+    if args.start_scenario {
+        c.start_scenario = true;
+    }
+    if let Some(d) = args.duration_s {
+        c.duration_s = d;
+    }
+    for spec in &args.faults {
+        let f = Fault::parse(spec)?;
+        c.fault.push(crate::config::FaultConfig {
+            kind: spec.split(',').next().unwrap_or("").trim().to_string(),
+            at_s: f.at_s,
+            duration_s: f.duration_s,
+            axis: f.axis as u32,
+            value: f.value,
+        });
+    }
+    c.check("command line").map_err(|e| e.to_string())?;
+    Ok(c)
+}
+
+fn build(c: &SimConfig) -> Result<Simulator, String> {
+    let hand = if c.hand.as_os_str().is_empty() {
+        ffkin::HandModel::default_hand()
+    } else {
+        ffkin::HandModel::from_urdf_file(&c.hand).map_err(|e| e.to_string())?
+    };
+    let object = ffgrasp::ObjectModel::load(&c.object).map_err(|e| e.to_string())?;
+    let scenario = if c.scenario.as_os_str().is_empty() {
+        Scenario::builtin()
+    } else {
+        Scenario::load(&c.scenario).map_err(|e| e.to_string())?
+    };
+    Simulator::new(c, hand, &object, scenario)
+}
+
+fn serve(c: &SimConfig, ports: &crate::run::Ports, mut sim: Simulator) -> Result<(), String> {
+    eprintln!(
+        "ffsim: {} bus at {} Hz under prefix {:?}, object {}",
+        match c.bus.mode {
+            BusMode::Lockstep => "lockstep",
+            BusMode::Realtime => "real-time",
+        },
+        c.bus.rate_hz,
+        c.prefix,
+        c.object.display()
+    );
+    let stats = crate::run::run(ports, &mut sim, c.bus.mode, c.bus.resend_s, c.duration_s)
+        .map_err(|e| e.to_string())?;
+    eprintln!(
+        "ffsim: stopped at {:.3} s bus time: {} cycles, {} frames published, {} withheld, {} commands ({} bad), {} missed, {} overruns",
+        sim.time_s(),
+        stats.cycles,
+        stats.published,
+        stats.withheld,
+        stats.commands,
+        stats.bad_commands,
+        stats.missed_commands,
+        stats.overruns
+    );
+    Ok(())
+}
