@@ -20,6 +20,7 @@ mod kin;
 mod plan;
 mod polyhedron;
 mod record;
+mod replay;
 mod serve;
 mod svg;
 
@@ -57,6 +58,9 @@ enum Command {
     /// lift, rotate, bank, hold, put back, release — with a summary (--json for one JSON
     /// object). Exit 0 only on success.
     Demo(demo::DemoArgs),
+    /// Re-run a recording's inputs through a fresh controller and compare every command bit
+    /// for bit; prints the first divergence. Exit 0 only if identical.
+    Replay(replay::ReplayArgs),
 }
 
 /// `ffd serve`.
@@ -157,6 +161,7 @@ fn main() -> ExitCode {
         Command::Sim(args) => return ffsim::cli::main_with(args),
         Command::Client(args) => client_cmd::run(args),
         Command::Demo(args) => demo::run(args),
+        Command::Replay(args) => replay::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,7 +1,7 @@
 //! The daemon's configuration (`config/ffd.toml`): every key has a default and a comment
 //! there; unknown keys are refused with their name.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use serde::Deserialize;
 
@@ -185,12 +185,6 @@ impl Default for DaemonConfig {
 }
 
 impl DaemonConfig {
-    /// Reads and checks a configuration file.
-    pub fn load(path: &Path) -> Result<Self, String> {
-        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
-        Self::parse(&text, &path.display().to_string())
-    }
-
     /// Parses and checks a configuration text.
     pub fn parse(text: &str, name: &str) -> Result<Self, String> {
         let c: DaemonConfig = toml::from_str(text).map_err(|e| format!("{name}: {}", e.to_string().replace('\n', " ")))?;

@@ -508,8 +508,6 @@ pub struct PlanDone {
 pub struct PlanRecord {
     /// Id.
     pub plan_id: u32,
-    /// Object name.
-    pub object: String,
     /// The controller's target.
     pub target: GraspTarget,
     /// The LP's contacts (fixed while the hand turns).
@@ -600,7 +598,6 @@ fn plan_object(hand: &HandModel, objects: &Path, plan_id: u32, name: &str, pose:
     });
     Ok(PlanRecord {
         plan_id,
-        object: name.to_string(),
         target,
         contacts,
         mass_kg: object.mass_kg,
@@ -764,6 +761,10 @@ fn control_loop(
                 continue;
             }
         };
+        // The state as of now: a client may have seen a newer one than the loop's last look.
+        if let Ok(Some(s)) = state.latest(&mut bad_states) {
+            latest = s;
+        }
         let mut resp = ControlResponse::answering(&incoming.frame);
         let holder = lease.as_ref().map_or(0, |l| l.holder);
         resp.phase = latest.phase;
@@ -884,7 +885,19 @@ fn recorder_loop(
     loop {
         let mut n = 0;
         while let Ok(t) = ticks.pop() {
-            let request = if t.has_request { requests.pop().ok().map(|r| r.request) } else { None };
+            // Requests travel in tick order; one whose tick was dropped from the ring is
+            // dropped with it.
+            let mut request = None;
+            while t.has_request {
+                match requests.pop() {
+                    Ok(r) if r.sequence < t.feedback.sequence => continue,
+                    Ok(r) => {
+                        request = Some(r.request);
+                        break;
+                    }
+                    Err(_) => break,
+                }
+            }
             rec.tick(&t, request.as_ref())?;
             n += 1;
         }
