@@ -273,7 +273,8 @@ fn a_killed_simulator_is_noticed_and_a_new_one_is_served() {
     assert!(s.stats.stale_frames >= 1);
     // A new simulator: a new bus session, the controller starts again, a grasp runs again.
     let _second = sim(&p);
-    state_where(&c, Duration::from_secs(30), "idle on the new bus", |s| s.phase == IDLE && s.sequence < 5000);
+    // (The old bus ended in Fault: idle can only be the new session.)
+    state_where(&c, Duration::from_secs(30), "idle on the new bus", |s| s.phase == IDLE);
     c.grasp(plan.plan_id).unwrap();
     state_where(&c, Duration::from_secs(60), "a new grasp", |s| s.phase >= PRESHAPE && s.phase != FAULT);
     std::fs::remove_dir_all(&dir).unwrap();
