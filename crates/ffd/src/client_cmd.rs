@@ -4,7 +4,9 @@
 use std::time::{Duration, Instant};
 
 use clap::{Args, Subcommand};
-use ffipc::{Client, ClientError, ControlResponse, HandState, ObjectName, ObjectPoseHand, PlanRequest};
+use ffipc::{
+    Client, ClientError, ControlResponse, HandState, ObjectName, ObjectPoseHand, PlanRequest,
+};
 
 use crate::serve::wire_map::{phase_name, reason_name};
 use crate::{CliError, print_json};
@@ -95,7 +97,11 @@ fn plan_json(r: &ControlResponse) -> serde_json::Value {
 }
 
 fn finite(v: f64) -> serde_json::Value {
-    if v.is_finite() { serde_json::json!(v) } else { serde_json::Value::Null }
+    if v.is_finite() {
+        serde_json::json!(v)
+    } else {
+        serde_json::Value::Null
+    }
 }
 
 /// The state as JSON.
@@ -140,13 +146,27 @@ pub fn run(args: ClientArgs) -> Result<(), CliError> {
             j["lease_holder"] = serde_json::json!(ping.lease_holder);
             print_json(&j)
         }
-        ClientCommand::Plan { object, pose, full_pose } => {
-            let object = ObjectName::new(&object).ok_or_else(|| CliError::input(format!("{object:?}: an object name is 1..=64 bytes of [A-Za-z0-9_-]")))?;
+        ClientCommand::Plan {
+            object,
+            pose,
+            full_pose,
+        } => {
+            let object = ObjectName::new(&object).ok_or_else(|| {
+                CliError::input(format!(
+                    "{object:?}: an object name is 1..=64 bytes of [A-Za-z0-9_-]"
+                ))
+            })?;
             let pose = pose.map(|p| ObjectPoseHand {
                 position_mm: [p[0], p[1], p[2]],
                 rotation_wxyz: [p[3], p[4], p[5], p[6]],
             });
-            let r = client.plan(&PlanRequest { object, pose, full_pose }).map_err(err)?;
+            let r = client
+                .plan(&PlanRequest {
+                    object,
+                    pose,
+                    full_pose,
+                })
+                .map_err(err)?;
             print_json(&plan_json(&r))
         }
         ClientCommand::Grasp { plan_id } => {
@@ -170,7 +190,9 @@ pub fn run(args: ClientArgs) -> Result<(), CliError> {
         }
         ClientCommand::Orientation { gravity } => {
             ensure_lease(&client)?;
-            client.set_orientation([gravity[0], gravity[1], gravity[2]]).map_err(err)?;
+            client
+                .set_orientation([gravity[0], gravity[1], gravity[2]])
+                .map_err(err)?;
             print_json(&serde_json::json!({"gravity_hand": gravity}))
         }
         ClientCommand::Lease => {
@@ -188,7 +210,13 @@ pub fn run(args: ClientArgs) -> Result<(), CliError> {
                 let s = client.wait_state(Duration::from_secs(2)).map_err(err)?;
                 let f = |v: [f64; 3]| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
                 let forces: Vec<String> = (0..4)
-                    .map(|i| format!("{:5.1}/{:5.1}", f(s.force_mean_hand[i]), f(s.force_ref_hand[i])))
+                    .map(|i| {
+                        format!(
+                            "{:5.1}/{:5.1}",
+                            f(s.force_mean_hand[i]),
+                            f(s.force_ref_hand[i])
+                        )
+                    })
                     .collect();
                 println!(
                     "{:9.3} s  {:8} {:22}  |f|/|f_ref| N: {}  d_min {:6.2} N  xi {:5.1} N  misses {}",
@@ -196,7 +224,11 @@ pub fn run(args: ClientArgs) -> Result<(), CliError> {
                     phase_name(s.phase),
                     reason_name(s.reason),
                     forces.join(" "),
-                    if s.margin_min.is_finite() { s.margin_min } else { f64::NAN },
+                    if s.margin_min.is_finite() {
+                        s.margin_min
+                    } else {
+                        f64::NAN
+                    },
                     s.xi,
                     s.stats.deadline_misses
                 );

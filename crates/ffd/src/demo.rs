@@ -148,7 +148,8 @@ fn norm(v: [f64; 3]) -> f64 {
 }
 
 fn spawn(exe: &Path, args: &[String], log: &Path) -> Result<Child, CliError> {
-    let file = std::fs::File::create(log).map_err(|e| CliError::input(format!("{}: {e}", log.display())))?;
+    let file = std::fs::File::create(log)
+        .map_err(|e| CliError::input(format!("{}: {e}", log.display())))?;
     Command::new(exe)
         .args(args)
         .stdout(Stdio::null())
@@ -170,14 +171,28 @@ const SEGMENTS: [(&str, f64, f64); 7] = [
 
 /// Runs the demo.
 pub fn run(args: DemoArgs) -> Result<(), CliError> {
-    let exe = std::env::current_exe().map_err(|e| CliError::input(format!("cannot find this program: {e}")))?;
-    let object = args.object.canonicalize().map_err(|e| CliError::input(format!("{}: {e}", args.object.display())))?;
+    let exe = std::env::current_exe()
+        .map_err(|e| CliError::input(format!("cannot find this program: {e}")))?;
+    let object = args
+        .object
+        .canonicalize()
+        .map_err(|e| CliError::input(format!("{}: {e}", args.object.display())))?;
     let objects_dir = object.parent().unwrap_or(Path::new(".")).to_path_buf();
-    let object_name = object.file_stem().and_then(|s| s.to_str()).unwrap_or("door_mirror").to_string();
-    let prefix = args.prefix.clone().unwrap_or_else(|| format!("ffdemo_{}", std::process::id()));
+    let object_name = object
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .unwrap_or("door_mirror")
+        .to_string();
+    let prefix = args
+        .prefix
+        .clone()
+        .unwrap_or_else(|| format!("ffdemo_{}", std::process::id()));
     ServiceNames::new(&prefix).map_err(|e| CliError::input(e.to_string()))?;
     let tmp = std::env::temp_dir();
-    let recording = args.recording.clone().unwrap_or_else(|| tmp.join(format!("ffd-demo-{}.mcap", std::process::id())));
+    let recording = args
+        .recording
+        .clone()
+        .unwrap_or_else(|| tmp.join(format!("ffd-demo-{}.mcap", std::process::id())));
     let config = tmp.join(format!("ffd-demo-{}.toml", std::process::id()));
     // A lockstep bus runs at the machine's pace: a generous wall-clock timeout there; the
     // controller's own stale check works on bus time either way.
@@ -191,7 +206,13 @@ pub fn run(args: DemoArgs) -> Result<(), CliError> {
         ),
     )
     .map_err(|e| CliError::input(format!("{}: {e}", config.display())))?;
-    let mut sim_args = vec!["sim".to_string(), "--prefix".into(), prefix.clone(), "--object".into(), object.display().to_string()];
+    let mut sim_args = vec![
+        "sim".to_string(),
+        "--prefix".into(),
+        prefix.clone(),
+        "--object".into(),
+        object.display().to_string(),
+    ];
     if let Some(s) = &args.scenario {
         sim_args.extend(["--scenario".into(), s.display().to_string()]);
     }
@@ -204,14 +225,29 @@ pub fn run(args: DemoArgs) -> Result<(), CliError> {
     children.0.push(("sim", spawn(&exe, &sim_args, &sim_log)?));
     children.0.push((
         "serve",
-        spawn(&exe, &["serve".into(), "--config".into(), config.display().to_string()], &serve_log)?,
+        spawn(
+            &exe,
+            &[
+                "serve".into(),
+                "--config".into(),
+                config.display().to_string(),
+            ],
+            &serve_log,
+        )?,
     ));
     let result = drive(&args, &prefix, &object_name, &mut children, &recording);
     let _ = std::fs::remove_file(&config);
     if result.is_err() {
         for log in [&serve_log, &sim_log] {
             if let Ok(text) = std::fs::read_to_string(log) {
-                for line in text.lines().rev().take(3).collect::<Vec<_>>().into_iter().rev() {
+                for line in text
+                    .lines()
+                    .rev()
+                    .take(3)
+                    .collect::<Vec<_>>()
+                    .into_iter()
+                    .rev()
+                {
                     eprintln!("  {}: {line}", log.display());
                 }
             }
@@ -221,15 +257,30 @@ pub fn run(args: DemoArgs) -> Result<(), CliError> {
     result
 }
 
-fn drive(args: &DemoArgs, prefix: &str, object: &str, children: &mut Children, recording: &Path) -> Result<(), CliError> {
+fn drive(
+    args: &DemoArgs,
+    prefix: &str,
+    object: &str,
+    children: &mut Children,
+    recording: &Path,
+) -> Result<(), CliError> {
     let wall = Instant::now();
     let deadline = wall + Duration::from_secs_f64(args.timeout_s);
     let fail = |what: String| CliError::domain(what);
-    let (node, _) = ffipc::node(&format!("ffd-demo-{}", std::process::id()), ffipc::Signals::Handle).map_err(|e| fail(e.to_string()))?;
+    let (node, _) = ffipc::node(
+        &format!("ffd-demo-{}", std::process::id()),
+        ffipc::Signals::Handle,
+    )
+    .map_err(|e| fail(e.to_string()))?;
     let names = ServiceNames::new(prefix).map_err(|e| fail(e.to_string()))?;
     // The daemon needs a moment to start: connect with retries.
     let client = loop {
-        match Client::builder().prefix(prefix).timeout(Duration::from_secs(5)).plan_timeout(Duration::from_secs(120)).connect() {
+        match Client::builder()
+            .prefix(prefix)
+            .timeout(Duration::from_secs(5))
+            .plan_timeout(Duration::from_secs(120))
+            .connect()
+        {
             Ok(c) => break c,
             Err(e) => {
                 if Instant::now() > wall + Duration::from_secs(30) {
@@ -251,15 +302,29 @@ fn drive(args: &DemoArgs, prefix: &str, object: &str, children: &mut Children, r
         }
     };
     let truth = TruthSubscriber::new(&node, &names).map_err(|e| fail(e.to_string()))?;
-    let mut progress = Progress { steps: Vec::new(), json: args.json };
+    let mut progress = Progress {
+        steps: Vec::new(),
+        json: args.json,
+    };
     if !args.json {
-        println!("ffd demo: the {object} on the simulator (prefix {prefix}, {} bus)", if args.lockstep { "lockstep" } else { "real-time" });
+        println!(
+            "ffd demo: the {object} on the simulator (prefix {prefix}, {} bus)",
+            if args.lockstep {
+                "lockstep"
+            } else {
+                "real-time"
+            }
+        );
     }
     client.acquire_lease().map_err(|e| fail(e.to_string()))?;
-    let first = client.wait_state(Duration::from_secs(10)).map_err(|e| fail(e.to_string()))?;
+    let first = client
+        .wait_state(Duration::from_secs(10))
+        .map_err(|e| fail(e.to_string()))?;
     progress.begin("plan", stamp_s(&first));
     let t_plan = Instant::now();
-    let plan = client.plan(&PlanRequest::named(object).map_err(|e| fail(e.to_string()))?).map_err(|e| fail(e.to_string()))?;
+    let plan = client
+        .plan(&PlanRequest::named(object).map_err(|e| fail(e.to_string()))?)
+        .map_err(|e| fail(e.to_string()))?;
     let plan_ms = t_plan.elapsed().as_secs_f64() * 1e3;
     if !args.json {
         println!(
@@ -267,7 +332,9 @@ fn drive(args: &DemoArgs, prefix: &str, object: &str, children: &mut Children, r
             plan.plan_id, plan.d_min, plan.xi, plan.xi_eq, plan.q_s_mm[0], plan.q_s_mm[1]
         );
     }
-    client.grasp(plan.plan_id).map_err(|e| fail(e.to_string()))?;
+    client
+        .grasp(plan.plan_id)
+        .map_err(|e| fail(e.to_string()))?;
     let mut fig = Figures {
         min_margin: f64::INFINITY,
         ..Figures::default()
@@ -310,15 +377,33 @@ fn drive(args: &DemoArgs, prefix: &str, object: &str, children: &mut Children, r
                         norm(s.force_mean_hand[i]),
                         norm(s.force_ref_hand[i]),
                         norm(tr.contact_force_hand[i]),
-                        if tr.contact_mask & (1 << i) != 0 { "*" } else { " " }
+                        if tr.contact_mask & (1 << i) != 0 {
+                            "*"
+                        } else {
+                            " "
+                        }
                     )
                 })
                 .collect();
-            eprintln!("  {t:8.3} s {:8} {} | d {:.2} slip {:.2}", phase_name(s.phase), line.join("  "), s.margin_min, tr.slip_mm.iter().cloned().fold(0.0, f64::max));
+            eprintln!(
+                "  {t:8.3} s {:8} {} | d {:.2} slip {:.2}",
+                phase_name(s.phase),
+                line.join("  "),
+                s.margin_min,
+                tr.slip_mm.iter().cloned().fold(0.0, f64::max)
+            );
             if std::env::var_os("FFD_DEMO_VECTORS").is_some() {
                 for i in 0..4 {
                     let a = ffipc::FINGER_FIRST_AXIS[i];
-                    eprintln!("      f{i} est {:6.1?} ref {:6.1?} true {:6.1?} margin {:.2} q {:.3?} effort {:.0?}", s.force_mean_hand[i], s.force_ref_hand[i], tr.contact_force_hand[i], s.margin[i], &s.positions[a..a + 4], &s.efforts[a..a + 4]);
+                    eprintln!(
+                        "      f{i} est {:6.1?} ref {:6.1?} true {:6.1?} margin {:.2} q {:.3?} effort {:.0?}",
+                        s.force_mean_hand[i],
+                        s.force_ref_hand[i],
+                        tr.contact_force_hand[i],
+                        s.margin[i],
+                        &s.positions[a..a + 4],
+                        &s.efforts[a..a + 4]
+                    );
                 }
             }
         }
@@ -357,8 +442,12 @@ fn drive(args: &DemoArgs, prefix: &str, object: &str, children: &mut Children, r
                 if hold_since.is_some_and(|h| t - h > 1.0) {
                     let p = tr.object_position_mm;
                     let p0 = *hold_pose.get_or_insert(p);
-                    fig.max_drift_mm = fig.max_drift_mm.max(norm([p[0] - p0[0], p[1] - p0[1], p[2] - p0[2]]));
-                    fig.max_slip_mm = fig.max_slip_mm.max(tr.slip_mm.iter().cloned().fold(0.0, f64::max));
+                    fig.max_drift_mm =
+                        fig.max_drift_mm
+                            .max(norm([p[0] - p0[0], p[1] - p0[1], p[2] - p0[2]]));
+                    fig.max_slip_mm = fig
+                        .max_slip_mm
+                        .max(tr.slip_mm.iter().cloned().fold(0.0, f64::max));
                 }
             }
         }
@@ -385,8 +474,12 @@ fn drive(args: &DemoArgs, prefix: &str, object: &str, children: &mut Children, r
                 }
                 // The arm controller's job: tell the daemon how the hand is turned.
                 let g = tr.gravity_hand_mps2;
-                let moved = norm([g[0] - sent_gravity[0], g[1] - sent_gravity[1], g[2] - sent_gravity[2]]);
-                if !(moved < 0.01) && last_orientation.elapsed() > Duration::from_millis(5) {
+                let moved = norm([
+                    g[0] - sent_gravity[0],
+                    g[1] - sent_gravity[1],
+                    g[2] - sent_gravity[2],
+                ]);
+                if (moved.is_nan() || moved >= 0.01) && last_orientation.elapsed() > Duration::from_millis(5) {
                     client.set_orientation(g).map_err(|e| fail(e.to_string()))?;
                     sent_gravity = g;
                     last_orientation = Instant::now();
@@ -398,7 +491,10 @@ fn drive(args: &DemoArgs, prefix: &str, object: &str, children: &mut Children, r
                 released = true;
             }
             if s.phase != Phase::Hold as u32 {
-                outcome = Err(format!("the grasp was lost during the motion ({})", phase_name(s.phase)));
+                outcome = Err(format!(
+                    "the grasp was lost during the motion ({})",
+                    phase_name(s.phase)
+                ));
                 break;
             }
         }
@@ -417,18 +513,37 @@ fn drive(args: &DemoArgs, prefix: &str, object: &str, children: &mut Children, r
     if outcome.is_err() {
         progress.end(t_end, "failed");
     }
-    let force_error_pct = if fig.hold_samples > 0 { 100.0 * fig.force_error_sum / fig.hold_samples as f64 } else { f64::NAN };
+    let force_error_pct = if fig.hold_samples > 0 {
+        100.0 * fig.force_error_sum / fig.hold_samples as f64
+    } else {
+        f64::NAN
+    };
     let mut checks = vec![
         ("the part was lifted off its seat", fig.lifted),
-        ("force tracking error in Hold under 10 %", force_error_pct < 10.0),
+        (
+            "force tracking error in Hold under 10 %",
+            force_error_pct < 10.0,
+        ),
         ("slip under 1 mm", fig.max_slip_mm < 1.0),
-        ("the daemon stopped cleanly", serve_status.is_some_and(|s| s.success())),
+        (
+            "the daemon stopped cleanly",
+            serve_status.is_some_and(|s| s.success()),
+        ),
     ];
     if args.lockstep {
-        checks.push(("no deadline miss (lockstep)", last.stats.deadline_misses == 0));
+        checks.push((
+            "no deadline miss (lockstep)",
+            last.stats.deadline_misses == 0,
+        ));
     }
     let success = outcome.is_ok() && checks.iter().all(|(_, ok)| *ok);
-    let finite = |v: f64| if v.is_finite() { serde_json::json!(v) } else { serde_json::Value::Null };
+    let finite = |v: f64| {
+        if v.is_finite() {
+            serde_json::json!(v)
+        } else {
+            serde_json::Value::Null
+        }
+    };
     let summary = serde_json::json!({
         "success": success,
         "error": outcome.as_ref().err(),
@@ -454,13 +569,23 @@ fn drive(args: &DemoArgs, prefix: &str, object: &str, children: &mut Children, r
         print_json(&summary)?;
     } else {
         println!("summary:");
-        println!("  plan:            d_min {:.2} N, ξ {:.1} N, ξ_eq {:.1} N", plan.d_min, plan.xi, plan.xi_eq);
+        println!(
+            "  plan:            d_min {:.2} N, ξ {:.1} N, ξ_eq {:.1} N",
+            plan.d_min, plan.xi, plan.xi_eq
+        );
         println!("  force error:     {force_error_pct:.2} % (mean |f − f_ref| / |f_ref| in Hold)");
         println!("  least margin d:  {:.2} N", fig.min_margin);
-        println!("  slip:            {:.3} mm at the pads (simulator truth); object drift {:.2} mm", fig.max_slip_mm, fig.max_drift_mm);
+        println!(
+            "  slip:            {:.3} mm at the pads (simulator truth); object drift {:.2} mm",
+            fig.max_slip_mm, fig.max_drift_mm
+        );
         println!(
             "  loop:            {} cycles, {} deadline misses, {} stale frames, {} force re-solves, max cycle {:.1} µs",
-            last.stats.cycles, last.stats.deadline_misses, last.stats.stale_frames, last.stats.replans, last.stats.max_cycle_ns as f64 * 1e-3
+            last.stats.cycles,
+            last.stats.deadline_misses,
+            last.stats.stale_frames,
+            last.stats.replans,
+            last.stats.max_cycle_ns as f64 * 1e-3
         );
         println!("  recording:       {}", recording.display());
         for (name, ok) in &checks {

@@ -92,7 +92,14 @@ fn serve_main(args: ServeArgs) -> Result<(), CliError> {
     eprintln!(
         "ffd: serving under prefix {:?}{}",
         daemon.config().prefix,
-        if daemon.config().recording.path.as_os_str().is_empty() { String::new() } else { format!(", recording to {}", daemon.config().recording.path.display()) }
+        if daemon.config().recording.path.as_os_str().is_empty() {
+            String::new()
+        } else {
+            format!(
+                ", recording to {}",
+                daemon.config().recording.path.display()
+            )
+        }
     );
     match serve::run(daemon) {
         Ok(path) => {
@@ -108,7 +115,8 @@ fn serve_main(args: ServeArgs) -> Result<(), CliError> {
 }
 
 fn toml_text_of(path: Option<&std::path::Path>) -> String {
-    path.and_then(|p| std::fs::read_to_string(p).ok()).unwrap_or_default()
+    path.and_then(|p| std::fs::read_to_string(p).ok())
+        .unwrap_or_default()
 }
 
 /// A failure with its exit status: 1 for a domain answer, 2 for bad input.

@@ -82,7 +82,12 @@ fn put_vecs(out: &mut Vec<u8>, v: &[Vec3]) {
 /// request's payload (little endian): GRASP `u32 plan_id, u32 0, f64[2] q_s, f64[4][3]
 /// contacts, normals, forces, then per contact u64 rows, f64[62][3] a, f64[62] b`; UPDATE
 /// `f64[4][3]` forces.
-pub fn encode_inputs(sequence: u64, gravity: &[f64; 3], request: &Request, restarted: bool) -> Vec<u8> {
+pub fn encode_inputs(
+    sequence: u64,
+    gravity: &[f64; 3],
+    request: &Request,
+    restarted: bool,
+) -> Vec<u8> {
     let mut out = Vec::with_capacity(40);
     out.extend_from_slice(&sequence.to_le_bytes());
     put_f64s(&mut out, gravity);
@@ -235,7 +240,11 @@ pub struct Recording {
     pub written: u64,
 }
 
-fn schema(w: &mut mcap::Writer<BufWriter<File>>, name: &str, props: serde_json::Value) -> Result<u16, mcap::McapError> {
+fn schema(
+    w: &mut mcap::Writer<BufWriter<File>>,
+    name: &str,
+    props: serde_json::Value,
+) -> Result<u16, mcap::McapError> {
     let s = serde_json::json!({"type": "object", "title": name, "properties": props});
     w.add_schema(name, "jsonschema", s.to_string().as_bytes())
 }
@@ -246,8 +255,15 @@ fn array(items: &str) -> serde_json::Value {
 
 impl Recording {
     /// Creates `path` and writes the header, schemas, channels and the metadata.
-    pub fn create(path: &Path, chunk_bytes: u64, decimation: u32, config_text: &str, hand_urdf: &str) -> Result<Self, String> {
-        let file = File::create(path).map_err(|e| format!("{}: cannot create: {e}", path.display()))?;
+    pub fn create(
+        path: &Path,
+        chunk_bytes: u64,
+        decimation: u32,
+        config_text: &str,
+        hand_urdf: &str,
+    ) -> Result<Self, String> {
+        let file =
+            File::create(path).map_err(|e| format!("{}: cannot create: {e}", path.display()))?;
         let opts = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
             .chunk_size(Some(chunk_bytes))
@@ -256,23 +272,45 @@ impl Recording {
         let mcap_err = |e: mcap::McapError| format!("{}: {e}", path.display());
         let mut w = opts.create(BufWriter::new(file)).map_err(mcap_err)?;
         let none = BTreeMap::new();
-        let raw_fb = w.add_schema("ffhand.BusFeedback", "", b"").map_err(mcap_err)?;
-        let raw_cmd = w.add_schema("ffhand.BusCommand", "", b"").map_err(mcap_err)?;
-        let raw_in = w.add_schema("ffhand.TickInputs", "", b"").map_err(mcap_err)?;
+        let raw_fb = w
+            .add_schema("ffhand.BusFeedback", "", b"")
+            .map_err(mcap_err)?;
+        let raw_cmd = w
+            .add_schema("ffhand.BusCommand", "", b"")
+            .map_err(mcap_err)?;
+        let raw_in = w
+            .add_schema("ffhand.TickInputs", "", b"")
+            .map_err(mcap_err)?;
         let j = schema(&mut w, "ffhand.JointStates", serde_json::json!({"stamp_ns": {"type": "integer"}, "position": array("number"), "effort": array("number")})).map_err(mcap_err)?;
         let f = schema(&mut w, "ffhand.Forces", serde_json::json!({"stamp_ns": {"type": "integer"}, "fingers": {"type": "array", "items": {"type": "object", "properties": {"estimate": array("number"), "lower": array("number"), "upper": array("number"), "reference": array("number")}}}})).map_err(mcap_err)?;
         let m = schema(&mut w, "ffhand.Margins", serde_json::json!({"stamp_ns": {"type": "integer"}, "margin": array("number"), "margin_min": {"type": "number"}, "xi": {"type": "number"}})).map_err(mcap_err)?;
         let p = schema(&mut w, "ffhand.Phase", serde_json::json!({"stamp_ns": {"type": "integer"}, "phase": {"type": "string"}, "reason": {"type": "string"}, "plan_id": {"type": "integer"}})).map_err(mcap_err)?;
         let pl = schema(&mut w, "ffhand.Plan", serde_json::json!({"plan_id": {"type": "integer"}, "object": {"type": "string"}, "d_min": {"type": "number"}, "xi": {"type": "number"}, "xi_eq": {"type": "number"}})).map_err(mcap_err)?;
         let ch = Channels {
-            feedback: w.add_channel(raw_fb, "/bus/feedback", "ffhand-wire-v1", &none).map_err(mcap_err)?,
-            command: w.add_channel(raw_cmd, "/bus/command", "ffhand-wire-v1", &none).map_err(mcap_err)?,
-            inputs: w.add_channel(raw_in, "/ffd/inputs", "ffhand-inputs-v1", &none).map_err(mcap_err)?,
-            joints: w.add_channel(j, "/hand/joint_states", "json", &none).map_err(mcap_err)?,
-            forces: w.add_channel(f, "/hand/forces", "json", &none).map_err(mcap_err)?,
-            margins: w.add_channel(m, "/hand/margins", "json", &none).map_err(mcap_err)?,
-            phase: w.add_channel(p, "/hand/phase", "json", &none).map_err(mcap_err)?,
-            plan: w.add_channel(pl, "/hand/plan", "json", &none).map_err(mcap_err)?,
+            feedback: w
+                .add_channel(raw_fb, "/bus/feedback", "ffhand-wire-v1", &none)
+                .map_err(mcap_err)?,
+            command: w
+                .add_channel(raw_cmd, "/bus/command", "ffhand-wire-v1", &none)
+                .map_err(mcap_err)?,
+            inputs: w
+                .add_channel(raw_in, "/ffd/inputs", "ffhand-inputs-v1", &none)
+                .map_err(mcap_err)?,
+            joints: w
+                .add_channel(j, "/hand/joint_states", "json", &none)
+                .map_err(mcap_err)?,
+            forces: w
+                .add_channel(f, "/hand/forces", "json", &none)
+                .map_err(mcap_err)?,
+            margins: w
+                .add_channel(m, "/hand/margins", "json", &none)
+                .map_err(mcap_err)?,
+            phase: w
+                .add_channel(p, "/hand/phase", "json", &none)
+                .map_err(mcap_err)?,
+            plan: w
+                .add_channel(pl, "/hand/plan", "json", &none)
+                .map_err(mcap_err)?,
         };
         let mut meta = BTreeMap::new();
         meta.insert("config".to_string(), config_text.to_string());
@@ -313,7 +351,12 @@ impl Recording {
     pub fn tick(&mut self, t: &TickRecord, request: Option<&Request>) -> Result<(), String> {
         let time = t.wall_ns;
         self.put(self.ch.feedback, time, t.feedback.as_bytes())?;
-        let inputs = encode_inputs(t.feedback.sequence, &t.gravity, request.unwrap_or(&Request::None), t.restarted);
+        let inputs = encode_inputs(
+            t.feedback.sequence,
+            &t.gravity,
+            request.unwrap_or(&Request::None),
+            t.restarted,
+        );
         self.put(self.ch.inputs, time, &inputs)?;
         self.put(self.ch.command, time, t.command.as_bytes())?;
         let s = &t.state;
@@ -331,7 +374,13 @@ impl Recording {
                 .collect();
             let f = serde_json::json!({"stamp_ns": s.stamp_ns, "fingers": fingers});
             self.put(self.ch.forces, time, f.to_string().as_bytes())?;
-            let finite = |v: f64| if v.is_finite() { serde_json::json!(v) } else { serde_json::Value::Null };
+            let finite = |v: f64| {
+                if v.is_finite() {
+                    serde_json::json!(v)
+                } else {
+                    serde_json::Value::Null
+                }
+            };
             let m = serde_json::json!({"stamp_ns": s.stamp_ns, "margin": s.margin.iter().map(|v| finite(*v)).collect::<Vec<_>>(), "margin_min": finite(s.margin_min), "xi": s.xi});
             self.put(self.ch.margins, time, m.to_string().as_bytes())?;
         }
@@ -347,7 +396,9 @@ impl Recording {
 
     /// Finishes the file (summary, end magic).
     pub fn finish(mut self) -> Result<(), String> {
-        self.writer.finish().map_err(|e| format!("recording: {e}"))?;
+        self.writer
+            .finish()
+            .map_err(|e| format!("recording: {e}"))?;
         Ok(())
     }
 }
@@ -379,7 +430,15 @@ mod tests {
         ] {
             let bytes = encode_inputs(77, &[0.0, 9.81, -0.5], &r, restarted);
             let d = decode_inputs(&bytes).unwrap();
-            assert_eq!(d, DecodedInputs { sequence: 77, gravity: [0.0, 9.81, -0.5], request: r, restarted });
+            assert_eq!(
+                d,
+                DecodedInputs {
+                    sequence: 77,
+                    gravity: [0.0, 9.81, -0.5],
+                    request: r,
+                    restarted
+                }
+            );
             assert!(decode_inputs(&bytes[..bytes.len() - 1]).is_err());
         }
     }

@@ -23,7 +23,8 @@ pub struct ReplayArgs {
 /// Replays; exit 0 only if every command is identical.
 pub fn run(args: ReplayArgs) -> Result<(), CliError> {
     let path = &args.recording;
-    let bytes = std::fs::read(path).map_err(|e| CliError::input(format!("{}: {e}", path.display())))?;
+    let bytes =
+        std::fs::read(path).map_err(|e| CliError::input(format!("{}: {e}", path.display())))?;
     let bad = |what: String| CliError::input(format!("{}: {what}", path.display()));
     // The configuration and the hand the daemon ran with.
     let mut config_text = None;
@@ -31,7 +32,9 @@ pub fn run(args: ReplayArgs) -> Result<(), CliError> {
     // The metadata record comes right after the channels, before any chunk; a file whose
     // daemon was killed (no summary, no end magic) has it too.
     let options = enumset::enum_set!(mcap::read::Options::IgnoreEndMagic);
-    for rec in mcap::read::LinearReader::new_with_options(&bytes, options).map_err(|e| bad(e.to_string()))? {
+    for rec in mcap::read::LinearReader::new_with_options(&bytes, options)
+        .map_err(|e| bad(e.to_string()))?
+    {
         match rec {
             Ok(mcap::records::Record::Metadata(m)) if m.name == "ffd" => {
                 config_text = m.metadata.get("config").cloned();
@@ -50,11 +53,14 @@ pub fn run(args: ReplayArgs) -> Result<(), CliError> {
     } else {
         DaemonConfig::parse(&config_text, "the recorded configuration").map_err(bad)?
     };
-    let hand = ffkin::HandModel::from_urdf_str(&hand_urdf).map_err(|e| bad(format!("recorded hand: {e}")))?;
-    let mut controller = ffctl::Controller::new(&hand, config.controller_config().map_err(bad)?).map_err(|e| bad(e.to_string()))?;
+    let hand = ffkin::HandModel::from_urdf_str(&hand_urdf)
+        .map_err(|e| bad(format!("recorded hand: {e}")))?;
+    let mut controller = ffctl::Controller::new(&hand, config.controller_config().map_err(bad)?)
+        .map_err(|e| bad(e.to_string()))?;
     let initial = controller.snapshot();
 
-    let stream = mcap::MessageStream::new_with_options(&bytes, options).map_err(|e| bad(e.to_string()))?;
+    let stream =
+        mcap::MessageStream::new_with_options(&bytes, options).map_err(|e| bad(e.to_string()))?;
     let mut feedback: Option<BusFeedback> = None;
     let mut pending: Option<ffctl::Command> = None;
     let (mut ticks, mut truncated) = (0u64, false);
@@ -71,15 +77,22 @@ pub fn run(args: ReplayArgs) -> Result<(), CliError> {
         };
         match msg.channel.topic.as_str() {
             "/bus/feedback" => {
-                feedback = Some(BusFeedback::from_bytes(&msg.data).map_err(|e| bad(e.to_string()))?);
+                feedback =
+                    Some(BusFeedback::from_bytes(&msg.data).map_err(|e| bad(e.to_string()))?);
             }
             "/ffd/inputs" => {
                 let inputs = decode_inputs(&msg.data).map_err(bad)?;
                 let Some(fb) = feedback.take() else {
-                    return Err(bad(format!("inputs of tick {} without its feedback", inputs.sequence)));
+                    return Err(bad(format!(
+                        "inputs of tick {} without its feedback",
+                        inputs.sequence
+                    )));
                 };
                 if inputs.sequence != fb.sequence {
-                    return Err(bad(format!("inputs of tick {} after the feedback of tick {}", inputs.sequence, fb.sequence)));
+                    return Err(bad(format!(
+                        "inputs of tick {} after the feedback of tick {}",
+                        inputs.sequence, fb.sequence
+                    )));
                 }
                 if inputs.restarted {
                     controller.restore(initial);
@@ -103,13 +116,19 @@ pub fn run(args: ReplayArgs) -> Result<(), CliError> {
                 command_sequence += 1;
                 let replayed = wire_map::command(&cmd, recorded.sequence);
                 if replayed.as_bytes() != recorded.as_bytes() && divergence.is_none() {
-                    let axis = replayed.axes.iter().zip(&recorded.axes).position(|(a, b)| a != b);
+                    let axis = replayed
+                        .axes
+                        .iter()
+                        .zip(&recorded.axes)
+                        .position(|(a, b)| a != b);
                     divergence = Some(match axis {
                         Some(a) => format!(
                             "tick {} (feedback sequence {}): axis {a} commanded {:?} in the recording, {:?} on replay",
                             ticks, recorded.answers_sequence, recorded.axes[a], replayed.axes[a]
                         ),
-                        None => format!("tick {ticks}: the command header differs ({recorded:?} vs {replayed:?})"),
+                        None => format!(
+                            "tick {ticks}: the command header differs ({recorded:?} vs {replayed:?})"
+                        ),
                     });
                 }
                 ticks += 1;
@@ -120,17 +139,26 @@ pub fn run(args: ReplayArgs) -> Result<(), CliError> {
     let _ = command_sequence;
     let identical = divergence.is_none() && ticks > 0;
     if args.json {
-        print_json(&serde_json::json!({"identical": identical, "ticks": ticks, "truncated": truncated, "first_divergence": divergence}))?;
+        print_json(
+            &serde_json::json!({"identical": identical, "ticks": ticks, "truncated": truncated, "first_divergence": divergence}),
+        )?;
     } else if identical {
         println!(
             "{}: {ticks} ticks replayed, every command identical{}",
             path.display(),
-            if truncated { " (the file ends in a torn chunk: replayed up to it)" } else { "" }
+            if truncated {
+                " (the file ends in a torn chunk: replayed up to it)"
+            } else {
+                ""
+            }
         );
     }
     match divergence {
         Some(d) => Err(CliError::domain(format!("replay diverges at {d}"))),
-        None if ticks == 0 => Err(CliError::domain(format!("{}: no ticks recorded", path.display()))),
+        None if ticks == 0 => Err(CliError::domain(format!(
+            "{}: no ticks recorded",
+            path.display()
+        ))),
         None => Ok(()),
     }
 }

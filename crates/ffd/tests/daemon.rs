@@ -15,7 +15,10 @@ fn root(p: &str) -> PathBuf {
 }
 
 fn unique(tag: &str) -> String {
-    let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().subsec_nanos();
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap()
+        .subsec_nanos();
     format!("ffd_{tag}_{}_{nanos}", std::process::id())
 }
 
@@ -70,7 +73,14 @@ impl Drop for Proc {
 
 fn sim(prefix: &str) -> Proc {
     let object = root("config/objects/door_mirror.toml");
-    Proc::spawn(&["sim", "--lockstep", "--prefix", prefix, "--object", object.to_str().unwrap()])
+    Proc::spawn(&[
+        "sim",
+        "--lockstep",
+        "--prefix",
+        prefix,
+        "--object",
+        object.to_str().unwrap(),
+    ])
 }
 
 /// A daemon with a lockstep-friendly bus timeout, recording to `recording` if given.
@@ -90,7 +100,13 @@ fn serve(prefix: &str, dir: &Path, recording: Option<&Path>) -> Proc {
 fn connect(prefix: &str, id: u64) -> Client {
     let start = Instant::now();
     loop {
-        match Client::builder().prefix(prefix).client_id(id).timeout(Duration::from_secs(10)).plan_timeout(Duration::from_secs(120)).connect() {
+        match Client::builder()
+            .prefix(prefix)
+            .client_id(id)
+            .timeout(Duration::from_secs(10))
+            .plan_timeout(Duration::from_secs(120))
+            .connect()
+        {
             Ok(c) => return c,
             Err(e) => {
                 assert!(start.elapsed() < Duration::from_secs(30), "no daemon: {e}");
@@ -101,7 +117,12 @@ fn connect(prefix: &str, id: u64) -> Client {
 }
 
 /// The first state that `pred` accepts, within `timeout`.
-fn state_where(c: &Client, timeout: Duration, what: &str, pred: impl Fn(&ffipc::HandState) -> bool) -> ffipc::HandState {
+fn state_where(
+    c: &Client,
+    timeout: Duration,
+    what: &str,
+    pred: impl Fn(&ffipc::HandState) -> bool,
+) -> ffipc::HandState {
     let start = Instant::now();
     loop {
         if let Ok(s) = c.wait_state(Duration::from_secs(1)) {
@@ -136,20 +157,36 @@ fn a_recorded_grasp_replays_bit_for_bit_and_a_tampered_one_does_not() {
     assert!(plan.d_min > 10.0, "d_min {}", plan.d_min);
     c.grasp(plan.plan_id).unwrap();
     // Past the preshape into the approach or further, with contacts and forces.
-    let s = state_where(&c, Duration::from_secs(60), "the approach", |s| s.phase >= 2 && s.phase != FAULT);
+    let s = state_where(&c, Duration::from_secs(60), "the approach", |s| {
+        s.phase >= 2 && s.phase != FAULT
+    });
     let t0 = s.stamp_ns;
-    state_where(&c, Duration::from_secs(60), "two more seconds of bus time", |s| s.stamp_ns > t0 + 2_000_000_000);
+    state_where(
+        &c,
+        Duration::from_secs(60),
+        "two more seconds of bus time",
+        |s| s.stamp_ns > t0 + 2_000_000_000,
+    );
     c.set_orientation([0.0, 9.0, 3.0]).unwrap();
-    state_where(&c, Duration::from_secs(60), "the new gravity", |s| s.gravity_hand_mps2 == [0.0, 9.0, 3.0]);
+    state_where(&c, Duration::from_secs(60), "the new gravity", |s| {
+        s.gravity_hand_mps2 == [0.0, 9.0, 3.0]
+    });
     // SIGTERM: safe state, file finished, exit 0.
     daemon.signal(libc::SIGTERM);
     let out = daemon.wait(Duration::from_secs(30));
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{err}");
     assert!(err.contains("finished"), "{err}");
-    let replay = Command::new(FFD).args(["replay", "--json", rec.to_str().unwrap()]).output().unwrap();
+    let replay = Command::new(FFD)
+        .args(["replay", "--json", rec.to_str().unwrap()])
+        .output()
+        .unwrap();
     let text = String::from_utf8_lossy(&replay.stdout);
-    assert!(replay.status.success(), "{text} {}", String::from_utf8_lossy(&replay.stderr));
+    assert!(
+        replay.status.success(),
+        "{text} {}",
+        String::from_utf8_lossy(&replay.stderr)
+    );
     let j: serde_json::Value = serde_json::from_str(text.trim()).unwrap();
     assert_eq!(j["identical"], true);
     assert!(j["ticks"].as_u64().unwrap() > 2000);
@@ -166,19 +203,32 @@ fn a_recorded_grasp_replays_bit_for_bit_and_a_tampered_one_does_not() {
         assert_eq!(counts[topic], ticks, "{topic}");
     }
     for topic in ["/hand/joint_states", "/hand/forces", "/hand/margins"] {
-        assert_eq!(counts[topic], ticks.div_ceil(10), "{topic}: every 10th cycle");
+        assert_eq!(
+            counts[topic],
+            ticks.div_ceil(10),
+            "{topic}: every 10th cycle"
+        );
     }
-    assert!(counts["/hand/phase"] >= 3, "idle, preshape, approach at least");
+    assert!(
+        counts["/hand/phase"] >= 3,
+        "idle, preshape, approach at least"
+    );
     assert_eq!(counts["/hand/plan"], 1);
 
     // One changed byte in a recorded effort: replay names the divergence, exit 1. The
     // recording is rewritten uncompressed so the byte is easy to find: a raw command frame.
     let tampered = dir.join("tampered.mcap");
     {
-        let mut w = mcap::WriteOptions::new().compression(None).create(std::io::BufWriter::new(std::fs::File::create(&tampered).unwrap())).unwrap();
+        let mut w = mcap::WriteOptions::new()
+            .compression(None)
+            .create(std::io::BufWriter::new(
+                std::fs::File::create(&tampered).unwrap(),
+            ))
+            .unwrap();
         let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
         for idx in &summary.metadata_indexes {
-            w.write_metadata(&mcap::read::metadata(&bytes, idx).unwrap()).unwrap();
+            w.write_metadata(&mcap::read::metadata(&bytes, idx).unwrap())
+                .unwrap();
         }
         let mut n = 0u64;
         for m in mcap::MessageStream::new(&bytes).unwrap() {
@@ -196,10 +246,16 @@ fn a_recorded_grasp_replays_bit_for_bit_and_a_tampered_one_does_not() {
         }
         w.finish().unwrap();
     }
-    let replay = Command::new(FFD).args(["replay", tampered.to_str().unwrap()]).output().unwrap();
+    let replay = Command::new(FFD)
+        .args(["replay", tampered.to_str().unwrap()])
+        .output()
+        .unwrap();
     let err = String::from_utf8_lossy(&replay.stderr);
     assert_eq!(replay.status.code(), Some(1), "{err}");
-    assert!(err.contains("diverges at tick 1499") && err.contains("axis 2"), "{err}");
+    assert!(
+        err.contains("diverges at tick 1499") && err.contains("axis 2"),
+        "{err}"
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -218,7 +274,10 @@ fn bad_requests_get_typed_errors_and_the_lease_keeps_a_second_client_out() {
     let r = a.send_frame(&bad, Duration::from_secs(5)).unwrap();
     assert_eq!(r.status, response_status::BAD_REQUEST);
     assert!(r.message().contains("unknown code 77"));
-    let mut nan = Request::SetOrientation { gravity_hand_mps2: [0.0; 3] }.to_frame(1, 11);
+    let mut nan = Request::SetOrientation {
+        gravity_hand_mps2: [0.0; 3],
+    }
+    .to_frame(1, 11);
     nan.gravity_hand_mps2[0] = f64::NAN;
     let r = a.send_frame(&nan, Duration::from_secs(5)).unwrap();
     assert_eq!(r.status, response_status::BAD_REQUEST);
@@ -227,31 +286,73 @@ fn bad_requests_get_typed_errors_and_the_lease_keeps_a_second_client_out() {
     let r = a.send_frame(&old, Duration::from_secs(5)).unwrap();
     assert!(r.message().contains("wire version 0"), "{}", r.message());
     match a.plan(&PlanRequest::named("no_such_part").unwrap()) {
-        Err(ClientError::Rejected { status, message, .. }) => {
+        Err(ClientError::Rejected {
+            status, message, ..
+        }) => {
             assert_eq!(status, response_status::UNKNOWN_OBJECT);
             assert!(message.contains("no_such_part"));
         }
         other => panic!("{other:?}"),
     }
     // Motion needs the lease; a holds it, b is refused; anyone may abort.
-    assert!(matches!(a.grasp(1), Err(ClientError::Rejected { status: response_status::LEASE_HELD, .. })));
+    assert!(matches!(
+        a.grasp(1),
+        Err(ClientError::Rejected {
+            status: response_status::LEASE_HELD,
+            ..
+        })
+    ));
     a.acquire_lease().unwrap();
-    assert!(matches!(b.acquire_lease(), Err(ClientError::Rejected { status: response_status::LEASE_HELD, .. })));
-    assert!(matches!(b.release(), Err(ClientError::Rejected { status: response_status::LEASE_HELD, .. })));
-    assert!(matches!(a.grasp(99), Err(ClientError::Rejected { status: response_status::UNKNOWN_PLAN, .. })));
+    assert!(matches!(
+        b.acquire_lease(),
+        Err(ClientError::Rejected {
+            status: response_status::LEASE_HELD,
+            ..
+        })
+    ));
+    assert!(matches!(
+        b.release(),
+        Err(ClientError::Rejected {
+            status: response_status::LEASE_HELD,
+            ..
+        })
+    ));
+    assert!(matches!(
+        a.grasp(99),
+        Err(ClientError::Rejected {
+            status: response_status::UNKNOWN_PLAN,
+            ..
+        })
+    ));
     let plan = b.plan(&PlanRequest::named("door_mirror").unwrap()).unwrap(); // planning needs no lease
-    assert!(matches!(b.grasp(plan.plan_id), Err(ClientError::Rejected { status: response_status::LEASE_HELD, .. })));
+    assert!(matches!(
+        b.grasp(plan.plan_id),
+        Err(ClientError::Rejected {
+            status: response_status::LEASE_HELD,
+            ..
+        })
+    ));
     a.grasp(plan.plan_id).unwrap();
-    state_where(&a, Duration::from_secs(30), "the preshape", |s| s.phase == PRESHAPE);
+    state_where(&a, Duration::from_secs(30), "the preshape", |s| {
+        s.phase == PRESHAPE
+    });
     b.abort().unwrap();
-    let s = state_where(&a, Duration::from_secs(30), "the abort", |s| s.phase == FAULT);
+    let s = state_where(&a, Duration::from_secs(30), "the abort", |s| {
+        s.phase == FAULT
+    });
     assert_eq!(s.reason, 1, "reason: aborted");
     // Counted, and the loop never missed a cycle for them (a lockstep bus has no deadline,
     // so no frame went stale either).
-    assert!(s.stats.bad_requests >= before.stats.bad_requests + 7, "{:?}", s.stats);
+    assert!(
+        s.stats.bad_requests >= before.stats.bad_requests + 7,
+        "{:?}",
+        s.stats
+    );
     assert_eq!((s.stats.stale_frames, s.stats.bad_frames), (0, 0));
     a.reset_fault().unwrap();
-    state_where(&a, Duration::from_secs(30), "idle again", |s| s.phase == IDLE);
+    state_where(&a, Duration::from_secs(30), "idle again", |s| {
+        s.phase == IDLE
+    });
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -265,18 +366,26 @@ fn a_killed_simulator_is_noticed_and_a_new_one_is_served() {
     c.acquire_lease().unwrap();
     let plan = c.plan(&PlanRequest::named("door_mirror").unwrap()).unwrap();
     c.grasp(plan.plan_id).unwrap();
-    state_where(&c, Duration::from_secs(60), "the grasp under way", |s| s.phase >= PRESHAPE && s.phase != FAULT);
+    state_where(&c, Duration::from_secs(60), "the grasp under way", |s| {
+        s.phase >= PRESHAPE && s.phase != FAULT
+    });
     first.kill();
     // The bus timeout (0.5 s) passes: the controller's safe state, reason stale feedback.
-    let s = state_where(&c, Duration::from_secs(10), "the stale bus", |s| s.phase == FAULT);
+    let s = state_where(&c, Duration::from_secs(10), "the stale bus", |s| {
+        s.phase == FAULT
+    });
     assert_eq!(s.reason, 2, "reason: stale feedback");
     assert!(s.stats.stale_frames >= 1);
     // A new simulator: a new bus session, the controller starts again, a grasp runs again.
     let _second = sim(&p);
     // (The old bus ended in Fault: idle can only be the new session.)
-    state_where(&c, Duration::from_secs(30), "idle on the new bus", |s| s.phase == IDLE);
+    state_where(&c, Duration::from_secs(30), "idle on the new bus", |s| {
+        s.phase == IDLE
+    });
     c.grasp(plan.plan_id).unwrap();
-    state_where(&c, Duration::from_secs(60), "a new grasp", |s| s.phase >= PRESHAPE && s.phase != FAULT);
+    state_where(&c, Duration::from_secs(60), "a new grasp", |s| {
+        s.phase >= PRESHAPE && s.phase != FAULT
+    });
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -294,16 +403,28 @@ fn a_killed_daemon_is_replaced_and_clients_reconnect() {
     let second = serve(&p, &dir, None);
     let start = Instant::now();
     let c2 = loop {
-        let c = Client::builder().prefix(&p).client_id(5).timeout(Duration::from_millis(500)).connect();
+        let c = Client::builder()
+            .prefix(&p)
+            .client_id(5)
+            .timeout(Duration::from_millis(500))
+            .connect();
         if let Ok(c) = c {
             if c.ping().is_ok() {
                 break c;
             }
         }
-        assert!(start.elapsed() < Duration::from_secs(30), "no client could reach the new daemon");
+        assert!(
+            start.elapsed() < Duration::from_secs(30),
+            "no client could reach the new daemon"
+        );
         std::thread::sleep(Duration::from_millis(50));
     };
-    state_where(&c2, Duration::from_secs(30), "state from the new daemon", |s| s.stats.cycles > 10);
+    state_where(
+        &c2,
+        Duration::from_secs(30),
+        "state from the new daemon",
+        |s| s.stats.cycles > 10,
+    );
     second.signal(libc::SIGTERM);
     assert!(second.wait(Duration::from_secs(30)).status.success());
     std::fs::remove_dir_all(&dir).unwrap();
@@ -314,12 +435,18 @@ fn serve_refuses_a_bad_configuration_with_the_keys_name() {
     let dir = tempdir("cfg");
     let cfg = dir.join("bad.toml");
     std::fs::write(&cfg, "[bus]\ntimeout = 1.0\n").unwrap();
-    let out = Command::new(FFD).args(["serve", "--config", cfg.to_str().unwrap()]).output().unwrap();
+    let out = Command::new(FFD)
+        .args(["serve", "--config", cfg.to_str().unwrap()])
+        .output()
+        .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(err.contains("timeout") && err.lines().count() == 1, "{err}");
     std::fs::write(&cfg, "prefix = \"a b\"\n").unwrap();
-    let out = Command::new(FFD).args(["serve", "--config", cfg.to_str().unwrap()]).output().unwrap();
+    let out = Command::new(FFD)
+        .args(["serve", "--config", cfg.to_str().unwrap()])
+        .output()
+        .unwrap();
     assert_eq!(out.status.code(), Some(2));
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -1,5 +1,10 @@
 //! The controller against the simulator in one process, tick for tick (no shared memory):
-//! the daemon's mapping, the planner's target and ffsim's physics.
+//! the daemon's mapping, the planner's target and ffsim's physics. A diagnostic, not yet a
+//! gate: it prints finger 1's estimate, reference, true force, fingertip offset and joints
+//! every second and fails on a fault. Today the grasp reaches Hold, but the tangential
+//! forces chatter and the part slips (see the issue notes), so it is ignored by default:
+//! `cargo test --release -p ffd closed_loop -- --ignored --nocapture` (PAD=5,3 shrinks the
+//! simulated pad).
 
 #[cfg(test)]
 mod tests {
@@ -11,14 +16,24 @@ mod tests {
     use crate::serve::wire_map;
 
     fn root(p: &str) -> std::path::PathBuf {
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").join(p)
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../..")
+            .join(p)
     }
 
     #[test]
-    #[ignore = "diagnostic"]
+    #[ignore = "diagnostic: the closed loop on the simulator does not hold the part within the demo's checks yet"]
     fn grasp_converges_on_the_simulator() {
         let hand = HandModel::default_hand();
-        let plan = super::super::plan_object(&hand, &root("config/objects"), 1, "door_mirror", None, false).unwrap();
+        let plan = super::super::plan_object(
+            &hand,
+            &root("config/objects"),
+            1,
+            "door_mirror",
+            None,
+            false,
+        )
+        .unwrap();
         let object = ObjectModel::load(root("config/objects/door_mirror.toml")).unwrap();
         let mut config = SimConfig::default();
         if let Ok(h) = std::env::var("PAD") {
@@ -33,7 +48,14 @@ mod tests {
         for n in 0..20000u64 {
             let fb = sim.feedback();
             let feedback = wire_map::feedback(&fb);
-            ctl.tick(&feedback, &Inputs { request, gravity_hand: g }, &mut cmd);
+            ctl.tick(
+                &feedback,
+                &Inputs {
+                    request,
+                    gravity_hand: g,
+                },
+                &mut cmd,
+            );
             request = Request::None;
             sim.apply(&wire_map::command(&cmd, n + 1));
             sim.advance();
@@ -51,7 +73,10 @@ mod tests {
                     f.offset.as_slice(),
                     f.force_integral.as_slice(),
                     f.q_ref.to_array(),
-                    &fb.axes[5..10].iter().map(|a| a.position).collect::<Vec<_>>()
+                    &fb.axes[5..10]
+                        .iter()
+                        .map(|a| a.position)
+                        .collect::<Vec<_>>()
                 );
             }
             if st.status.phase == Phase::Fault {

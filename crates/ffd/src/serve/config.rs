@@ -187,7 +187,8 @@ impl Default for DaemonConfig {
 impl DaemonConfig {
     /// Parses and checks a configuration text.
     pub fn parse(text: &str, name: &str) -> Result<Self, String> {
-        let c: DaemonConfig = toml::from_str(text).map_err(|e| format!("{name}: {}", e.to_string().replace('\n', " ")))?;
+        let c: DaemonConfig = toml::from_str(text)
+            .map_err(|e| format!("{name}: {}", e.to_string().replace('\n', " ")))?;
         c.check().map_err(|e| format!("{name}: {e}"))?;
         Ok(c)
     }
@@ -206,8 +207,11 @@ impl DaemonConfig {
         positive("bus.deadline_s", self.bus.deadline_s)?;
         positive("lease_timeout_s", self.lease_timeout_s)?;
         positive("planner.replan_hz", self.planner.replan_hz)?;
-        positive("controller.stale_timeout_s", self.controller.stale_timeout_s)?;
-        if !(self.planner.replan_min_angle_deg >= 0.0) {
+        positive(
+            "controller.stale_timeout_s",
+            self.controller.stale_timeout_s,
+        )?;
+        if self.planner.replan_min_angle_deg.is_nan() || self.planner.replan_min_angle_deg < 0.0 {
             return Err("planner.replan_min_angle_deg must be ≥ 0".into());
         }
         if self.recording.decimation == 0 {
@@ -217,7 +221,10 @@ impl DaemonConfig {
             return Err("recording.queue_capacity must be at least 16".into());
         }
         if !(0..=99).contains(&self.rt.priority) {
-            return Err(format!("rt.priority = {} is outside 0..=99", self.rt.priority));
+            return Err(format!(
+                "rt.priority = {} is outside 0..=99",
+                self.rt.priority
+            ));
         }
         if self.gravity_hand_mps2.iter().any(|g| !g.is_finite()) {
             return Err("gravity_hand_mps2 must be finite".into());
@@ -246,5 +253,36 @@ impl DaemonConfig {
         c.gains.kfi = s.force_gains[1];
         c.validate().map_err(|e| format!("controller: {e}"))?;
         Ok(c)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn config_ffd_toml_is_the_defaults() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../config/ffd.toml");
+        let text = std::fs::read_to_string(path).unwrap();
+        assert_eq!(
+            DaemonConfig::parse(&text, "config/ffd.toml").unwrap(),
+            DaemonConfig::default()
+        );
+    }
+
+    #[test]
+    fn bad_keys_and_values_are_named() {
+        for (text, needle) in [
+            ("[bus]\ntimeout = 1", "timeout"),
+            ("[bus]\ntimeout_s = -1", "bus.timeout_s"),
+            ("[rt]\npriority = 120", "rt.priority"),
+            ("[controller]\nsafe_state = \"explode\"", "safe_state"),
+            ("[recording]\ndecimation = 0", "recording.decimation"),
+            ("prefix = \"a//b\"", "prefix"),
+            ("[controller]\nsafe_effort_fraction = 7.0", "controller"),
+        ] {
+            let e = DaemonConfig::parse(text, "x.toml").unwrap_err();
+            assert!(e.contains(needle), "{text}: {e}");
+        }
     }
 }

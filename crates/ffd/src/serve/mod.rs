@@ -27,7 +27,9 @@ use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 use ffctl::{Controller, GraspTarget, MarginRows, Phase, Request};
-use ffgrasp::{Contact, GraspProblem, GraspSettings, GraspSolver, ObjectModel, Planner, PlannerSettings};
+use ffgrasp::{
+    Contact, GraspProblem, GraspSettings, GraspSolver, ObjectModel, Planner, PlannerSettings,
+};
 use ffipc::{
     BusFeedback, BusMaster, ControlResponse, ControlServer, HandState, LoopStats, Received,
     ServiceNames, StatePublisher, StateSubscriber, bus_status, response_status,
@@ -78,7 +80,8 @@ impl Daemon {
     pub fn load(config_path: Option<&Path>) -> Result<Self, String> {
         let (config, config_text) = match config_path {
             Some(p) => {
-                let text = std::fs::read_to_string(p).map_err(|e| format!("{}: cannot read: {e}", p.display()))?;
+                let text = std::fs::read_to_string(p)
+                    .map_err(|e| format!("{}: cannot read: {e}", p.display()))?;
                 (DaemonConfig::parse(&text, &p.display().to_string())?, text)
             }
             None => (DaemonConfig::default(), String::new()),
@@ -91,7 +94,8 @@ impl Daemon {
         let hand_urdf = if config.hand.as_os_str().is_empty() {
             ffkin::DEFAULT_URDF.to_string()
         } else {
-            std::fs::read_to_string(&config.hand).map_err(|e| format!("{}: cannot read: {e}", config.hand.display()))?
+            std::fs::read_to_string(&config.hand)
+                .map_err(|e| format!("{}: cannot read: {e}", config.hand.display()))?
         };
         let hand = HandModel::from_urdf_str(&hand_urdf).map_err(|e| format!("hand: {e}"))?;
         Ok(Self {
@@ -144,7 +148,10 @@ pub fn run(daemon: Daemon) -> Result<Option<PathBuf>, String> {
     if cfg.rt.mlockall {
         // SAFETY: mlockall(2) has no memory-safety preconditions.
         if unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) } != 0 {
-            eprintln!("ffd: warning: mlockall not permitted ({}); running without locked memory", std::io::Error::last_os_error());
+            eprintln!(
+                "ffd: warning: mlockall not permitted ({}); running without locked memory",
+                std::io::Error::last_os_error()
+            );
         }
     }
 
@@ -152,7 +159,13 @@ pub fn run(daemon: Daemon) -> Result<Option<PathBuf>, String> {
         None
     } else {
         let path = recording_path(&cfg.recording.path);
-        let rec = Recording::create(&path, cfg.recording.chunk_bytes, cfg.recording.decimation, &daemon.config_text, &daemon.hand_urdf)?;
+        let rec = Recording::create(
+            &path,
+            cfg.recording.chunk_bytes,
+            cfg.recording.decimation,
+            &daemon.config_text,
+            &daemon.hand_urdf,
+        )?;
         Some((path, rec))
     };
     let recording_path = recording.as_ref().map(|(p, _)| p.clone());
@@ -213,7 +226,17 @@ pub fn run(daemon: Daemon) -> Result<Option<PathBuf>, String> {
             std::thread::Builder::new()
                 .name("ffd-control".into())
                 .spawn_scoped(scope, move || {
-                    control_loop(&server, &control_state, ctl_tx, &job_tx, &done_rx, &plan_log_tx, &counters, &cfg, &stop)
+                    control_loop(
+                        &server,
+                        &control_state,
+                        ctl_tx,
+                        &job_tx,
+                        &done_rx,
+                        &plan_log_tx,
+                        &counters,
+                        &cfg,
+                        &stop,
+                    )
                 })
                 .map_err(|e| e.to_string())?
         };
@@ -224,14 +247,27 @@ pub fn run(daemon: Daemon) -> Result<Option<PathBuf>, String> {
             let hand = &daemon.hand;
             std::thread::Builder::new()
                 .name("ffd-planner".into())
-                .spawn_scoped(scope, move || planner_loop(hand, &cfg, &planner_state, &job_rx, &done_tx, plan_tx, &counters, &stop))
+                .spawn_scoped(scope, move || {
+                    planner_loop(
+                        hand,
+                        &cfg,
+                        &planner_state,
+                        &job_rx,
+                        &done_tx,
+                        plan_tx,
+                        &counters,
+                        &stop,
+                    )
+                })
                 .map_err(|e| e.to_string())?
         };
         let recorder = recording.map(|(_, rec)| {
             let finished = rt_finished.clone();
             std::thread::Builder::new()
                 .name("ffd-recorder".into())
-                .spawn_scoped(scope, move || recorder_loop(rec, tick_rx, req_rx, plan_log_rx, &finished))
+                .spawn_scoped(scope, move || {
+                    recorder_loop(rec, tick_rx, req_rx, plan_log_rx, &finished)
+                })
         });
 
         // Main thread: systemd and signals.
@@ -250,14 +286,22 @@ pub fn run(daemon: Daemon) -> Result<Option<PathBuf>, String> {
             if last_status.elapsed() > Duration::from_secs(1) {
                 last_status = Instant::now();
                 let phase = wire_map::phase_name(counters.phase.load(Ordering::Relaxed) as u32);
-                let _ = sd_notify::notify(&[sd_notify::NotifyState::Status(&format!("{phase}, {cycles} cycles"))]);
+                let _ = sd_notify::notify(&[sd_notify::NotifyState::Status(&format!(
+                    "{phase}, {cycles} cycles"
+                ))]);
             }
         }
         let _ = sd_notify::notify(&[sd_notify::NotifyState::Stopping]);
         stop.store(true, Ordering::Release);
-        let rt_result = rt.join().map_err(|_| "the RT thread panicked".to_string())?;
-        control.join().map_err(|_| "the control thread panicked".to_string())?;
-        planner.join().map_err(|_| "the planner thread panicked".to_string())?;
+        let rt_result = rt
+            .join()
+            .map_err(|_| "the RT thread panicked".to_string())?;
+        control
+            .join()
+            .map_err(|_| "the control thread panicked".to_string())?;
+        planner
+            .join()
+            .map_err(|_| "the planner thread panicked".to_string())?;
         if let Some(r) = recorder {
             r.map_err(|e| e.to_string())?
                 .join()
@@ -291,7 +335,11 @@ fn rt_setup(rt: &config::RtSection) {
             let mut set: libc::cpu_set_t = std::mem::zeroed();
             libc::CPU_SET(rt.cpu as usize, &mut set);
             if libc::sched_setaffinity(0, size_of::<libc::cpu_set_t>(), &set) != 0 {
-                eprintln!("ffd: warning: cannot pin the RT thread to CPU {} ({})", rt.cpu, std::io::Error::last_os_error());
+                eprintln!(
+                    "ffd: warning: cannot pin the RT thread to CPU {} ({})",
+                    rt.cpu,
+                    std::io::Error::last_os_error()
+                );
             }
         }
     }
@@ -378,10 +426,7 @@ impl Rt {
     /// controller request per tick (the rest wait in the rings, in order).
     fn drain_inbox(&mut self) {
         for k in 0..self.inbox.len() {
-            loop {
-                let Ok(m) = self.inbox[k].peek() else {
-                    break;
-                };
+            while let Ok(m) = self.inbox[k].peek() {
                 if matches!(m, RtMessage::Request(_)) && self.pending.is_some() {
                     break;
                 }
@@ -421,7 +466,8 @@ impl Rt {
             if let Some(last) = &self.last_real {
                 if frame.sequence == last.sequence + 1 && frame.stamp_ns > last.stamp_ns {
                     let period_ns = (self.period_s * 1e9) as i64;
-                    let jitter = ((frame.stamp_ns - last.stamp_ns) as i64 - period_ns).unsigned_abs();
+                    let jitter =
+                        ((frame.stamp_ns - last.stamp_ns) as i64 - period_ns).unsigned_abs();
                     self.stats.max_jitter_ns = self.stats.max_jitter_ns.max(jitter);
                 }
             }
@@ -449,17 +495,32 @@ impl Rt {
         }
         let status = *self.controller.status();
         self.stats.sequence_gaps = status.counters.sequence_gaps;
-        self.stats.bad_requests = self.counters.bad_requests.load(Ordering::Relaxed) + status.counters.requests_refused;
-        let state = wire_map::hand_state(frame, &status, &self.gravity, self.xi, self.lease, &self.stats);
+        self.stats.bad_requests =
+            self.counters.bad_requests.load(Ordering::Relaxed) + status.counters.requests_refused;
+        let state = wire_map::hand_state(
+            frame,
+            &status,
+            &self.gravity,
+            self.xi,
+            self.lease,
+            &self.stats,
+        );
         let _ = self.state_pub.publish(&state);
-        self.counters.cycles.store(self.stats.cycles, Ordering::Relaxed);
-        self.counters.phase.store(status.phase as u64, Ordering::Relaxed);
+        self.counters
+            .cycles
+            .store(self.stats.cycles, Ordering::Relaxed);
+        self.counters
+            .phase
+            .store(status.phase as u64, Ordering::Relaxed);
         if let Some(ticks) = &mut self.ticks {
             let has_request = !matches!(request, Request::None)
-                && self
-                    .requests
-                    .as_mut()
-                    .is_some_and(|r| r.push(RequestRecord { sequence: frame.sequence, request }).is_ok());
+                && self.requests.as_mut().is_some_and(|r| {
+                    r.push(RequestRecord {
+                        sequence: frame.sequence,
+                        request,
+                    })
+                    .is_ok()
+                });
             let record = TickRecord {
                 feedback: *frame,
                 command: bus_cmd,
@@ -524,16 +585,29 @@ pub struct PlanRecord {
     pub json: serde_json::Value,
 }
 
-fn plan_object(hand: &HandModel, objects: &Path, plan_id: u32, name: &str, pose: Option<ffipc::ObjectPoseHand>, full_pose: bool) -> Result<PlanRecord, (u32, String)> {
+fn plan_object(
+    hand: &HandModel,
+    objects: &Path,
+    plan_id: u32,
+    name: &str,
+    pose: Option<ffipc::ObjectPoseHand>,
+    full_pose: bool,
+) -> Result<PlanRecord, (u32, String)> {
     let path = objects.join(format!("{name}.toml"));
     if !path.exists() {
-        return Err((response_status::UNKNOWN_OBJECT, format!("no object {name:?} in the library {}", objects.display())));
+        return Err((
+            response_status::UNKNOWN_OBJECT,
+            format!("no object {name:?} in the library {}", objects.display()),
+        ));
     }
-    let mut object = ObjectModel::load(&path).map_err(|e| (response_status::INTERNAL, e.to_string()))?;
+    let mut object =
+        ObjectModel::load(&path).map_err(|e| (response_status::INTERNAL, e.to_string()))?;
     if let Some(p) = pose {
         let [w, x, y, z] = p.rotation_wxyz;
         object.initial.p_m = Vec3::from(p.position_mm);
-        object.initial.r_hm = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z)).to_rotation_matrix();
+        object.initial.r_hm =
+            nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z))
+                .to_rotation_matrix();
     }
     let settings = PlannerSettings {
         full_pose,
@@ -631,8 +705,14 @@ fn planner_loop(
     while !stop.load(Ordering::Acquire) {
         let wait = next.saturating_duration_since(Instant::now());
         match jobs.recv_timeout(wait) {
-            Ok(PlannerJob::Plan { plan_id, object, pose, full_pose }) => {
-                let result = plan_object(hand, &cfg.objects, plan_id, &object, pose, full_pose).map(Arc::new);
+            Ok(PlannerJob::Plan {
+                plan_id,
+                object,
+                pose,
+                full_pose,
+            }) => {
+                let result = plan_object(hand, &cfg.objects, plan_id, &object, pose, full_pose)
+                    .map(Arc::new);
                 let _ = done.send(PlanDone { plan_id, result });
                 continue;
             }
@@ -659,7 +739,8 @@ fn planner_loop(
             && (latest.phase == Phase::Squeeze as u32 || latest.phase == Phase::Hold as u32);
         let turned = solved_for.is_none_or(|g: Vec3| {
             let c = g.dot(&gravity) / (g.norm() * gravity.norm()).max(1e-12);
-            c.clamp(-1.0, 1.0).acos() > min_angle || (g.norm() - gravity.norm()).abs() > 0.01 * g.norm().max(1e-9)
+            c.clamp(-1.0, 1.0).acos() > min_angle
+                || (g.norm() - gravity.norm()).abs() > 0.01 * g.norm().max(1e-9)
         });
         if !holding || !turned {
             continue;
@@ -684,7 +765,10 @@ fn planner_loop(
                 let mut forces = [Vec3::zeros(); 4];
                 forces.copy_from_slice(sol.forces());
                 let xi = sol.disturbance.map_or(0.0, |d| d.xi);
-                if to_rt.push(RtMessage::Request(Request::UpdateForces(forces))).is_ok() {
+                if to_rt
+                    .push(RtMessage::Request(Request::UpdateForces(forces)))
+                    .is_ok()
+                {
                     let _ = to_rt.push(RtMessage::Xi(xi));
                     counters.replans.fetch_add(1, Ordering::Relaxed);
                     solved_for = Some(gravity);
@@ -749,7 +833,10 @@ fn control_loop(
         if let Ok(Some(s)) = state.latest(&mut bad_states) {
             latest = s;
         }
-        if lease.as_ref().is_some_and(|l| l.renewed.elapsed() > lease_timeout) {
+        if lease
+            .as_ref()
+            .is_some_and(|l| l.renewed.elapsed() > lease_timeout)
+        {
             lease = None;
             let _ = to_rt.push(RtMessage::Lease(0));
         }
@@ -775,7 +862,8 @@ fn control_loop(
             Ok(v) => v,
             Err(e) => {
                 counters.bad_requests.fetch_add(1, Ordering::Relaxed);
-                let _ = incoming.respond(&resp.with_error(response_status::BAD_REQUEST, &e.to_string()));
+                let _ = incoming
+                    .respond(&resp.with_error(response_status::BAD_REQUEST, &e.to_string()));
                 continue;
             }
         };
@@ -784,7 +872,11 @@ fn control_loop(
         }
         if v.request.needs_lease() && holder != v.client_id {
             counters.bad_requests.fetch_add(1, Ordering::Relaxed);
-            let why = if holder == 0 { "acquire the control lease first" } else { "another client holds the control lease" };
+            let why = if holder == 0 {
+                "acquire the control lease first"
+            } else {
+                "another client holds the control lease"
+            };
             let _ = incoming.respond(&resp.with_error(response_status::LEASE_HELD, why));
             continue;
         }
@@ -798,7 +890,11 @@ fn control_loop(
         };
         let resp = match v.request {
             R::Ping | R::GetStatistics => resp,
-            R::Plan { object, pose, full_pose } => {
+            R::Plan {
+                object,
+                pose,
+                full_pose,
+            } => {
                 if waiting.len() >= 4 {
                     resp.with_error(response_status::BUSY, "four plans are already being made")
                 } else {
@@ -815,10 +911,15 @@ fn control_loop(
                 }
             }
             R::Grasp { plan_id } => match plans.get(&plan_id) {
-                None => resp.with_error(response_status::UNKNOWN_PLAN, &format!("no plan {plan_id}")),
+                None => {
+                    resp.with_error(response_status::UNKNOWN_PLAN, &format!("no plan {plan_id}"))
+                }
                 Some(_) if phase != Phase::Idle as u32 => resp.with_error(
                     response_status::REFUSED,
-                    &format!("the hand is in {}; grasp from idle", wire_map::phase_name(phase)),
+                    &format!(
+                        "the hand is in {}; grasp from idle",
+                        wire_map::phase_name(phase)
+                    ),
                 ),
                 Some(plan) => {
                     let _ = jobs.send(PlannerJob::Activate(Some(plan.clone())));
@@ -831,7 +932,10 @@ fn control_loop(
                 if phase == Phase::Squeeze as u32 || phase == Phase::Hold as u32 {
                     send(RtMessage::Request(Request::Release), resp)
                 } else {
-                    resp.with_error(response_status::REFUSED, &format!("nothing to release in {}", wire_map::phase_name(phase)))
+                    resp.with_error(
+                        response_status::REFUSED,
+                        &format!("nothing to release in {}", wire_map::phase_name(phase)),
+                    )
                 }
             }
             R::Abort => send(RtMessage::Request(Request::Abort), resp),
@@ -857,7 +961,10 @@ fn control_loop(
                     r
                 } else {
                     counters.bad_requests.fetch_add(1, Ordering::Relaxed);
-                    resp.with_error(response_status::LEASE_HELD, "another client holds the control lease")
+                    resp.with_error(
+                        response_status::LEASE_HELD,
+                        "another client holds the control lease",
+                    )
                 }
             }
             R::ReleaseLease => {
@@ -867,7 +974,10 @@ fn control_loop(
                     r.lease_holder = 0;
                     r
                 } else {
-                    resp.with_error(response_status::LEASE_HELD, "this client does not hold the lease")
+                    resp.with_error(
+                        response_status::LEASE_HELD,
+                        "this client does not hold the lease",
+                    )
                 }
             }
         };
@@ -888,14 +998,12 @@ fn recorder_loop(
             // Requests travel in tick order; one whose tick was dropped from the ring is
             // dropped with it.
             let mut request = None;
-            while t.has_request {
-                match requests.pop() {
-                    Ok(r) if r.sequence < t.feedback.sequence => continue,
-                    Ok(r) => {
+            if t.has_request {
+                while let Ok(r) = requests.pop() {
+                    if r.sequence >= t.feedback.sequence {
                         request = Some(r.request);
                         break;
                     }
-                    Err(_) => break,
                 }
             }
             rec.tick(&t, request.as_ref())?;

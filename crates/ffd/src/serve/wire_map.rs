@@ -83,8 +83,14 @@ pub fn hand_state(
         force_lower_hand: status.force_lower.map(|f| v(&f)),
         force_upper_hand: status.force_upper.map(|f| v(&f)),
         force_ref_hand: status.force_ref.map(|f| v(&f)),
-        margin: status.margin.map(|m| if m.is_nan() { f64::INFINITY } else { m }),
-        margin_min: if status.margin_min.is_nan() { f64::INFINITY } else { status.margin_min },
+        margin: status
+            .margin
+            .map(|m| if m.is_nan() { f64::INFINITY } else { m }),
+        margin_min: if status.margin_min.is_nan() {
+            f64::INFINITY
+        } else {
+            status.margin_min
+        },
         xi: if xi.is_finite() { xi } else { 0.0 },
         gravity_hand_mps2: *gravity_hand,
         phase_time_s: status.phase_time_s,
@@ -141,7 +147,10 @@ pub fn reason_name(reason: u32) -> &'static str {
         (Reason::JointLimit, "joint limit"),
         (Reason::Q34Limit, "q3+q4 limit"),
         (Reason::ActuatorSaturation, "actuator saturation"),
-        (Reason::ForceOutsidePolyhedron, "force outside its polyhedron"),
+        (
+            Reason::ForceOutsidePolyhedron,
+            "force outside its polyhedron",
+        ),
         (Reason::PreshapeTimeout, "preshape timeout"),
         (Reason::ApproachTimeout, "approach timeout"),
         (Reason::ContactMissing, "contact missing"),
@@ -184,7 +193,10 @@ mod tests {
             effort: 5.0,
         };
         let bus = command(&cmd, 4);
-        assert_eq!((bus.axes[15].mode, bus.axes[15].effort), (axis_mode::TORQUE, 5.0));
+        assert_eq!(
+            (bus.axes[15].mode, bus.axes[15].effort),
+            (axis_mode::TORQUE, 5.0)
+        );
         assert!(bus.validate().is_ok());
     }
 }
