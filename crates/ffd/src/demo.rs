@@ -479,7 +479,9 @@ fn drive(
                     g[1] - sent_gravity[1],
                     g[2] - sent_gravity[2],
                 ]);
-                if (moved.is_nan() || moved >= 0.01) && last_orientation.elapsed() > Duration::from_millis(5) {
+                if (moved.is_nan() || moved >= 0.01)
+                    && last_orientation.elapsed() > Duration::from_millis(5)
+                {
                     client.set_orientation(g).map_err(|e| fail(e.to_string()))?;
                     sent_gravity = g;
                     last_orientation = Instant::now();
