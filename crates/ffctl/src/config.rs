@@ -28,6 +28,11 @@ pub struct Gains {
     pub force_filter_s: f64,
     /// The force integrator stops inside this error, N.
     pub force_deadband_n: f64,
+    /// Fraction of K_fi acting on the tangential part of the force error (the normal part
+    /// gets all of it). The sensorless estimate of the tangential force is biased when the
+    /// pad touches off its centre, and friction carries the tangential load passively, so a
+    /// full tangential integrator only winds the fingertip along the surface until it slips.
+    pub tangential_integral_fraction: f64,
 }
 
 impl Default for Gains {
@@ -43,6 +48,7 @@ impl Default for Gains {
             max_offset_rate_mm_s: 20.0,
             force_filter_s: 0.02,
             force_deadband_n: 0.2,
+            tangential_integral_fraction: 0.4,
         }
     }
 }
@@ -181,8 +187,9 @@ impl ControllerConfig {
                 pos(g.max_offset_mm)
                     && pos(g.max_offset_rate_mm_s)
                     && nonneg(g.force_filter_s)
-                    && nonneg(g.force_deadband_n),
-                "gains.max_offset_mm, max_offset_rate_mm_s, force_filter_s or force_deadband_n",
+                    && nonneg(g.force_deadband_n)
+                    && (0.0..=1.0).contains(&g.tangential_integral_fraction),
+                "gains.max_offset_mm, max_offset_rate_mm_s, force_filter_s, force_deadband_n or tangential_integral_fraction",
             ),
             (self.friction_pos.iter().all(|v| nonneg(*v)), "friction_pos"),
             (self.friction_neg.iter().all(|v| nonneg(*v)), "friction_neg"),

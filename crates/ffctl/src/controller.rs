@@ -23,6 +23,10 @@ const CONTACT_CONFIRM_S: f64 = 0.05;
 /// branch, not the continuation: the reference stays (rad for q2..q4, mm for q1 and q5).
 const MAX_REF_STEP: [f64; 5] = [1.0, 0.3, 0.3, 0.3, 10.0];
 
+/// Damping of the least-squares fallback of the force controller's IK, mm² (a step of the
+/// singular direction costs as much as moving 1 mm).
+const DLS_DAMPING_MM2: f64 = 1.0;
+
 /// True when `b` continues `a` (no joint jumps by more than [`MAX_REF_STEP`]).
 fn continues(a: &FingerJoints, b: &FingerJoints) -> bool {
     let (a, b) = (a.to_array(), b.to_array());
@@ -561,16 +565,23 @@ impl Controller {
 
     /// Force control of one finger in contact (eq. 50): Δp_d from a PI on the force error,
     /// then q_d = g(p_0 + Δp_d) with q3 + q4 held at Q34(q2⁰).
-    fn force_control(&mut self, i: usize, f_ref: Vec3, dt: f64) {
+    fn force_control(&mut self, i: usize, f_ref: Vec3, normal: Vec3, dt: f64) {
         let g = self.config.gains;
         let f = &self.fingers[i];
         let fs = &mut self.state.fingers[i];
         let error = fs.force_filtered - f_ref;
         let previous = fs.force_integral;
         // No integration inside the estimate's own uncertainty: chasing it only makes the
-        // joints stick and slip.
+        // joints stick and slip. Along the surface only a fraction integrates (see
+        // Gains::tangential_integral_fraction).
         if error.norm() > g.force_deadband_n {
-            fs.force_integral += error * dt;
+            fs.force_integral += match normal.try_normalize(1e-12) {
+                Some(n) => {
+                    let normal_part = n * error.dot(&n);
+                    normal_part + (error - normal_part) * g.tangential_integral_fraction
+                }
+                None => error,
+            } * dt;
         }
         let mut target = -(error * g.kfp + fs.force_integral * g.kfi);
         if target.norm() > g.max_offset_mm {
@@ -592,9 +603,27 @@ impl Controller {
         // q_s on its limit, as the door mirror's (0, 0), would otherwise make every IK
         // solution "jump" by the margin and be refused).
         let q1 = if i < 2 { fs.q_ref.q1 } else { 0.0 };
-        if let Ok(q) = f.ik_fixed_q34(q1, &f.point_to_base(&p_d), fs.q34_hold, &fs.q_ref) {
-            if continues(&fs.q_ref, &q) {
-                fs.q_ref = q;
+        let p_d_base = f.point_to_base(&p_d);
+        match f.ik_fixed_q34(q1, &p_d_base, fs.q34_hold, &fs.q_ref) {
+            Ok(q) if continues(&fs.q_ref, &q) => fs.q_ref = q,
+            _ => {
+                // No continuous solution with q3 + q4 held: the fingertip is near a
+                // singularity of that IK (its distance from the q2 axis at the minimum |Z45|,
+                // as the door mirror's finger 0). Step toward p_d by damped least squares on
+                // q2..q5 instead, so the reference keeps following the force loop.
+                let (pose, j) = f.fk_and_jacobian(&fs.q_ref);
+                let j = joints_2_to_5(&j);
+                let dp = p_d_base - pose.p;
+                let jjt = j * j.transpose() + nalgebra::Matrix3::identity() * DLS_DAMPING_MM2;
+                if let Some(inv) = jjt.try_inverse() {
+                    let dq = j.transpose() * (inv * dp);
+                    let mut q = fs.q_ref.to_array();
+                    for k in 0..4 {
+                        q[k + 1] += dq[k].clamp(-MAX_REF_STEP[k + 1], MAX_REF_STEP[k + 1]);
+                    }
+                    fs.q_ref = clamp_inside(f, &FingerJoints::from_array(q), &self.config);
+                    fs.q34_hold = fs.q_ref.q34();
+                }
             }
         }
         self.state.status.force_ref[i] = f_ref;
@@ -631,7 +660,7 @@ impl Controller {
                 for i in 0..4 {
                     if self.state.status.in_contact[i] {
                         let n = target.normals_hand[i].normalize();
-                        self.force_control(i, n * cfg.contact_force_n, dt);
+                        self.force_control(i, n * cfg.contact_force_n, n, dt);
                         continue;
                     }
                     let f = &self.fingers[i];
@@ -703,7 +732,11 @@ impl Controller {
                 for i in 0..4 {
                     let fs = &self.state.fingers[i];
                     let f_ref = fs.ramp_from + (self.state.planned[i] - fs.ramp_from) * ramp;
-                    self.force_control(i, f_ref, dt);
+                    let n = self
+                        .state
+                        .target
+                        .map_or(Vec3::zeros(), |t| t.normals_hand[i]);
+                    self.force_control(i, f_ref, n, dt);
                     let err = (self.state.fingers[i].force_filtered - f_ref).norm();
                     converged &= err <= cfg.converged_fraction * f_ref.norm() + 0.05;
                 }
@@ -722,7 +755,11 @@ impl Controller {
                 if t < cfg.force_ramp_s {
                     for i in 0..4 {
                         let f_ref = self.state.fingers[i].ramp_from * (1.0 - ramp);
-                        self.force_control(i, f_ref, dt);
+                        let n = self
+                            .state
+                            .target
+                            .map_or(Vec3::zeros(), |t| t.normals_hand[i]);
+                        self.force_control(i, f_ref, n, dt);
                     }
                     // Where the opening move starts, once the forces are down.
                     for fs in &mut self.state.fingers {

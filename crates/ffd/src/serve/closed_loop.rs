@@ -60,23 +60,37 @@ mod tests {
             sim.apply(&wire_map::command(&cmd, n + 1));
             sim.advance();
             let st = ctl.snapshot();
-            if n % 1000 == 0 {
+            if n % 500 == 0 {
                 let t = sim.truth();
-                let f = &st.fingers[1];
+                let errs: Vec<String> = (0..4)
+                    .map(|i| {
+                        let f = &st.fingers[i];
+                        let r = st.status.force_ref[i];
+                        let tr = Vec3::from(t.contact_force_hand[i]);
+                        format!(
+                            "f{i} |r| {:4.1} est-r {:4.1} true-r {:4.1} q5 {:6.1}",
+                            r.norm(),
+                            (f.force_filtered - r).norm(),
+                            (tr - r).norm(),
+                            fb.axes[ffipc::axis_index(i, 5).unwrap()].position
+                        )
+                    })
+                    .collect();
                 eprintln!(
-                    "{:6} {:?} f1 est {:.1?} ref {:.1?} true {:.1?} off {:.2?} int {:.2?} qref {:.3?} q {:.3?}",
-                    n,
+                    "{n:6} {:?} {} slip {:.2?}",
                     st.status.phase,
-                    f.force_filtered.as_slice(),
-                    st.status.force_ref[1].as_slice(),
-                    t.contact_force_hand[1],
-                    f.offset.as_slice(),
-                    f.force_integral.as_slice(),
-                    f.q_ref.to_array(),
-                    &fb.axes[5..10]
-                        .iter()
-                        .map(|a| a.position)
-                        .collect::<Vec<_>>()
+                    errs.join(" | "),
+                    t.slip_mm
+                );
+                let f0 = &st.fingers[0];
+                eprintln!(
+                    "       f0 est {:.1?} ref {:.1?} true {:.1?} off {:.2?} qref {:.3?} q {:.3?}",
+                    f0.force_filtered.as_slice(),
+                    st.status.force_ref[0].as_slice(),
+                    t.contact_force_hand[0],
+                    f0.offset.as_slice(),
+                    f0.q_ref.to_array(),
+                    &fb.axes[0..5].iter().map(|a| a.position).collect::<Vec<_>>()
                 );
             }
             if st.status.phase == Phase::Fault {
