@@ -48,7 +48,7 @@ impl Default for Gains {
             max_offset_rate_mm_s: 20.0,
             force_filter_s: 0.02,
             force_deadband_n: 0.2,
-            tangential_integral_fraction: 0.4,
+            tangential_integral_fraction: 0.3,
         }
     }
 }

@@ -3,11 +3,14 @@
 use ffkin::{Finger, joints_2_to_5};
 use ffkin::{FingerJoints, Mat3, Mat3x4, Vec3, Vec4};
 
+type Mat4 = nalgebra::Matrix4<f64>;
+
 /// What eq. (47) says about one fingertip force.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct ForceEstimate {
-    /// The mean estimate (the paper's), hand frame, N: (Jᵀ)⁺·(τ − τ_g + τ̄_f), τ̄_f the middle
-    /// of the friction interval.
+    /// The mean estimate, hand frame, N: L·(τ − τ_g + τ̄_f), τ̄_f the middle of the friction
+    /// interval and L the left inverse of Jᵀ weighted by the friction interval's widths (the
+    /// paper's (Jᵀ)⁺ when all widths are equal).
     pub mean: Vec3,
     /// Lower corner of the axis-aligned box around the friction zonotope, N.
     pub lower: Vec3,
@@ -48,7 +51,13 @@ pub fn estimate_from_jacobian(
 ) -> ForceEstimate {
     let tau = tau_contact + (friction_pos - friction_neg) * 0.5;
     let half_width = (friction_pos + friction_neg) * 0.5;
-    let jjt = j * j.transpose();
+    // The four equations weighted by their friction uncertainty (W = diag(1/w_j²)): the
+    // torques are N·mm and the q5 force is N, and the along-finger force is seen directly by
+    // q5 but only through 24 mm levers by q3, q4; the printed (Jᵀ)⁺ (W = I) lets the N·mm
+    // rows decide it. Any left inverse keeps the bounds valid (|f̂ − f| ≤ |L|·w).
+    let weight = half_width.map(|w| if w > 0.0 { 1.0 / (w * w) } else { 1.0 });
+    let jw = j * Mat4::from_diagonal(&weight);
+    let jjt = jw * j.transpose();
     let Some(inv) = jjt.try_inverse() else {
         let nan = Vec3::repeat(f64::NAN);
         return ForceEstimate {
@@ -58,7 +67,7 @@ pub fn estimate_from_jacobian(
             residual: f64::NAN,
         };
     };
-    let pinv = inv * j; // (Jᵀ)⁺, 3×4
+    let pinv = inv * jw; // the weighted left inverse of Jᵀ, 3×4
     let mean = pinv * tau;
     let spread = pinv.abs() * half_width;
     ForceEstimate {
