@@ -141,6 +141,7 @@ fn tempdir(tag: &str) -> PathBuf {
 }
 
 const PRESHAPE: u32 = 1;
+const HOLD: u32 = 4;
 const FAULT: u32 = 6;
 const IDLE: u32 = 0;
 
@@ -156,22 +157,24 @@ fn a_recorded_grasp_replays_bit_for_bit_and_a_tampered_one_does_not() {
     let plan = c.plan(&PlanRequest::named("door_mirror").unwrap()).unwrap();
     assert!(plan.d_min > 10.0, "d_min {}", plan.d_min);
     c.grasp(plan.plan_id).unwrap();
-    // Past the preshape into the approach or further, with contacts and forces.
-    let s = state_where(&c, Duration::from_secs(60), "the approach", |s| {
-        s.phase >= 2 && s.phase != FAULT
+    // The grasp converges and holds.
+    let s = state_where(&c, Duration::from_secs(60), "Hold", |s| {
+        s.phase == HOLD || s.phase == FAULT
     });
-    let t0 = s.stamp_ns;
-    state_where(
-        &c,
-        Duration::from_secs(60),
-        "two more seconds of bus time",
-        |s| s.stamp_ns > t0 + 2_000_000_000,
-    );
+    assert_eq!(s.phase, HOLD, "reason {}", s.reason);
     c.set_orientation([0.0, 9.0, 3.0]).unwrap();
-    state_where(&c, Duration::from_secs(60), "the new gravity", |s| {
+    let s = state_where(&c, Duration::from_secs(60), "the new gravity", |s| {
         s.gravity_hand_mps2 == [0.0, 9.0, 3.0]
     });
-    // SIGTERM: safe state, file finished, exit 0.
+    let t0 = s.stamp_ns;
+    // The force LP follows the new gravity (the planner's re-solve reaches the controller).
+    let s = state_where(&c, Duration::from_secs(60), "a second of Hold", |s| {
+        s.stamp_ns > t0 + 1_000_000_000
+    });
+    assert_eq!(s.phase, HOLD);
+    assert!(s.stats.replans >= 1, "{:?}", s.stats);
+    assert!(s.xi > 0.0);
+    // SIGTERM during Hold: safe state, file finished, exit 0.
     daemon.signal(libc::SIGTERM);
     let out = daemon.wait(Duration::from_secs(30));
     let err = String::from_utf8_lossy(&out.stderr);
@@ -366,9 +369,10 @@ fn a_killed_simulator_is_noticed_and_a_new_one_is_served() {
     c.acquire_lease().unwrap();
     let plan = c.plan(&PlanRequest::named("door_mirror").unwrap()).unwrap();
     c.grasp(plan.plan_id).unwrap();
-    state_where(&c, Duration::from_secs(60), "the grasp under way", |s| {
-        s.phase >= PRESHAPE && s.phase != FAULT
+    let s = state_where(&c, Duration::from_secs(60), "Hold", |s| {
+        s.phase == HOLD || s.phase == FAULT
     });
+    assert_eq!(s.phase, HOLD, "reason {}", s.reason);
     first.kill();
     // The bus timeout (0.5 s) passes: the controller's safe state, reason stale feedback.
     let s = state_where(&c, Duration::from_secs(10), "the stale bus", |s| {

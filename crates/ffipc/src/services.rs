@@ -216,7 +216,9 @@ pub fn node(name: &str, signals: Signals) -> Result<(Node<Transport>, u64), IpcE
         // that arrives before the first loop turn is caught, not fatal.
         let _ = termination_requested(&node);
     }
-    let cleaned = node.try_cleanup_dead_nodes();
+    // Blocking (bounded): another process may be cleaning the same dead node right now, and
+    // a skipped node would keep a single writer's place (max_publishers 1) taken.
+    let cleaned = node.blocking_cleanup_dead_nodes(Duration::from_millis(500));
     Ok((node, cleaned.cleanups))
 }
 

@@ -43,7 +43,19 @@ impl Ports {
     pub fn open(prefix: &str) -> Result<(Self, u64), IpcError> {
         let names = ServiceNames::new(prefix)?;
         let (node, cleaned) = ffipc::node("ffsim", ffipc::Signals::Handle)?;
-        let bus = BusDrive::new(&node, &names)?;
+        // The single feedback writer's place may still be held by a killed predecessor that
+        // another process is cleaning up: retry for a second before giving up.
+        let mut tries = 0;
+        let bus = loop {
+            match BusDrive::new(&node, &names) {
+                Err(IpcError::Port { .. }) if tries < 10 => {
+                    tries += 1;
+                    std::thread::sleep(Duration::from_millis(100));
+                    node.blocking_cleanup_dead_nodes(Duration::from_millis(100));
+                }
+                other => break other?,
+            }
+        };
         let truth = TruthPublisher::new(&node, &names)?;
         let control = SimControlServer::new(&node, &names)?;
         Ok((

@@ -1,0 +1,115 @@
+//! `ffd demo` end to end: the door-mirror pick of §5 on the simulator, in lockstep (all its
+//! checks, including no deadline miss) and in real time (the physics checks; a loaded CI
+//! machine may miss deadlines, which the real-time run reports but does not fail on). One
+//! test, so the two runs do not compete for the two cores; each uses a private prefix and
+//! the demo stops its children on every exit path.
+
+use std::process::Command;
+
+fn demo(extra: &[&str]) -> serde_json::Value {
+    let dir = std::env::temp_dir().join(format!("ffd_demo_test_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let rec = dir.join(format!("demo{}.mcap", extra.len()));
+    let object = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../config/objects/door_mirror.toml"
+    );
+    let out = Command::new(env!("CARGO_BIN_EXE_ffd"))
+        .args([
+            "demo",
+            "--json",
+            "--object",
+            object,
+            "--recording",
+            rec.to_str().unwrap(),
+        ])
+        .args(extra)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let last = stdout.lines().last().unwrap_or("");
+    let j: serde_json::Value = serde_json::from_str(last).unwrap_or_else(|e| {
+        panic!(
+            "last line is not JSON ({e}): {stdout}\n{}",
+            String::from_utf8_lossy(&out.stderr)
+        )
+    });
+    assert_eq!(
+        out.status.success(),
+        j["success"] == true,
+        "exit status and success agree"
+    );
+    // The recording replays bit for bit.
+    let replay = Command::new(env!("CARGO_BIN_EXE_ffd"))
+        .args(["replay", rec.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(
+        replay.status.success(),
+        "replay: {}",
+        String::from_utf8_lossy(&replay.stderr)
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+    j
+}
+
+fn check(j: &serde_json::Value) {
+    assert_eq!(j["success"], true, "{j:#}");
+    for key in [
+        "phases",
+        "plan",
+        "force_error_pct",
+        "min_margin",
+        "max_slip_mm",
+        "deadline_misses",
+        "stale_frames",
+        "recording",
+    ] {
+        assert!(j.get(key).is_some(), "summary lacks {key}");
+    }
+    let names: Vec<&str> = j["phases"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["name"].as_str().unwrap())
+        .collect();
+    for phase in [
+        "plan",
+        "preshape",
+        "approach",
+        "squeeze",
+        "hold",
+        "lift",
+        "rotate",
+        "bank",
+        "turn back and put down",
+        "release",
+    ] {
+        assert!(names.contains(&phase), "no {phase} in {names:?}");
+    }
+    assert!(
+        j["phases"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|p| p["outcome"] == "ok")
+    );
+    assert!(j["plan"]["d_min"].as_f64().unwrap() > 13.0);
+    assert!(j["force_error_pct"].as_f64().unwrap() < 10.0);
+    assert!(
+        j["min_margin"].as_f64().unwrap() > 0.0,
+        "the forces stayed inside their polyhedra"
+    );
+    assert!(j["max_slip_mm"].as_f64().unwrap() < 1.0);
+    assert_eq!(j["lifted"], true);
+}
+
+#[test]
+fn the_door_mirror_pick_succeeds_in_lockstep_and_in_real_time() {
+    let lockstep = demo(&["--lockstep"]);
+    check(&lockstep);
+    assert_eq!(lockstep["deadline_misses"], 0);
+    assert_eq!(lockstep["stale_frames"], 0);
+    let realtime = demo(&[]);
+    check(&realtime);
+}
