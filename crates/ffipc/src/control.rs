@@ -2,6 +2,7 @@
 //! that wakes the server when a request was sent. The daemon is the [`ControlServer`]; every
 //! client uses [`crate::Client`].
 
+use core::fmt::Debug;
 use core::time::Duration;
 
 use iceoryx2::active_request::ActiveRequest;
@@ -13,7 +14,7 @@ use iceoryx2::service::port_factory::{event, request_response};
 use crate::frames::*;
 use crate::services::{
     IpcError, ServiceNames, Transport, event_service, port_error, service_name, settings,
-    transfer_error,
+    transfer_error, wait_for,
 };
 use crate::validate::{FrameError, ValidRequest};
 
@@ -89,25 +90,56 @@ pub struct ControlServer {
     listener: Listener<Transport>,
 }
 
-/// A received request, to be answered with [`Incoming::respond`].
-pub struct Incoming {
-    active: ActiveRequest<Transport, ControlRequest, (), ControlResponse, ()>,
+/// A received request with its validation, to be answered once with [`Incoming::respond`].
+pub struct Incoming<Req: Debug + ZeroCopySend + Copy, Resp: Debug + ZeroCopySend + Copy, V> {
+    active: ActiveRequest<Transport, Req, (), Resp, ()>,
+    service: &'static str,
     /// The frame as received.
-    pub frame: ControlRequest,
+    pub frame: Req,
     /// Its validation.
-    pub request: Result<ValidRequest, FrameError>,
+    pub request: V,
 }
 
-impl Incoming {
+/// A control request: the frame and its [`ValidRequest`] or the reason it is bad.
+pub type ControlIncoming =
+    Incoming<ControlRequest, ControlResponse, Result<ValidRequest, FrameError>>;
+
+impl<Req: Debug + ZeroCopySend + Copy, Resp: Debug + ZeroCopySend + Copy, V>
+    Incoming<Req, Resp, V>
+{
     /// Sends the response (the client may have gone: that is not an error of the server's).
-    pub fn respond(self, response: &ControlResponse) -> Result<(), IpcError> {
+    pub fn respond(self, response: &Resp) -> Result<(), IpcError> {
         if !self.active.is_connected() {
             return Ok(());
         }
         self.active
             .send_copy(*response)
-            .map_err(|e| transfer_error("control", "respond", e))
+            .map_err(|e| transfer_error(self.service, "respond", e))
     }
+}
+
+/// The next request of `server`, validated by `validate`, without waiting.
+pub(crate) fn receive<Req, Resp, V>(
+    server: &Server<Transport, Req, (), Resp, ()>,
+    service: &'static str,
+    validate: impl Fn(&Req) -> V,
+) -> Result<Option<Incoming<Req, Resp, V>>, IpcError>
+where
+    Req: Debug + ZeroCopySend + Copy,
+    Resp: Debug + ZeroCopySend + Copy,
+{
+    let active = server
+        .receive()
+        .map_err(|e| transfer_error(service, "receive", e))?;
+    Ok(active.map(|active| {
+        let frame = *active;
+        Incoming {
+            request: validate(&frame),
+            frame,
+            active,
+            service,
+        }
+    }))
 }
 
 impl ControlServer {
@@ -134,36 +166,15 @@ impl ControlServer {
     }
 
     /// The next request, without waiting.
-    pub fn try_receive(&self) -> Result<Option<Incoming>, IpcError> {
-        let active = self
-            .server
-            .receive()
-            .map_err(|e| transfer_error(&self.name, "receive", e))?;
-        Ok(active.map(|active| {
-            let frame = *active;
-            Incoming {
-                request: frame.validate(),
-                frame,
-                active,
-            }
-        }))
+    pub fn try_receive(&self) -> Result<Option<ControlIncoming>, IpcError> {
+        receive(&self.server, "control", ControlRequest::validate)
     }
 
     /// The next request, waiting up to `timeout` for a client's notification (a stale
     /// notification does not end the wait early).
-    pub fn wait(&self, timeout: Duration) -> Result<Option<Incoming>, IpcError> {
-        let deadline = std::time::Instant::now() + timeout;
-        loop {
-            if let Some(r) = self.try_receive()? {
-                return Ok(Some(r));
-            }
-            let left = deadline.saturating_duration_since(std::time::Instant::now());
-            if left.is_zero() {
-                return Ok(None);
-            }
-            self.listener
-                .timed_wait(|_| {}, left)
-                .map_err(|e| transfer_error(&self.name, "wait", e))?;
-        }
+    pub fn wait(&self, timeout: Duration) -> Result<Option<ControlIncoming>, IpcError> {
+        wait_for(&self.name, Some(&self.listener), timeout, || {
+            self.try_receive()
+        })
     }
 }

@@ -16,7 +16,7 @@ pub mod sim_control;
 pub mod validate;
 
 pub use client::{Client, ClientBuilder, ClientError, PlanRequest};
-pub use control::{ControlServer, Incoming, status_name};
+pub use control::{ControlIncoming, ControlServer, Incoming, status_name};
 pub use frames::*;
 pub use services::{
     BusDrive, BusMaster, DEFAULT_PREFIX, IpcError, IpcNode, Received, ServiceNames, Signals,

@@ -444,26 +444,39 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Reader<T> {
         Ok(last)
     }
 
-    /// The next frame, waiting up to `timeout` for it. A notification can be older than the
-    /// frame it announced (the frame was taken before the notification was), so a wake-up
-    /// without a frame waits on for the rest of the timeout: `None` means `timeout` passed.
+    /// The next frame, waiting up to `timeout` for it ([`wait_for`]).
     fn wait(&self, timeout: Duration) -> Result<Option<Received<T>>, IpcError> {
-        let deadline = std::time::Instant::now() + timeout;
-        loop {
-            if let Some(r) = self.try_receive()? {
-                return Ok(Some(r));
+        wait_for(&self.name, self.listener.as_ref(), timeout, || {
+            self.try_receive()
+        })
+    }
+}
+
+/// Polls `poll` until it yields, sleeping on `listener`'s notifications (or 1 ms steps
+/// without one) for at most `timeout`. A notification can be older than what it announced
+/// (the item was taken before its notification was), so a wake-up without an item waits on
+/// for the rest of the timeout: `None` means `timeout` passed.
+pub(crate) fn wait_for<T>(
+    name: &str,
+    listener: Option<&Listener<Transport>>,
+    timeout: Duration,
+    mut poll: impl FnMut() -> Result<Option<T>, IpcError>,
+) -> Result<Option<T>, IpcError> {
+    let deadline = std::time::Instant::now() + timeout;
+    loop {
+        if let Some(r) = poll()? {
+            return Ok(Some(r));
+        }
+        let left = deadline.saturating_duration_since(std::time::Instant::now());
+        if left.is_zero() {
+            return Ok(None);
+        }
+        match listener {
+            Some(l) => {
+                l.timed_wait(|_| {}, left)
+                    .map_err(|e| wait_error(name, e))?;
             }
-            let left = deadline.saturating_duration_since(std::time::Instant::now());
-            if left.is_zero() {
-                return Ok(None);
-            }
-            match &self.listener {
-                Some(l) => {
-                    l.timed_wait(|_| {}, left)
-                        .map_err(|e| wait_error(&self.name, e))?;
-                }
-                None => std::thread::sleep(left.min(Duration::from_millis(1))),
-            }
+            None => std::thread::sleep(left.min(Duration::from_millis(1))),
         }
     }
 }

@@ -4,13 +4,13 @@
 
 use core::time::Duration;
 
-use iceoryx2::active_request::ActiveRequest;
 use iceoryx2::port::client::Client as Port;
 use iceoryx2::port::server::Server;
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::request_response;
 
 use crate::client::{ClientError, wait_response};
+use crate::control::{Incoming, receive};
 use crate::frames::*;
 use crate::services::{
     IpcError, ServiceNames, Transport, port_error, service_name, transfer_error,
@@ -45,31 +45,12 @@ fn sim_service(
 
 /// The simulator's side.
 pub struct SimControlServer {
-    name: String,
     _service: SimService,
     server: Server<Transport, SimRequest, (), SimResponse, ()>,
 }
 
-/// A received simulator request.
-pub struct SimIncoming {
-    active: ActiveRequest<Transport, SimRequest, (), SimResponse, ()>,
-    /// The frame.
-    pub frame: SimRequest,
-    /// Its validation.
-    pub valid: Result<(), FrameError>,
-}
-
-impl SimIncoming {
-    /// Answers it.
-    pub fn respond(self, response: &SimResponse) -> Result<(), IpcError> {
-        if !self.active.is_connected() {
-            return Ok(());
-        }
-        self.active
-            .send_copy(*response)
-            .map_err(|e| transfer_error("sim/control", "respond", e))
-    }
-}
+/// A received simulator request and its validation.
+pub type SimIncoming = Incoming<SimRequest, SimResponse, Result<(), FrameError>>;
 
 impl SimControlServer {
     /// Creates the service.
@@ -81,7 +62,6 @@ impl SimControlServer {
             .create()
             .map_err(|e| port_error(&name, "server", e))?;
         Ok(Self {
-            name,
             _service: service,
             server,
         })
@@ -89,18 +69,7 @@ impl SimControlServer {
 
     /// The next request, without waiting (the simulator polls once per cycle).
     pub fn try_receive(&self) -> Result<Option<SimIncoming>, IpcError> {
-        let active = self
-            .server
-            .receive()
-            .map_err(|e| transfer_error(&self.name, "receive", e))?;
-        Ok(active.map(|active| {
-            let frame = *active;
-            SimIncoming {
-                valid: frame.validate(),
-                frame,
-                active,
-            }
-        }))
+        receive(&self.server, "sim/control", SimRequest::validate)
     }
 }
 

@@ -102,7 +102,7 @@ fn serve_requests(ports: &Ports, sim: &mut Simulator) -> Result<(), IpcError> {
             code: req.frame.code,
             ..SimResponse::default()
         };
-        match req.valid {
+        match req.request {
             Err(e) => {
                 resp.status = response_status::BAD_REQUEST;
                 resp.message = fixed_str_lossy(&e.to_string());

@@ -7,7 +7,7 @@ use ffipc::{
     AXES, AxisFeedback, BusCommand, BusFeedback, SimTruth, WIRE_VERSION, axis_joint, axis_mode,
     axis_status, bus_status,
 };
-use ffkin::{HandModel, Vec3};
+use ffkin::HandModel;
 use nalgebra::UnitQuaternion;
 use parry3d_f64::math::Vector as PVec;
 
@@ -159,11 +159,6 @@ impl Simulator {
     /// The world (for tests and the truth).
     pub fn world(&self) -> &World {
         &self.world
-    }
-
-    /// The world, mutable (tests set up situations).
-    pub fn world_mut(&mut self) -> &mut World {
-        &mut self.world
     }
 
     /// Bus period, ns.
@@ -369,10 +364,5 @@ impl Simulator {
             truth.slip_mm[i] = pad.slip_mm;
         }
         truth
-    }
-
-    /// Gravity in Σh now, m/s².
-    pub fn gravity_hand_mps2(&self) -> Vec3 {
-        self.world.gravity_hand_mps2
     }
 }

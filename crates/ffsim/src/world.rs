@@ -18,7 +18,7 @@
 //!   fixture) while pressed, and moves away along gravity as the arm lifts the hand.
 
 use ffkin::{FingerJoints, HandModel, Mat3, Vec3};
-use nalgebra::{Rotation3, UnitQuaternion};
+use nalgebra::UnitQuaternion;
 use parry3d_f64::math::Vector as PVec;
 use parry3d_f64::query::PointQuery;
 use parry3d_f64::shape::{TriMesh, TriMeshFlags};
@@ -569,10 +569,5 @@ impl World {
             e += 0.5 * k * d.norm_squared() + 0.5 * k * b.gyration_radius2_mm2 * err.norm_squared();
         }
         e
-    }
-
-    /// Rotation Σh ← object as a matrix.
-    pub fn object_rotation(&self) -> Rotation3<f64> {
-        self.object.rotation.to_rotation_matrix()
     }
 }

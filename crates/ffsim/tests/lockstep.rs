@@ -2,9 +2,7 @@
 //! feedback; the seed drives the noise; faults shape the stream as configured.
 
 use ffgrasp::ObjectModel;
-use ffipc::{
-    AXES, AxisCommand, BusCommand, Frame, WIRE_VERSION, axis_mode, axis_status, fault_kind,
-};
+use ffipc::{AxisCommand, BusCommand, Frame, WIRE_VERSION, axis_mode, axis_status, fault_kind};
 use ffkin::HandModel;
 use ffsim::config::FaultConfig;
 use ffsim::{Fate, Scenario, SimConfig, Simulator};
@@ -162,7 +160,6 @@ fn faults_shape_the_stream() {
     sim.advance();
     let f3 = sim.feedback();
     assert_ne!(f3.axes[7].status, axis_status::FAULT);
-    assert!(f3.axes.len() == AXES);
 }
 
 #[test]

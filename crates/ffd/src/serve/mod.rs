@@ -59,8 +59,6 @@ pub enum RtMessage {
 pub struct SharedCounters {
     /// Bad or refused client requests.
     pub bad_requests: AtomicU64,
-    /// Force re-solves handed to the controller.
-    pub replans: AtomicU64,
     /// RT cycles run (the watchdog's heartbeat).
     pub cycles: AtomicU64,
     /// Phase of the last cycle.
@@ -242,7 +240,6 @@ pub fn run(daemon: Daemon) -> Result<Option<PathBuf>, String> {
         };
         let planner = {
             let stop = stop.clone();
-            let counters = counters.clone();
             let cfg = cfg.clone();
             let hand = &daemon.hand;
             std::thread::Builder::new()
@@ -255,7 +252,6 @@ pub fn run(daemon: Daemon) -> Result<Option<PathBuf>, String> {
                         &job_rx,
                         &done_tx,
                         plan_tx,
-                        &counters,
                         &stop,
                     )
                 })
@@ -690,7 +686,6 @@ fn planner_loop(
     jobs: &mpsc::Receiver<PlannerJob>,
     done: &mpsc::Sender<PlanDone>,
     mut to_rt: rtrb::Producer<RtMessage>,
-    counters: &SharedCounters,
     stop: &AtomicBool,
 ) {
     let period = Duration::from_secs_f64(1.0 / cfg.planner.replan_hz);
@@ -770,7 +765,6 @@ fn planner_loop(
                     .is_ok()
                 {
                     let _ = to_rt.push(RtMessage::Xi(xi));
-                    counters.replans.fetch_add(1, Ordering::Relaxed);
                     solved_for = Some(gravity);
                 }
             }
@@ -802,7 +796,7 @@ fn control_loop(
     let mut lease: Option<Lease> = None;
     let mut plans: HashMap<u32, Arc<PlanRecord>> = HashMap::new();
     let mut next_plan_id = 1u32;
-    let mut waiting: Vec<(u32, ffipc::Incoming, ControlResponse)> = Vec::new();
+    let mut waiting: Vec<(u32, ffipc::ControlIncoming, ControlResponse)> = Vec::new();
     while !stop.load(Ordering::Acquire) {
         while let Ok(d) = done.try_recv() {
             if let Some(pos) = waiting.iter().position(|(id, _, _)| *id == d.plan_id) {
