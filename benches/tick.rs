@@ -26,6 +26,7 @@ fn holding() -> (Controller, support::Plant) {
             &Inputs {
                 request,
                 gravity_hand: Vec3::new(0.0, 9.81, 0.0),
+                bus_silent: false,
             },
             &mut cmd,
         );
@@ -47,6 +48,7 @@ fn tick(c: &mut Criterion) {
     let inputs = Inputs {
         request: Request::None,
         gravity_hand: Vec3::new(0.0, 9.81, 0.0),
+        bus_silent: false,
     };
     let fb0 = plant.feedback();
     let mut cmd = Command::default();

@@ -19,7 +19,7 @@ import time
 
 import iceoryx2 as iox2
 
-WIRE_VERSION = 1
+WIRE_VERSION = 2
 AXES = 18
 FINGERS = 4
 NAME_LEN = 64
@@ -53,7 +53,8 @@ class LoopStats(_Frame):
     _fields_ = [("cycles", u64), ("last_cycle_ns", u64), ("max_cycle_ns", u64),
                 ("max_jitter_ns", u64), ("deadline_misses", u64), ("stale_frames", u64),
                 ("bad_frames", u64), ("bad_requests", u64), ("sequence_gaps", u64),
-                ("recorder_drops", u64), ("replans", u64)]
+                ("recorder_drops", u64), ("replans", u64),
+                ("duplicate_frames", u64), ("publish_failures", u64), ("rt_priority", u64)]
 
 
 class HandState(_Frame):

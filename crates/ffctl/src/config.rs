@@ -114,6 +114,15 @@ pub struct ControllerConfig {
     pub safe_state: SafeState,
     /// Contact-orientation tolerance θ̄ for the preshape IK, rad.
     pub theta_bar: f64,
+    /// Tracking tolerance of the revolute joints in a joint move, rad: see
+    /// `tracking_timeout_s`.
+    pub tracking_tolerance_rad: f64,
+    /// The same for the prismatic joints q1 and q5, mm.
+    pub tracking_tolerance_mm: f64,
+    /// In a joint move (Preshape, Approach before contact, the opening of Release), a joint
+    /// further than its tracking tolerance from its reference for longer than this is a
+    /// fault (a frozen encoder, a blocked joint, a drive that does not act), s.
+    pub tracking_timeout_s: f64,
 }
 
 impl Default for ControllerConfig {
@@ -142,6 +151,9 @@ impl Default for ControllerConfig {
             safe_effort_fraction: 0.3,
             safe_state: SafeState::HoldPosition,
             theta_bar: ffkin::DEFAULT_THETA_BAR_RAD,
+            tracking_tolerance_rad: 0.15,
+            tracking_tolerance_mm: 3.0,
+            tracking_timeout_s: 0.2,
         }
     }
 }
@@ -173,7 +185,7 @@ impl ControllerConfig {
         let pos = |v: f64| v.is_finite() && v > 0.0;
         let nonneg = |v: f64| v.is_finite() && v >= 0.0;
         let g = &self.gains;
-        let checks: [(bool, &'static str); 22] = [
+        let checks: [(bool, &'static str); 23] = [
             (g.kp.iter().all(|v| nonneg(*v)), "gains.kp"),
             (g.kv.iter().all(|v| nonneg(*v)), "gains.kv"),
             (g.ki.iter().all(|v| nonneg(*v)), "gains.ki"),
@@ -221,6 +233,12 @@ impl ControllerConfig {
                     && nonneg(self.margin_fault_n)
                     && (0.0..1.5).contains(&self.theta_bar),
                 "converged_fraction, saturation_timeout_s, margin_timeout_s, margin_fault_n or theta_bar",
+            ),
+            (
+                pos(self.tracking_tolerance_rad)
+                    && pos(self.tracking_tolerance_mm)
+                    && pos(self.tracking_timeout_s),
+                "tracking_tolerance_rad, tracking_tolerance_mm or tracking_timeout_s",
             ),
         ];
         for (ok, name) in checks {

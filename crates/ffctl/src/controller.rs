@@ -95,6 +95,8 @@ pub struct ControllerState {
     pub saturated_since_ns: Option<u64>,
     /// Since when some force has been outside its polyhedron, ns.
     pub margin_bad_since_ns: Option<u64>,
+    /// Since when some joint in a joint move has been outside its tracking tolerance, ns.
+    pub tracking_bad_since_ns: Option<u64>,
     /// Base joints q_s during a grasp, mm.
     pub q_s: [f64; 2],
 }
@@ -185,7 +187,14 @@ impl Controller {
             .all(|j| j.position.is_finite() && j.velocity.is_finite() && j.effort.is_finite())
             && inputs.gravity_hand.iter().all(|g| g.is_finite())
             && request_is_finite(&inputs.request);
-        let dt = if !self.state.started {
+        let dt = if inputs.bus_silent && self.state.started {
+            // The daemon's wall clock says the bus is silent: the feedback is the last frame,
+            // given again. Nothing integrates against it (dt = 0), the sequence and stamp
+            // checks do not apply to a repeated frame.
+            self.state.status.counters.stale_frames += 1;
+            self.fault(Reason::StaleFeedback, fb);
+            0.0
+        } else if !self.state.started {
             self.state.started = true;
             self.state.phase_start_ns = fb.stamp_ns;
             for i in 0..4 {
@@ -312,6 +321,9 @@ impl Controller {
 
         self.handle_request(&inputs.request, fb);
         self.sequence(fb, dt);
+        if finite {
+            self.supervise_tracking(fb);
+        }
 
         // Outputs: q1 position-held, q2..q5 by the joint PID of eq. (49) with gravity
         // feedforward; effort bounded by the limits (a fraction of them in Fault).
@@ -411,6 +423,53 @@ impl Controller {
             }
         }
         self.state.status.phase_time_s = self.phase_time(fb.stamp_ns);
+    }
+
+    /// Supervisor, part 4: in a joint move every used joint follows its reference within the
+    /// tracking tolerance, or not for longer than the tracking timeout. This is what notices
+    /// a frozen encoder: the encoder is the only position sensor (the velocity is its
+    /// difference), so a frozen one reads exactly like a joint at rest, and shows only when
+    /// the reference moves away from it.
+    fn supervise_tracking(&mut self, fb: &Feedback) {
+        let cfg = self.config;
+        let phase = self.state.status.phase;
+        let opening = phase == Phase::Release && self.phase_time(fb.stamp_ns) >= cfg.force_ramp_s;
+        let mut off = false;
+        for (i, f) in self.fingers.iter().enumerate() {
+            let moving = match phase {
+                Phase::Preshape => true,
+                Phase::Approach => !self.state.status.in_contact[i],
+                Phase::Release => opening,
+                _ => false,
+            };
+            if !moving {
+                continue;
+            }
+            let (q, r) = (fb.joints(i), self.state.fingers[i].q_ref);
+            for joint in Joint::ALL {
+                let tolerance = if joint.is_prismatic() {
+                    cfg.tracking_tolerance_mm
+                } else {
+                    cfg.tracking_tolerance_rad
+                };
+                if (joint != Joint::Q1 || f.has_base_joint)
+                    && (q.get(joint) - r.get(joint)).abs() > tolerance
+                {
+                    off = true;
+                }
+            }
+        }
+        if off {
+            self.state.status.counters.tracking_violations += 1;
+        }
+        if lasted(
+            &mut self.state.tracking_bad_since_ns,
+            off,
+            fb.stamp_ns,
+            cfg.tracking_timeout_s,
+        ) {
+            self.fault(Reason::TrackingError, fb);
+        }
     }
 
     fn refuse(&mut self) {

@@ -21,7 +21,7 @@
 //! for (i, finger) in feedback.fingers.iter_mut().enumerate() {
 //!     finger[2].position = if i % 2 == 0 { 0.3 } else { -0.3 }; // q3: a bent finger
 //! }
-//! let inputs = Inputs { request: Request::None, gravity_hand: Vec3::new(0.0, 9.81, 0.0) };
+//! let inputs = Inputs { request: Request::None, gravity_hand: Vec3::new(0.0, 9.81, 0.0), bus_silent: false };
 //! let mut cmd = Command::default();
 //! ctl.tick(&feedback, &inputs, &mut cmd);
 //! assert_eq!(ctl.status().phase, Phase::Idle);

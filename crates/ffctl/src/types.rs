@@ -122,6 +122,10 @@ pub struct Inputs {
     pub request: Request,
     /// Gravity in the hand frame, m/s² (the hand's orientation).
     pub gravity_hand: Vec3,
+    /// The daemon's own wall clock saw no feedback frame for its bus timeout: `feedback` is
+    /// the last frame received, given again. The tick declares [`Reason::StaleFeedback`],
+    /// integrates nothing (no time passes for the controller) and outputs the safe state.
+    pub bus_silent: bool,
 }
 
 /// How a joint is driven.
@@ -187,7 +191,8 @@ pub enum Reason {
     None = 0,
     /// A client aborted.
     Aborted = 1,
-    /// No feedback within the timeout (by the bus time stamps), or too many missed frames.
+    /// No feedback within the bus timeout (the daemon's wall clock), bus stamps further
+    /// apart than the stale timeout, or too many missed frames.
     StaleFeedback = 2,
     /// The bus time stamp did not advance.
     BadTimestamp = 3,
@@ -218,6 +223,10 @@ pub enum Reason {
     Unreachable = 15,
     /// A request that the current phase does not accept (not a fault: counted).
     RequestRefused = 16,
+    /// A joint did not follow its moving reference (a frozen encoder, a blocked joint or a
+    /// drive that does not act): in a joint move, the measured position stayed further than
+    /// the tracking tolerance from the reference for longer than the tracking timeout.
+    TrackingError = 17,
 }
 
 /// Event counters (never reset by the tick).
@@ -227,8 +236,10 @@ pub struct Counters {
     pub ticks: u64,
     /// Sequence numbers skipped by the bus.
     pub sequence_gaps: u64,
-    /// Feedback older than the timeout.
+    /// Feedback older than the timeout, and ticks on a silent bus.
     pub stale_frames: u64,
+    /// Ticks on which some joint was outside its tracking tolerance in a joint move.
+    pub tracking_violations: u64,
     /// Frames with a non-finite number.
     pub non_finite: u64,
     /// Ticks with at least one saturated actuator.

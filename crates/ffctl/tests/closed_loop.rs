@@ -14,6 +14,7 @@ fn inputs(request: Request) -> Inputs {
     Inputs {
         request,
         gravity_hand: Vec3::new(0.0, 9.81, 0.0),
+        bus_silent: false,
     }
 }
 

@@ -16,6 +16,7 @@ fn inputs(request: Request) -> Inputs {
     Inputs {
         request,
         gravity_hand: Vec3::new(0.0, 9.81, 0.0),
+        bus_silent: false,
     }
 }
 
@@ -237,23 +238,104 @@ fn a_missing_contact_and_a_preshape_that_never_arrives() {
     run(&mut ctl, &mut plant, &mut cmd, 20_000, Request::None);
     assert_safe(&ctl, &cmd, Reason::ContactMissing);
 
-    // Drives that do not move: Preshape times out (before the saturation it also causes).
-    let config = ControllerConfig {
-        phase_timeout_s: [0.5, 5.0, 3.0, 5.0],
-        saturation_timeout_s: 10.0,
-        ..ControllerConfig::default()
-    };
-    let (mut ctl, plant, mut cmd) = setup(config);
-    let mut fb = plant.feedback();
+    // Drives that do not move: the joints do not follow the preshape's reference (a tracking
+    // error, well before the preshape's timeout); with the tracking check relaxed, Preshape
+    // times out (before the saturation it also causes).
+    for (tracking_timeout_s, reason) in [
+        (0.2, Reason::TrackingError),
+        (10.0, Reason::PreshapeTimeout),
+    ] {
+        let config = ControllerConfig {
+            phase_timeout_s: [0.5, 5.0, 3.0, 5.0],
+            saturation_timeout_s: 10.0,
+            tracking_timeout_s,
+            ..ControllerConfig::default()
+        };
+        let (mut ctl, plant, mut cmd) = setup(config);
+        let mut fb = plant.feedback();
+        let (t, _) = door_mirror_target();
+        let mut request = Request::Grasp(t);
+        for _ in 0..1000 {
+            ctl.tick(&fb, &inputs(request), &mut cmd);
+            request = Request::None;
+            fb.sequence += 1;
+            fb.stamp_ns += 1_000_000;
+        }
+        assert_safe(&ctl, &cmd, reason);
+    }
+}
+
+#[test]
+fn a_silent_bus_is_stale_feedback_and_nothing_integrates_against_it() {
+    let (mut ctl, mut plant, mut cmd) = setup(ControllerConfig::default());
     let (t, _) = door_mirror_target();
+    run_until(
+        &mut ctl,
+        &mut plant,
+        &mut cmd,
+        Phase::Hold,
+        Request::Grasp(t),
+    );
+    // The daemon's clock says the bus went silent: the last frame is given again, flagged.
+    let last = plant.feedback();
+    let silent = Inputs {
+        bus_silent: true,
+        ..inputs(Request::None)
+    };
+    ctl.tick(&last, &silent, &mut cmd);
+    assert_safe(&ctl, &cmd, Reason::StaleFeedback);
+    assert_eq!(ctl.status().counters.stale_frames, 1);
+    let after_first = ctl.snapshot();
+    let first_cmd = cmd;
+    for _ in 0..500 {
+        ctl.tick(&last, &silent, &mut cmd);
+    }
+    // Frozen feedback, no time: no integrator moves, the safe command stays bit for bit.
+    let now = ctl.snapshot();
+    for i in 0..4 {
+        assert_eq!(now.fingers[i].pid, after_first.fingers[i].pid, "finger {i}");
+        assert_eq!(
+            now.fingers[i].force_integral, after_first.fingers[i].force_integral,
+            "finger {i}"
+        );
+    }
+    assert_eq!(cmd, first_cmd);
+    assert_eq!(ctl.status().counters.stale_frames, 501);
+    assert_eq!(ctl.status().counters.faults, 1);
+    // The bus comes back: the frames after the silence are accepted (no bad-time-stamp
+    // fault on top), and the hand stays in its safe state until reset.
+    run(&mut ctl, &mut plant, &mut cmd, 50, Request::None);
+    assert_safe(&ctl, &cmd, Reason::StaleFeedback);
+}
+
+#[test]
+fn a_frozen_encoder_in_a_joint_move_is_a_tracking_error() {
+    // Finger 0's q5 encoder freezes as the preshape starts: the reading stays while the
+    // reference moves on, and the supervisor stops the hand within the tracking timeout
+    // after the error passes its tolerance.
+    let config = ControllerConfig::default();
+    let (mut ctl, mut plant, mut cmd) = setup(config);
+    let (t, _) = door_mirror_target();
+    let frozen = plant.feedback().fingers[0][4].position;
     let mut request = Request::Grasp(t);
-    for _ in 0..1000 {
+    let mut ticks = 0;
+    while ticks < 5000 && ctl.status().phase != Phase::Fault {
+        let mut fb = plant.feedback();
+        fb.fingers[0][4].position = frozen;
+        fb.fingers[0][4].velocity = 0.0;
         ctl.tick(&fb, &inputs(request), &mut cmd);
         request = Request::None;
-        fb.sequence += 1;
-        fb.stamp_ns += 1_000_000;
+        plant.step(&cmd, DT);
+        ticks += 1;
     }
-    assert_safe(&ctl, &cmd, Reason::PreshapeTimeout);
+    assert_safe(&ctl, &cmd, Reason::TrackingError);
+    assert!(ctl.status().counters.tracking_violations > 0);
+    // Within the move: the q5 reference runs at 100 mm/s, so past the 3 mm tolerance after
+    // a few tens of ms, then the 0.2 s timeout (before the saturation it also causes).
+    assert!(
+        ticks as f64 * DT < config.tracking_timeout_s + 0.2,
+        "{ticks} ticks"
+    );
 }
 
 #[test]

@@ -125,6 +125,7 @@ fn no_allocation_and_bit_identical_replay_across_every_phase() {
             &Inputs {
                 request,
                 gravity_hand: gravity,
+                bus_silent: false,
             },
             &mut cmd,
         );
@@ -153,6 +154,7 @@ fn no_allocation_and_bit_identical_replay_across_every_phase() {
                 &Inputs {
                     request,
                     gravity_hand: gravity,
+                    bus_silent: false,
                 },
                 &mut cmd,
             );

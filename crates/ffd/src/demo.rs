@@ -26,9 +26,9 @@ pub struct DemoArgs {
     /// The arm's motion (TOML, as config/scenarios/pick_rotate_bank.toml; default built in).
     #[arg(long)]
     scenario: Option<PathBuf>,
-    /// Object model (default config/objects/door_mirror.toml).
-    #[arg(long, default_value = "config/objects/door_mirror.toml")]
-    object: PathBuf,
+    /// Object model: a shipped part's name (door_mirror, bracket, cylinder) or a TOML file.
+    #[arg(long, default_value = "door_mirror")]
+    object: String,
     /// Run the bus in lockstep (deterministic, as fast as the machine allows) instead of
     /// real time.
     #[arg(long)]
@@ -174,16 +174,28 @@ const SEGMENTS: [(&str, f64, f64); 7] = [
 pub fn run(args: DemoArgs) -> Result<(), CliError> {
     let exe = std::env::current_exe()
         .map_err(|e| CliError::input(format!("cannot find this program: {e}")))?;
-    let object = args
-        .object
-        .canonicalize()
-        .map_err(|e| CliError::input(format!("{}: {e}", args.object.display())))?;
-    let objects_dir = object.parent().unwrap_or(Path::new(".")).to_path_buf();
-    let object_name = object
-        .file_stem()
-        .and_then(|s| s.to_str())
-        .unwrap_or("door_mirror")
-        .to_string();
+    // The part: the simulator loads it (a name or a file), the daemon plans it by name from
+    // the file's directory (or, for a name, its library with the shipped parts behind it).
+    let model = ffgrasp::ObjectModel::resolve(&args.object, None)
+        .map_err(|e| CliError::input(e.to_string()))?;
+    let (object, objects_dir) = if model.path.starts_with("<shipped>") {
+        (args.object.clone(), None)
+    } else {
+        let file = model
+            .path
+            .canonicalize()
+            .map_err(|e| CliError::input(format!("{}: {e}", model.path.display())))?;
+        let dir = file.parent().unwrap_or(Path::new(".")).to_path_buf();
+        (file.display().to_string(), Some(dir))
+    };
+    let object_name = match &objects_dir {
+        Some(_) => Path::new(&object)
+            .file_stem()
+            .and_then(|s| s.to_str())
+            .unwrap_or("door_mirror")
+            .to_string(),
+        None => object.clone(),
+    };
     let prefix = args
         .prefix
         .clone()
@@ -195,24 +207,28 @@ pub fn run(args: DemoArgs) -> Result<(), CliError> {
         .clone()
         .unwrap_or_else(|| tmp.join(format!("ffd-demo-{}.mcap", std::process::id())));
     let config = tmp.join(format!("ffd-demo-{}.toml", std::process::id()));
-    // A lockstep bus runs at the machine's pace: a generous wall-clock timeout there; the
-    // controller's own stale check works on bus time either way.
-    let bus_timeout = if args.lockstep { 2.0 } else { 0.05 };
-    std::fs::write(
-        &config,
-        format!(
-            "prefix = {prefix:?}\nobjects = {:?}\n[bus]\ntimeout_s = {bus_timeout}\n[recording]\npath = {:?}\n",
-            objects_dir.display().to_string(),
-            recording.display().to_string()
-        ),
-    )
-    .map_err(|e| CliError::input(format!("{}: {e}", config.display())))?;
+    // The shipped configuration's bus timeout in real time. A lockstep bus runs at the
+    // machine's pace (one simulator step between two frames, however long the machine takes):
+    // there the longest timeout the configuration allows.
+    let mut text = format!("prefix = {prefix:?}\n");
+    if let Some(dir) = &objects_dir {
+        text += &format!("objects = {:?}\n", dir.display().to_string());
+    }
+    if args.lockstep {
+        text += "[bus]\ntimeout_s = 1.0\n";
+    }
+    text += &format!(
+        "[recording]\npath = {:?}\n",
+        recording.display().to_string()
+    );
+    std::fs::write(&config, text)
+        .map_err(|e| CliError::input(format!("{}: {e}", config.display())))?;
     let mut sim_args = vec![
         "sim".to_string(),
         "--prefix".into(),
         prefix.clone(),
         "--object".into(),
-        object.display().to_string(),
+        object.clone(),
     ];
     if let Some(s) = &args.scenario {
         sim_args.extend(["--scenario".into(), s.display().to_string()]);

@@ -102,8 +102,9 @@ fn serve_main(args: ServeArgs) -> Result<(), CliError> {
         }
     );
     match serve::run(daemon) {
-        Ok(path) => {
-            if let Some(p) = path {
+        Ok(report) => {
+            eprintln!("ffd: {}", report.summary());
+            if let Some(p) = &report.recording {
                 eprintln!("ffd: stopped; recording {} finished", p.display());
             } else {
                 eprintln!("ffd: stopped");

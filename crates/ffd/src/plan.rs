@@ -40,7 +40,8 @@ pub struct PlanArgs {
 
 pub fn run(args: PlanArgs) -> Result<(), CliError> {
     let hand = crate::kin::load_hand(args.hand.as_deref())?;
-    let object = ObjectModel::load(&args.object).map_err(|e| CliError::input(e.to_string()))?;
+    let object = ObjectModel::resolve(&args.object.to_string_lossy(), None)
+        .map_err(|e| CliError::input(e.to_string()))?;
     let world = match args.object_pose_world {
         Some([x, y, z, qw, qx, qy, qz]) => {
             let q = Quaternion::new(qw, qx, qy, qz);

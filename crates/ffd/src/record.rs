@@ -31,7 +31,7 @@ use ffkin::Vec3;
 /// One tick as the RT thread hands it over.
 #[derive(Clone, Copy, Debug)]
 pub struct TickRecord {
-    /// The feedback the tick ran on (as received, or synthesized for a silent bus).
+    /// The feedback the tick ran on (as received; on a silent bus the last one received).
     pub feedback: BusFeedback,
     /// The command it produced.
     pub command: BusCommand,
@@ -42,8 +42,8 @@ pub struct TickRecord {
     /// Request applied at this tick (`Request::None` mostly), by index into the request ring
     /// order: the request itself travels in [`RequestRecord`].
     pub has_request: bool,
-    /// The controller was reset to its initial state before this tick (a new bus session).
-    pub restarted: bool,
+    /// How the tick ran: after a restart, on a silent bus.
+    pub flags: TickFlags,
     /// Wall time, ns since the Unix epoch.
     pub wall_ns: u64,
 }
@@ -65,6 +65,25 @@ const KIND_ABORT: u32 = 4;
 const KIND_RESET: u32 = 5;
 /// Flag bit of [`encode_inputs`]: the controller restarted before this tick.
 const FLAG_RESTART: u32 = 1;
+/// Flag bit of [`encode_inputs`]: the tick ran on a silent bus (no frame within the bus
+/// timeout by the daemon's clock; the feedback is the last one received).
+const FLAG_BUS_SILENT: u32 = 2;
+
+/// How a tick ran, besides its feedback and request.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct TickFlags {
+    /// The controller was reset to its initial state before this tick (a new bus session).
+    pub restarted: bool,
+    /// The bus was silent ([`ffctl::Inputs::bus_silent`]).
+    pub bus_silent: bool,
+}
+
+impl TickFlags {
+    fn bits(self) -> u32 {
+        (if self.restarted { FLAG_RESTART } else { 0 })
+            | if self.bus_silent { FLAG_BUS_SILENT } else { 0 }
+    }
+}
 
 fn put_f64s(out: &mut Vec<u8>, v: &[f64]) {
     for x in v {
@@ -78,7 +97,8 @@ fn put_vecs(out: &mut Vec<u8>, v: &[Vec3]) {
     }
 }
 
-/// Bytes of one tick's inputs: `u64 sequence, f64[3] gravity, u32 kind, u32 flags`, then the
+/// Bytes of one tick's inputs: `u64 sequence, f64[3] gravity, u32 kind, u32 flags` (bit 0 the
+/// controller restarted, bit 1 the bus was silent), then the
 /// request's payload (little endian): GRASP `u32 plan_id, u32 0, f64[2] q_s, f64[4][3]
 /// contacts, normals, forces, then per contact u64 rows, f64[62][3] a, f64[62] b`; UPDATE
 /// `f64[4][3]` forces.
@@ -86,7 +106,7 @@ pub fn encode_inputs(
     sequence: u64,
     gravity: &[f64; 3],
     request: &Request,
-    restarted: bool,
+    flags: TickFlags,
 ) -> Vec<u8> {
     let mut out = Vec::with_capacity(40);
     out.extend_from_slice(&sequence.to_le_bytes());
@@ -100,7 +120,7 @@ pub fn encode_inputs(
         Request::ResetFault => KIND_RESET,
     };
     out.extend_from_slice(&kind.to_le_bytes());
-    out.extend_from_slice(&(if restarted { FLAG_RESTART } else { 0 }).to_le_bytes());
+    out.extend_from_slice(&flags.bits().to_le_bytes());
     match request {
         Request::Grasp(t) => {
             out.extend_from_slice(&t.plan_id.to_le_bytes());
@@ -162,8 +182,8 @@ pub struct DecodedInputs {
     pub gravity: [f64; 3],
     /// The request.
     pub request: Request,
-    /// The controller restarted before the tick.
-    pub restarted: bool,
+    /// How the tick ran.
+    pub flags: TickFlags,
 }
 
 /// The inverse of [`encode_inputs`].
@@ -173,6 +193,9 @@ pub fn decode_inputs(bytes: &[u8]) -> Result<DecodedInputs, String> {
     let gravity = [r.f64()?, r.f64()?, r.f64()?];
     let kind = r.u32()?;
     let flags = r.u32()?;
+    if flags & !(FLAG_RESTART | FLAG_BUS_SILENT) != 0 {
+        return Err(format!("unknown flags {flags:#x} in an inputs record"));
+    }
     let request = match kind {
         KIND_NONE => Request::None,
         KIND_GRASP => {
@@ -212,7 +235,10 @@ pub fn decode_inputs(bytes: &[u8]) -> Result<DecodedInputs, String> {
         sequence,
         gravity,
         request,
-        restarted: flags & FLAG_RESTART != 0,
+        flags: TickFlags {
+            restarted: flags & FLAG_RESTART != 0,
+            bus_silent: flags & FLAG_BUS_SILENT != 0,
+        },
     })
 }
 
@@ -355,7 +381,7 @@ impl Recording {
             t.feedback.sequence,
             &t.gravity,
             request.unwrap_or(&Request::None),
-            t.restarted,
+            t.flags,
         );
         self.put(self.ch.inputs, time, &inputs)?;
         self.put(self.ch.command, time, t.command.as_bytes())?;
@@ -420,15 +446,20 @@ mod tests {
         target.polyhedra[2].len = 3;
         target.polyhedra[2].a[1] = Vec3::x();
         target.polyhedra[2].b[1] = 42.0;
-        for (r, restarted) in [
-            (Request::None, false),
-            (Request::Grasp(target), true),
-            (Request::UpdateForces([Vec3::y(); 4]), false),
-            (Request::Release, false),
-            (Request::Abort, false),
-            (Request::ResetFault, false),
+        let flags = |restarted, bus_silent| TickFlags {
+            restarted,
+            bus_silent,
+        };
+        for (r, flags) in [
+            (Request::None, flags(false, false)),
+            (Request::None, flags(false, true)),
+            (Request::Grasp(target), flags(true, false)),
+            (Request::UpdateForces([Vec3::y(); 4]), flags(false, false)),
+            (Request::Release, flags(true, true)),
+            (Request::Abort, flags(false, false)),
+            (Request::ResetFault, flags(false, false)),
         ] {
-            let bytes = encode_inputs(77, &[0.0, 9.81, -0.5], &r, restarted);
+            let bytes = encode_inputs(77, &[0.0, 9.81, -0.5], &r, flags);
             let d = decode_inputs(&bytes).unwrap();
             assert_eq!(
                 d,
@@ -436,10 +467,13 @@ mod tests {
                     sequence: 77,
                     gravity: [0.0, 9.81, -0.5],
                     request: r,
-                    restarted
+                    flags
                 }
             );
             assert!(decode_inputs(&bytes[..bytes.len() - 1]).is_err());
+            let mut unknown = bytes.clone();
+            unknown[36] |= 0x04; // an undefined flag bit
+            assert!(decode_inputs(&unknown).unwrap_err().contains("flags"));
         }
     }
 }

@@ -94,7 +94,7 @@ pub fn run(args: ReplayArgs) -> Result<(), CliError> {
                         inputs.sequence, fb.sequence
                     )));
                 }
-                if inputs.restarted {
+                if inputs.flags.restarted {
                     controller.restore(initial);
                 }
                 let mut cmd = ffctl::Command::default();
@@ -103,6 +103,7 @@ pub fn run(args: ReplayArgs) -> Result<(), CliError> {
                     &ffctl::Inputs {
                         request: inputs.request,
                         gravity_hand: ffkin::Vec3::from(inputs.gravity),
+                        bus_silent: inputs.flags.bus_silent,
                     },
                     &mut cmd,
                 );

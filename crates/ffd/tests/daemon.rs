@@ -2,73 +2,17 @@
 //! processes over shared memory, driven through the client API. Every test has its own
 //! service prefix and stops its children on every exit path (a guard kills them on drop).
 
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Output, Stdio};
+mod support;
+
+use std::path::Path;
+use std::process::Command;
 use std::time::{Duration, Instant};
 
 use ffipc::{Client, ClientError, PlanRequest, Request, response_status};
+use support::{FAULT, FFD, HOLD, IDLE, PRESHAPE, Proc, connect, state_where, tempdir, unique};
 
-const FFD: &str = env!("CARGO_BIN_EXE_ffd");
-
-fn root(p: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").join(p)
-}
-
-fn unique(tag: &str) -> String {
-    let nanos = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .unwrap()
-        .subsec_nanos();
-    format!("ffd_{tag}_{}_{nanos}", std::process::id())
-}
-
-/// A child stopped with SIGKILL when dropped (unless already reaped).
-struct Proc(Option<Child>);
-
-impl Proc {
-    fn spawn(args: &[&str]) -> Self {
-        Proc(Some(
-            Command::new(FFD)
-                .args(args)
-                .stdout(Stdio::null())
-                .stderr(Stdio::piped())
-                .spawn()
-                .unwrap(),
-        ))
-    }
-
-    fn signal(&self, sig: i32) {
-        // SAFETY: kill(2) on our own child.
-        unsafe { libc::kill(self.0.as_ref().unwrap().id() as i32, sig) };
-    }
-
-    fn wait(mut self, timeout: Duration) -> Output {
-        let mut child = self.0.take().unwrap();
-        let start = Instant::now();
-        while child.try_wait().unwrap().is_none() {
-            if start.elapsed() > timeout {
-                let _ = child.kill();
-                panic!("child did not stop within {timeout:?}");
-            }
-            std::thread::sleep(Duration::from_millis(10));
-        }
-        child.wait_with_output().unwrap()
-    }
-
-    fn kill(mut self) {
-        let mut c = self.0.take().unwrap();
-        let _ = c.kill();
-        let _ = c.wait();
-    }
-}
-
-impl Drop for Proc {
-    fn drop(&mut self) {
-        if let Some(mut c) = self.0.take() {
-            let _ = c.kill();
-            let _ = c.wait();
-        }
-    }
+fn root(p: &str) -> std::path::PathBuf {
+    support::shipped(p)
 }
 
 fn sim(prefix: &str) -> Proc {
@@ -96,54 +40,6 @@ fn serve(prefix: &str, dir: &Path, recording: Option<&Path>) -> Proc {
     std::fs::write(&cfg, text).unwrap();
     Proc::spawn(&["serve", "--config", cfg.to_str().unwrap()])
 }
-
-fn connect(prefix: &str, id: u64) -> Client {
-    let start = Instant::now();
-    loop {
-        match Client::builder()
-            .prefix(prefix)
-            .client_id(id)
-            .timeout(Duration::from_secs(10))
-            .plan_timeout(Duration::from_secs(120))
-            .connect()
-        {
-            Ok(c) => return c,
-            Err(e) => {
-                assert!(start.elapsed() < Duration::from_secs(30), "no daemon: {e}");
-                std::thread::sleep(Duration::from_millis(20));
-            }
-        }
-    }
-}
-
-/// The first state that `pred` accepts, within `timeout`.
-fn state_where(
-    c: &Client,
-    timeout: Duration,
-    what: &str,
-    pred: impl Fn(&ffipc::HandState) -> bool,
-) -> ffipc::HandState {
-    let start = Instant::now();
-    loop {
-        if let Ok(s) = c.wait_state(Duration::from_secs(1)) {
-            if pred(&s) {
-                return s;
-            }
-        }
-        assert!(start.elapsed() < timeout, "never saw {what}");
-    }
-}
-
-fn tempdir(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(unique(tag));
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-const PRESHAPE: u32 = 1;
-const HOLD: u32 = 4;
-const FAULT: u32 = 6;
-const IDLE: u32 = 0;
 
 #[test]
 fn a_recorded_grasp_replays_bit_for_bit_and_a_tampered_one_does_not() {

@@ -30,6 +30,7 @@ pub use grasp::{
 pub use lp::{GraspLp, LpData, LpError, LpOutcome, map_status};
 pub use object::{
     FullPoseBounds, InitialContact, ObjectError, ObjectModel, ObjectPose, SurfacePoint,
+    shipped_names,
 };
 pub use planner::{
     Evaluation, GraspConfig, HalfStep, Plan, PlanError, Planner, PlannerSettings, Unfit,

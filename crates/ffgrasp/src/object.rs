@@ -148,15 +148,109 @@ struct FullPoseFile {
     angle_range_deg: f64,
 }
 
+/// One part of the shipped library (`config/objects`), embedded in the binaries so that a
+/// name works from any working directory.
+struct ShippedObject {
+    name: &'static str,
+    toml: &'static str,
+    /// The surface file the TOML names, and its bytes.
+    surface: (&'static str, &'static [u8]),
+}
+
+macro_rules! shipped {
+    ($name:literal, $surface:literal) => {
+        ShippedObject {
+            name: $name,
+            toml: include_str!(concat!("../../../config/objects/", $name, ".toml")),
+            surface: (
+                $surface,
+                include_bytes!(concat!("../../../config/objects/", $surface)),
+            ),
+        }
+    };
+}
+
+const SHIPPED: [ShippedObject; 3] = [
+    shipped!("door_mirror", "door_mirror.obj"),
+    shipped!("bracket", "bracket.obj"),
+    shipped!("cylinder", "cylinder.obj"),
+];
+
+/// The names of the shipped library's parts.
+pub fn shipped_names() -> impl Iterator<Item = &'static str> {
+    SHIPPED.iter().map(|o| o.name)
+}
+
+/// True when `spec` names a part (letters, digits, `_`, `-`) rather than a file.
+fn is_name(spec: &str) -> bool {
+    !spec.is_empty()
+        && spec
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
+}
+
 impl ObjectModel {
     /// Loads a model from its TOML file; the mesh or point file is relative to it.
     pub fn load(path: impl AsRef<Path>) -> Result<Self, ObjectError> {
         let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|e| ObjectError {
+            path: path.display().to_string(),
+            what: format!("cannot read: {e}"),
+        })?;
+        let dir = path.parent().unwrap_or(Path::new(".")).to_path_buf();
+        Self::parse(&text, path, &|file: &str| {
+            std::fs::read(dir.join(file)).map_err(|e| e.to_string())
+        })
+    }
+
+    /// A part of the shipped library (`config/objects`, embedded in the binary) by name.
+    pub fn shipped(name: &str) -> Option<Result<Self, ObjectError>> {
+        let o = SHIPPED.iter().find(|o| o.name == name)?;
+        let origin = PathBuf::from(format!("<shipped>/{}.toml", o.name));
+        Some(Self::parse(o.toml, &origin, &|file: &str| {
+            if file == o.surface.0 {
+                Ok(o.surface.1.to_vec())
+            } else {
+                Err(format!("the shipped library has no {file}"))
+            }
+        }))
+    }
+
+    /// A model by name or by path. A path (anything that is not a bare name) is loaded as it
+    /// is; a name is looked up as `<library>/<name>.toml` when `library` is given and has it,
+    /// then in the shipped library.
+    pub fn resolve(spec: &str, library: Option<&Path>) -> Result<Self, ObjectError> {
+        if !is_name(spec) {
+            return Self::load(spec);
+        }
+        if let Some(dir) = library {
+            let path = dir.join(format!("{spec}.toml"));
+            if path.is_file() {
+                return Self::load(path);
+            }
+        }
+        Self::shipped(spec).unwrap_or_else(|| {
+            Err(ObjectError {
+                path: spec.to_string(),
+                what: format!(
+                    "no such object{} nor in the shipped library ({})",
+                    library.map_or(String::new(), |d| format!(" in {}", d.display())),
+                    shipped_names().collect::<Vec<_>>().join(", ")
+                ),
+            })
+        })
+    }
+
+    /// A model from its TOML text; `read` gives the bytes of the surface file it names.
+    fn parse(
+        text: &str,
+        path: &Path,
+        read: &dyn Fn(&str) -> Result<Vec<u8>, String>,
+    ) -> Result<Self, ObjectError> {
         let err = |what: String| ObjectError {
             path: path.display().to_string(),
             what,
         };
-        let text = std::fs::read_to_string(path).map_err(|e| err(format!("cannot read: {e}")))?;
         let file: ObjectFile =
             toml::from_str(&text).map_err(|e| err(e.to_string().replace('\n', " ")))?;
         let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
@@ -179,17 +273,17 @@ impl ObjectModel {
             return Err(err("com_mm and gravity_hand_mps2 must be finite".into()));
         }
         let com = Vec3::from(file.com_mm);
-        let dir = path.parent().unwrap_or(Path::new("."));
         let (samples, mesh) = match (&file.mesh, &file.points) {
             (Some(m), None) => {
-                let mesh_path = dir.join(m);
-                let mesh =
-                    load_mesh(&mesh_path, &com).map_err(|e| err(format!("mesh {m}: {e}")))?;
+                let mesh = read(m)
+                    .and_then(|bytes| load_mesh(m, &bytes, &com))
+                    .map_err(|e| err(format!("mesh {m}: {e}")))?;
                 (mesh_samples(&mesh), Some(mesh))
             }
             (None, Some(p)) => {
-                let pts =
-                    load_points(&dir.join(p), &com).map_err(|e| err(format!("points {p}: {e}")))?;
+                let pts = read(p)
+                    .and_then(|bytes| load_points(&bytes, &com))
+                    .map_err(|e| err(format!("points {p}: {e}")))?;
                 (pts, None)
             }
             _ => {
@@ -295,8 +389,9 @@ impl ObjectModel {
     }
 }
 
-fn load_mesh(path: &Path, com: &Vec3) -> Result<TriMesh, String> {
-    let ext = path
+/// A mesh from the bytes of an OBJ or STL file (the format by `file`'s extension).
+fn load_mesh(file: &str, bytes: &[u8], com: &Vec3) -> Result<TriMesh, String> {
+    let ext = Path::new(file)
         .extension()
         .and_then(|e| e.to_str())
         .unwrap_or("")
@@ -309,7 +404,11 @@ fn load_mesh(path: &Path, com: &Vec3) -> Result<TriMesh, String> {
                 single_index: true,
                 ..Default::default()
             };
-            let (models, _) = tobj::load_obj(path, &opts).map_err(|e| e.to_string())?;
+            // Materials are not needed: every `mtllib` resolves to nothing.
+            let (models, _) = tobj::load_obj_buf(&mut std::io::Cursor::new(bytes), &opts, |_| {
+                Err(tobj::LoadError::OpenFileFailed)
+            })
+            .map_err(|e| e.to_string())?;
             for m in models {
                 let base = verts.len() as u32;
                 for p in m.mesh.positions.chunks_exact(3) {
@@ -321,8 +420,8 @@ fn load_mesh(path: &Path, com: &Vec3) -> Result<TriMesh, String> {
             }
         }
         "stl" => {
-            let mut f = std::fs::File::open(path).map_err(|e| e.to_string())?;
-            let stl = stl_io::read_stl(&mut f).map_err(|e| e.to_string())?;
+            let stl =
+                stl_io::read_stl(&mut std::io::Cursor::new(bytes)).map_err(|e| e.to_string())?;
             for v in &stl.vertices {
                 verts.push(PVec::new(
                     f64::from(v[0]) - com.x,
@@ -390,8 +489,8 @@ fn mesh_samples(mesh: &TriMesh) -> Vec<SurfacePoint> {
 
 /// A point cloud: one `x y z nx ny nz` line per point (mm; outward normals, as scanners give
 /// them), `#` comments.
-fn load_points(path: &Path, com: &Vec3) -> Result<Vec<SurfacePoint>, String> {
-    let text = std::fs::read_to_string(path).map_err(|e| e.to_string())?;
+fn load_points(bytes: &[u8], com: &Vec3) -> Result<Vec<SurfacePoint>, String> {
+    let text = std::str::from_utf8(bytes).map_err(|e| e.to_string())?;
     let mut out = Vec::new();
     for (k, line) in text.lines().enumerate() {
         let line = line.trim();

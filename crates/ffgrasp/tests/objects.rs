@@ -78,6 +78,51 @@ fn every_shipped_object_loads() {
 }
 
 #[test]
+fn the_embedded_library_is_the_shipped_directory() {
+    // Every file of config/objects is embedded, and the embedded model is the file's.
+    let mut on_disk: Vec<String> = std::fs::read_dir(objects_dir())
+        .unwrap()
+        .filter_map(|e| {
+            let p = e.unwrap().path();
+            (p.extension()? == "toml").then(|| p.file_stem().unwrap().to_string_lossy().into())
+        })
+        .collect();
+    on_disk.sort();
+    let mut embedded: Vec<String> = ffgrasp::shipped_names().map(String::from).collect();
+    embedded.sort();
+    assert_eq!(
+        on_disk, embedded,
+        "config/objects and the embedded library differ"
+    );
+    for name in &embedded {
+        let file = ObjectModel::load(objects_dir().join(format!("{name}.toml"))).unwrap();
+        let shipped = ObjectModel::shipped(name).unwrap().unwrap();
+        assert_eq!(file.samples, shipped.samples, "{name}");
+        assert_eq!(file.contacts, shipped.contacts, "{name}");
+        assert_eq!((file.mass_kg, file.mu), (shipped.mass_kg, shipped.mu));
+    }
+    // By name: a library directory first, then the shipped parts; a path as it is.
+    let here = ObjectModel::resolve("door_mirror", None).unwrap();
+    assert!(here.path.starts_with("<shipped>"));
+    let dir = ObjectModel::resolve("door_mirror", Some(&objects_dir())).unwrap();
+    assert_eq!(dir.path, objects_dir().join("door_mirror.toml"));
+    let e = ObjectModel::resolve("no_such_part", Some(&objects_dir()))
+        .err()
+        .unwrap();
+    assert!(
+        e.to_string().contains("no_such_part") && e.to_string().contains("door_mirror"),
+        "{e}"
+    );
+    let path = objects_dir().join("bracket.toml");
+    assert_eq!(
+        ObjectModel::resolve(path.to_str().unwrap(), None)
+            .unwrap()
+            .name,
+        "bracket"
+    );
+}
+
+#[test]
 fn bad_object_files_name_the_field() {
     let dir = std::env::temp_dir().join(format!("ffgrasp-objects-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();

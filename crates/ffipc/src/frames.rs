@@ -8,7 +8,7 @@
 use iceoryx2::prelude::ZeroCopySend;
 
 /// The wire version; every frame carries it and a receiver refuses any other.
-pub const WIRE_VERSION: u32 = 1;
+pub const WIRE_VERSION: u32 = 2;
 /// Number of bus axes: fingers 0 and 1 have q1..q5, fingers 2 and 3 q2..q5.
 pub const AXES: usize = 18;
 /// Number of fingers.
@@ -156,11 +156,13 @@ pub struct BusCommand {
 pub struct LoopStats {
     /// Control cycles run.
     pub cycles: u64,
-    /// Feedback received → command sent of the last cycle, ns.
+    /// Feedback received → command published of the last cycle (daemon's clock), ns.
     pub last_cycle_ns: u64,
     /// Largest feedback → command time so far, ns.
     pub max_cycle_ns: u64,
-    /// Largest |feedback period − nominal period| so far (bus stamps), ns.
+    /// Largest |feedback period − nominal period| so far, between the receipts of consecutive
+    /// frames by the daemon's monotonic clock (real-time buses; a lockstep bus has no
+    /// period), ns.
     pub max_jitter_ns: u64,
     /// Cycles whose command left later than the deadline (or feedback that never came).
     pub deadline_misses: u64,
@@ -176,6 +178,13 @@ pub struct LoopStats {
     pub recorder_drops: u64,
     /// Force LP re-solves applied (gravity following).
     pub replans: u64,
+    /// Feedback frames that repeated the last one's sequence (a lockstep bus re-sends when
+    /// its command is late): not ticked on, the last command published again.
+    pub duplicate_frames: u64,
+    /// Command or state publishes that failed (the frame was not sent).
+    pub publish_failures: u64,
+    /// SCHED_FIFO priority the RT thread runs at, 0 = the normal scheduler.
+    pub rt_priority: u64,
 }
 
 /// Daemon → clients, every cycle (service `<prefix>/state`, history 1).
@@ -431,6 +440,8 @@ pub struct SimTruth {
     pub slip_mm: [f64; FINGERS],
     /// Gravity minus acceleration in Σh of this cycle (the scenario), m/s².
     pub gravity_hand_mps2: [f64; 3],
+    /// Joint effort the drives apply, axis order, N·mm (N for q1 and q5).
+    pub applied_effort: [f64; AXES],
 }
 
 /// Frames as bytes and back (every frame is plain old data).
@@ -491,7 +502,7 @@ const _: () = assert!(size_of::<AxisFeedback>() == 32);
 const _: () = assert!(size_of::<BusFeedback>() == 24 + 32 * AXES);
 const _: () = assert!(size_of::<AxisCommand>() == 24);
 const _: () = assert!(size_of::<BusCommand>() == 24 + 24 * AXES);
-const _: () = assert!(size_of::<LoopStats>() == 88);
+const _: () = assert!(size_of::<LoopStats>() == 112);
 
 /// `s` into a NUL-padded byte array; `None` if it does not fit.
 pub fn fixed_str<const N: usize>(s: &str) -> Option<[u8; N]> {

@@ -11,6 +11,7 @@
 pub mod client;
 pub mod control;
 pub mod frames;
+pub mod sched;
 pub mod services;
 pub mod sim_control;
 pub mod validate;

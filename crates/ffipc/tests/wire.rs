@@ -77,7 +77,10 @@ fn layouts() -> Vec<Layout> {
                 bad_requests,
                 sequence_gaps,
                 recorder_drops,
-                replans
+                replans,
+                duplicate_frames,
+                publish_failures,
+                rt_priority
             }),
         ),
         (
@@ -162,7 +165,8 @@ fn layouts() -> Vec<Layout> {
                 object_rotation_wxyz,
                 contact_force_hand,
                 slip_mm,
-                gravity_hand_mps2
+                gravity_hand_mps2,
+                applied_effort
             }),
         ),
         (

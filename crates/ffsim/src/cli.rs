@@ -34,7 +34,7 @@ pub struct Args {
     /// Seed of the noise and the dropped frames.
     #[arg(long)]
     pub seed: Option<u64>,
-    /// Object model (TOML).
+    /// Object model: a shipped part's name (door_mirror, bracket, cylinder) or a TOML file.
     #[arg(long)]
     pub object: Option<PathBuf>,
     /// Hand URDF (default: the embedded config/hand.urdf).
@@ -147,7 +147,8 @@ fn build(c: &SimConfig) -> Result<Simulator, String> {
     } else {
         ffkin::HandModel::from_urdf_file(&c.hand).map_err(|e| e.to_string())?
     };
-    let object = ffgrasp::ObjectModel::load(&c.object).map_err(|e| e.to_string())?;
+    let object = ffgrasp::ObjectModel::resolve(&c.object.to_string_lossy(), None)
+        .map_err(|e| e.to_string())?;
     let scenario = if c.scenario.as_os_str().is_empty() {
         Scenario::builtin()
     } else {

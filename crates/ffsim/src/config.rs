@@ -91,6 +91,12 @@ pub struct DriveConfig {
     pub encoder_resolution: [f64; 5],
     /// Measurement noise of the effort (current sensing), standard deviation, N or N·mm.
     pub effort_noise: [f64; 5],
+    /// The drives' command watchdog: no command for this long (bus time) and every drive
+    /// bounds its torque to `watchdog_effort_fraction` of its limit and reports FAULT until
+    /// commands come again, s.
+    pub command_timeout_s: f64,
+    /// Torque bound of the watchdog's reaction, fraction of each joint's effort limit.
+    pub watchdog_effort_fraction: f64,
 }
 
 impl Default for DriveConfig {
@@ -109,6 +115,8 @@ impl Default for DriveConfig {
             position_kd: [9.0, 400.0, 800.0, 400.0, 0.2],
             encoder_resolution: [1.0e-4, 1.0e-5, 1.0e-5, 1.0e-5, 1.0e-4],
             effort_noise: [0.0, 0.2, 0.2, 0.2, 0.01],
+            command_timeout_s: 0.05,
+            watchdog_effort_fraction: 0.3,
         }
     }
 }
@@ -195,7 +203,8 @@ pub struct SimConfig {
     pub seed: u64,
     /// Hand URDF; empty: the embedded `config/hand.urdf`.
     pub hand: PathBuf,
-    /// Object model (TOML, as `ffd plan` reads).
+    /// Object model: a name from the shipped library (embedded in the binary) or the path of
+    /// a TOML file, as `ffd plan` reads.
     pub object: PathBuf,
     /// Scenario file; empty: the built-in §5 motion.
     pub scenario: PathBuf,
@@ -221,7 +230,7 @@ impl Default for SimConfig {
             prefix: "ffhand".into(),
             seed: 1,
             hand: PathBuf::new(),
-            object: PathBuf::from("config/objects/door_mirror.toml"),
+            object: PathBuf::from("door_mirror"),
             scenario: PathBuf::new(),
             start_scenario: false,
             initial_joints: [
@@ -293,6 +302,18 @@ impl SimConfig {
             if let Some(k) = v.iter().position(|x| !(x.is_finite() && *x >= 0.0)) {
                 return err(format!("{key}[{k}] = {} must be finite and ≥ 0", v[k]));
             }
+        }
+        if !(d.command_timeout_s.is_finite() && d.command_timeout_s > 0.0) {
+            return err(format!(
+                "drives.command_timeout_s = {} must be positive",
+                d.command_timeout_s
+            ));
+        }
+        if !(0.0..=1.0).contains(&d.watchdog_effort_fraction) {
+            return err(format!(
+                "drives.watchdog_effort_fraction = {} is outside 0..=1",
+                d.watchdog_effort_fraction
+            ));
         }
         for k in 0..5 {
             if d.coulomb_friction[k] > d.static_friction[k] {

@@ -82,6 +82,12 @@ pub struct Simulator {
     last_position: [f64; AXES],
     lockstep: bool,
     command_missed: bool,
+    /// Bus time of the last command applied, ns (`None` before the first).
+    last_command_ns: Option<u64>,
+    /// The command watchdog tripped (no command for `drives.command_timeout_s`).
+    watchdog: bool,
+    command_timeout_ns: u64,
+    watchdog_effort_fraction: f64,
     last_feedback: BusFeedback,
 }
 
@@ -148,6 +154,10 @@ impl Simulator {
             last_position: [0.0; AXES],
             lockstep: config.bus.mode == crate::config::BusMode::Lockstep,
             command_missed: false,
+            last_command_ns: None,
+            watchdog: false,
+            command_timeout_ns: (config.drives.command_timeout_s * 1e9) as u64,
+            watchdog_effort_fraction: config.drives.watchdog_effort_fraction,
             last_feedback: BusFeedback::default(),
         };
         for a in 0..AXES {
@@ -217,6 +227,14 @@ impl Simulator {
             }
         }
         self.command_missed = false;
+        self.last_command_ns = Some(self.time_ns);
+        self.watchdog = false;
+    }
+
+    /// True while the drives' command watchdog holds them (no command for
+    /// `drives.command_timeout_s`, after a first command).
+    pub fn watchdog_tripped(&self) -> bool {
+        self.watchdog
     }
 
     /// Notes that no command came for the last feedback (the drives keep the last one).
@@ -232,12 +250,32 @@ impl Simulator {
                 self.inputs[i][joint - 1].dead = self.faults.motor_dead(t, a);
             }
         }
+        // The command watchdog: a commanded bus that goes quiet bounds every torque (a drive
+        // that was never commanded holds its initial posture in position mode).
+        if self
+            .last_command_ns
+            .is_some_and(|t| self.time_ns.saturating_sub(t) >= self.command_timeout_ns)
+        {
+            self.watchdog = true;
+        }
+        let mut inputs = self.inputs;
+        if self.watchdog {
+            let limits = self.world.effort_limits();
+            for finger in inputs.iter_mut() {
+                for (k, d) in finger.iter_mut().enumerate() {
+                    if d.mode == axis_mode::TORQUE {
+                        let bound = limits[k] * self.watchdog_effort_fraction;
+                        d.effort = d.effort.clamp(-bound, bound);
+                    }
+                }
+            }
+        }
         let motion = self.scenario.at(self.scenario_time_s().unwrap_or(0.0));
         self.world.gravity_hand_mps2 = motion.gravity_hand_mps2;
         self.world.seat.offset_mm = motion.seat_offset_mm;
         let dt = self.period_ns as f64 * 1e-9 / self.substeps as f64;
         for _ in 0..self.substeps {
-            self.world.step(&self.inputs, dt);
+            self.world.step(&inputs, dt);
         }
         self.time_ns += self.period_ns;
     }
@@ -312,7 +350,7 @@ impl Simulator {
                 position,
                 velocity,
                 effort: if dead { 0.0 } else { f.effort[k] + noise },
-                status: if dead {
+                status: if dead || self.watchdog {
                     axis_status::FAULT
                 } else {
                     axis_status::ENABLED
@@ -362,6 +400,11 @@ impl Simulator {
             }
             truth.contact_force_hand[i] = pad.force_hand.into();
             truth.slip_mm[i] = pad.slip_mm;
+        }
+        for a in 0..AXES {
+            if let Some((i, joint)) = axis_joint(a) {
+                truth.applied_effort[a] = w.fingers[i].effort[joint - 1];
+            }
         }
         truth
     }

@@ -157,9 +157,42 @@ fn faults_shape_the_stream() {
         "the stall ends after 50 ms"
     );
     sim.clear_faults();
+    sim.apply(&c); // a command again: the drives' watchdog (tripped meanwhile) lets go
     sim.advance();
     let f3 = sim.feedback();
     assert_ne!(f3.axes[7].status, axis_status::FAULT);
+}
+
+#[test]
+fn the_drives_watchdog_bounds_the_torques_of_a_silent_master() {
+    let config = SimConfig::default();
+    let mut sim = simulator(&config);
+    let limits = sim.world().effort_limits();
+    let mut c = command(1, 1);
+    c.axes[2] = AxisCommand {
+        mode: axis_mode::TORQUE,
+        effort: 0.9 * limits[2], // finger 0, q3
+        ..AxisCommand::default()
+    };
+    sim.apply(&c);
+    let timeout = (config.drives.command_timeout_s / (1.0 / config.bus.rate_hz)) as usize;
+    for _ in 0..timeout - 1 {
+        sim.advance();
+    }
+    assert!(!sim.watchdog_tripped(), "not before the timeout");
+    assert!(sim.truth().applied_effort[2] > 0.85 * limits[2]);
+    for _ in 0..5 {
+        sim.advance();
+    }
+    assert!(sim.watchdog_tripped());
+    let fb = sim.feedback();
+    assert!(fb.axes.iter().all(|a| a.status & axis_status::FAULT != 0));
+    let bound = config.drives.watchdog_effort_fraction * limits[2];
+    assert!(sim.truth().applied_effort[2].abs() <= bound + 1e-9);
+    sim.apply(&c);
+    sim.advance();
+    assert!(!sim.watchdog_tripped(), "a command re-arms the drives");
+    assert!(sim.feedback().axes[2].status & axis_status::FAULT == 0);
 }
 
 #[test]

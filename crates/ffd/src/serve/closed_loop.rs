@@ -53,6 +53,7 @@ mod tests {
                 &Inputs {
                     request,
                     gravity_hand: g,
+                    bus_silent: false,
                 },
                 &mut cmd,
             );

@@ -211,6 +211,30 @@ impl DaemonConfig {
             "controller.stale_timeout_s",
             self.controller.stale_timeout_s,
         )?;
+        // Combinations that cannot work.
+        let (period, timeout) = (self.bus.period_s, self.bus.timeout_s);
+        if timeout < 2.0 * period {
+            return Err(format!(
+                "bus.timeout_s = {timeout} must be at least two bus periods (bus.period_s = {period}): one late frame would put the hand in its safe state"
+            ));
+        }
+        if timeout > 1.0 {
+            return Err(format!(
+                "bus.timeout_s = {timeout} must be at most 1 s: a silent bus would leave the hand unsupervised that long"
+            ));
+        }
+        if self.controller.stale_timeout_s < 2.0 * period {
+            return Err(format!(
+                "controller.stale_timeout_s = {} must be at least two bus periods (bus.period_s = {period}): consecutive frames would read as stale",
+                self.controller.stale_timeout_s
+            ));
+        }
+        if self.bus.deadline_s >= period {
+            return Err(format!(
+                "bus.deadline_s = {} must be shorter than bus.period_s = {period}: a command after the next frame is always late",
+                self.bus.deadline_s
+            ));
+        }
         if self.planner.replan_min_angle_deg.is_nan() || self.planner.replan_min_angle_deg < 0.0 {
             return Err("planner.replan_min_angle_deg must be ≥ 0".into());
         }
@@ -280,6 +304,14 @@ mod tests {
             ("[recording]\ndecimation = 0", "recording.decimation"),
             ("prefix = \"a//b\"", "prefix"),
             ("[controller]\nsafe_effort_fraction = 7.0", "controller"),
+            ("[bus]\ntimeout_s = 0.0015", "bus.timeout_s"),
+            ("[bus]\ntimeout_s = 5.0", "bus.timeout_s"),
+            ("[bus]\nperiod_s = 0.05", "bus.timeout_s"),
+            (
+                "[controller]\nstale_timeout_s = 0.001",
+                "controller.stale_timeout_s",
+            ),
+            ("[bus]\ndeadline_s = 0.002", "bus.deadline_s"),
         ] {
             let e = DaemonConfig::parse(text, "x.toml").unwrap_err();
             assert!(e.contains(needle), "{text}: {e}");

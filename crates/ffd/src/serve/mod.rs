@@ -17,6 +17,7 @@
 
 mod closed_loop;
 pub mod config;
+pub mod timing;
 pub mod wire_map;
 
 use std::collections::HashMap;
@@ -31,13 +32,14 @@ use ffgrasp::{
     Contact, GraspProblem, GraspSettings, GraspSolver, ObjectModel, Planner, PlannerSettings,
 };
 use ffipc::{
-    BusFeedback, BusMaster, ControlResponse, ControlServer, HandState, LoopStats, Received,
-    ServiceNames, StatePublisher, StateSubscriber, bus_status, response_status,
+    BusCommand, BusFeedback, BusMaster, ControlResponse, ControlServer, HandState, LoopStats,
+    Received, ServiceNames, StatePublisher, StateSubscriber, bus_status, response_status,
 };
 use ffkin::{HandModel, Vec3};
 
-use crate::record::{Recording, RequestRecord, TickRecord};
+use crate::record::{Recording, RequestRecord, TickFlags, TickRecord};
 pub use config::DaemonConfig;
+pub use timing::{Histogram, LoopTiming};
 
 /// What the control and planner threads send the RT thread.
 // A grasp target is a few kilobytes held inline: boxing it would allocate per request.
@@ -127,8 +129,51 @@ fn recording_path(template: &Path) -> PathBuf {
     }
 }
 
-/// Runs the daemon until SIGINT/SIGTERM. Returns the recording's path, if any.
-pub fn run(daemon: Daemon) -> Result<Option<PathBuf>, String> {
+/// What a daemon run leaves: its recording and its loop's measurements.
+pub struct ServeReport {
+    /// The recording's path, if any.
+    pub recording: Option<PathBuf>,
+    /// Period error and latency histograms of the RT loop.
+    pub timing: LoopTiming,
+    /// The loop's statistics at the end.
+    pub stats: LoopStats,
+}
+
+impl ServeReport {
+    /// One line for people: cycles, latency and period-error percentiles, misses.
+    pub fn summary(&self) -> String {
+        let us = |ns: u64| ns as f64 * 1e-3;
+        let (l, p, s) = (&self.timing.latency, &self.timing.period_error, &self.stats);
+        format!(
+            "{} cycles; latency p50/p99/p99.9/max {:.0}/{:.0}/{:.0}/{:.0} µs; period error p99/max {:.0}/{:.0} µs; {} deadline misses, {} silent-bus ticks, {} repeated frames, {} failed publishes; {}",
+            s.cycles,
+            us(l.percentile_ns(0.5)),
+            us(l.percentile_ns(0.99)),
+            us(l.percentile_ns(0.999)),
+            us(l.max_ns()),
+            us(p.percentile_ns(0.99)),
+            us(p.max_ns()),
+            s.deadline_misses,
+            s.stale_frames,
+            s.duplicate_frames,
+            s.publish_failures,
+            if s.rt_priority > 0 {
+                format!("SCHED_FIFO {}", s.rt_priority)
+            } else {
+                "normal scheduler".to_string()
+            }
+        )
+    }
+}
+
+/// Runs the daemon until SIGINT/SIGTERM.
+pub fn run(daemon: Daemon) -> Result<ServeReport, String> {
+    run_until(daemon, None)
+}
+
+/// Runs the daemon until SIGINT/SIGTERM or until `stop` is set (an in-process daemon, as
+/// `ffd bench-loop` runs it).
+pub fn run_until(daemon: Daemon, stop_when: Option<&AtomicBool>) -> Result<ServeReport, String> {
     let cfg = daemon.config.clone();
     let names = ServiceNames::new(&cfg.prefix).map_err(|e| e.to_string())?;
     let (node, cleaned) = ffipc::node("ffd", ffipc::Signals::Handle).map_err(|e| e.to_string())?;
@@ -179,7 +224,7 @@ pub fn run(daemon: Daemon) -> Result<Option<PathBuf>, String> {
     let (plan_log_tx, plan_log_rx) = mpsc::channel::<serde_json::Value>();
     let rt_finished = Arc::new(AtomicBool::new(false));
 
-    std::thread::scope(|scope| -> Result<(), String> {
+    let (timing, stats) = std::thread::scope(|scope| -> Result<(LoopTiming, LoopStats), String> {
         let rt = {
             let stop = stop.clone();
             let counters = counters.clone();
@@ -189,7 +234,7 @@ pub fn run(daemon: Daemon) -> Result<Option<PathBuf>, String> {
             std::thread::Builder::new()
                 .name("ffd-rt".into())
                 .spawn_scoped(scope, move || {
-                    rt_setup(&cfg.rt);
+                    let priority = rt_setup(&cfg.rt);
                     let mut rt = Rt {
                         controller,
                         bus,
@@ -201,19 +246,25 @@ pub fn run(daemon: Daemon) -> Result<Option<PathBuf>, String> {
                         gravity: cfg.gravity_hand_mps2,
                         lease: 0,
                         xi: 0.0,
-                        stats: LoopStats::default(),
-                        period_s: cfg.bus.period_s,
+                        stats: LoopStats {
+                            rt_priority: u64::from(priority),
+                            ..LoopStats::default()
+                        },
+                        timing: LoopTiming::default(),
+                        period_ns: (cfg.bus.period_s * 1e9) as u64,
                         timeout: Duration::from_secs_f64(cfg.bus.timeout_s),
                         deadline_ns: (cfg.bus.deadline_s * 1e9) as u64,
                         initial: None,
                         last: None,
-                        last_real: None,
+                        last_received: None,
+                        last_event: None,
+                        last_command: None,
                         command_sequence: 0,
                         pending: None,
                     };
                     let r = rt.run(&stop);
                     finished.store(true, Ordering::Release);
-                    r
+                    r.map(|()| (rt.timing, rt.stats))
                 })
                 .map_err(|e| e.to_string())?
         };
@@ -271,7 +322,10 @@ pub fn run(daemon: Daemon) -> Result<Option<PathBuf>, String> {
         let watchdog = sd_notify::watchdog_enabled();
         let mut last_cycles = 0;
         let mut last_status = Instant::now() - Duration::from_secs(10);
-        while !ffipc::termination_requested(&node) && !rt_finished.load(Ordering::Acquire) {
+        while !ffipc::termination_requested(&node)
+            && !rt_finished.load(Ordering::Acquire)
+            && !stop_when.is_some_and(|s| s.load(Ordering::Acquire))
+        {
             std::thread::sleep(Duration::from_millis(20));
             let cycles = counters.cycles.load(Ordering::Relaxed);
             if watchdog.is_some() && cycles != last_cycles {
@@ -305,40 +359,17 @@ pub fn run(daemon: Daemon) -> Result<Option<PathBuf>, String> {
         }
         rt_result
     })?;
-    Ok(recording_path)
+    Ok(ServeReport {
+        recording: recording_path,
+        timing,
+        stats,
+    })
 }
 
-/// SCHED_FIFO and CPU affinity for the calling thread, when configured and permitted; one
-/// warning otherwise.
-fn rt_setup(rt: &config::RtSection) {
-    if rt.priority > 0 {
-        let param = libc::sched_param {
-            sched_priority: rt.priority,
-        };
-        // SAFETY: sched_setscheduler(2) on the calling thread with a valid parameter.
-        if unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) } != 0 {
-            eprintln!(
-                "ffd: warning: SCHED_FIFO priority {} not permitted ({}); the RT thread runs on the normal scheduler",
-                rt.priority,
-                std::io::Error::last_os_error()
-            );
-        }
-    }
-    if rt.cpu >= 0 {
-        // SAFETY: a zeroed cpu_set_t is valid; CPU_SET and sched_setaffinity(2) on the
-        // calling thread.
-        unsafe {
-            let mut set: libc::cpu_set_t = std::mem::zeroed();
-            libc::CPU_SET(rt.cpu as usize, &mut set);
-            if libc::sched_setaffinity(0, size_of::<libc::cpu_set_t>(), &set) != 0 {
-                eprintln!(
-                    "ffd: warning: cannot pin the RT thread to CPU {} ({})",
-                    rt.cpu,
-                    std::io::Error::last_os_error()
-                );
-            }
-        }
-    }
+/// SCHED_FIFO and CPU affinity for the RT thread, when configured and permitted (one
+/// warning otherwise); the SCHED_FIFO priority it got, 0 for the normal scheduler.
+fn rt_setup(rt: &config::RtSection) -> u32 {
+    ffipc::sched::setup_rt_thread("ffd", rt.priority, usize::try_from(rt.cpu).ok())
 }
 
 struct Rt {
@@ -353,14 +384,20 @@ struct Rt {
     lease: u64,
     xi: f64,
     stats: LoopStats,
-    period_s: f64,
+    timing: LoopTiming,
+    period_ns: u64,
     timeout: Duration,
     deadline_ns: u64,
     initial: Option<ffctl::ControllerState>,
-    /// The last frame ticked on (real or synthesized).
+    /// The last real frame ticked on.
     last: Option<BusFeedback>,
-    /// The last real frame.
-    last_real: Option<BusFeedback>,
+    /// When it was received (daemon's monotonic clock).
+    last_received: Option<Instant>,
+    /// When the bus last showed life or was last declared silent: the next silent tick is
+    /// due a bus timeout after it.
+    last_event: Option<Instant>,
+    /// The last command published (sent again for a repeated frame).
+    last_command: Option<BusCommand>,
     command_sequence: u64,
     pending: Option<Request>,
 }
@@ -379,14 +416,23 @@ impl Rt {
                 }
             }
             if let Some(since) = stopping_since {
-                // 100 more cycles (or a silent bus) carry the safe state to the drives.
-                if self.stats.cycles >= since + 100 || self.last.is_none() {
+                // 100 more cycles carry the safe state to the drives; a bus that never spoke,
+                // or is silent once the safe state's tick ran, has nobody to carry it to.
+                let ran = self.stats.cycles > since;
+                let silent = self
+                    .last_received
+                    .is_none_or(|t| t.elapsed() >= self.timeout);
+                if self.last.is_none() || self.stats.cycles >= since + 100 || ran && silent {
                     return Ok(());
                 }
             }
-            let waited = self.bus.wait_feedback(self.timeout);
-            match waited {
-                Ok(Some(Received::Frame(fb))) => self.cycle(&fb, Instant::now(), false),
+            // The bus timeout runs from the last sign of life (or the last silent tick), by
+            // the daemon's own clock: bad frames and repeats do not reset it.
+            let wait = self
+                .last_event
+                .map_or(self.timeout, |t| self.timeout.saturating_sub(t.elapsed()));
+            match self.bus.wait_feedback(wait) {
+                Ok(Some(Received::Frame(fb))) => self.on_frame(&fb, Instant::now()),
                 Ok(Some(Received::Bad(_))) => self.stats.bad_frames += 1,
                 Ok(None) => self.silent_bus(),
                 Err(ffipc::IpcError::Interrupted) => stop.store(true, Ordering::Release),
@@ -400,20 +446,68 @@ impl Rt {
         self.pending = Some(r);
     }
 
-    /// No frame within the timeout: count it, and tick on a frame synthesized from the last
-    /// one with the stamp advanced by the timeout, so that the controller's own stale check
-    /// puts the hand in its safe state (the frame is recorded like any other input).
+    /// No frame for the bus timeout by the daemon's clock: a tick on the last frame with
+    /// `bus_silent`, so the controller declares stale feedback, integrates nothing and
+    /// commands its safe state (recorded like any tick, with its flag). Repeated every bus
+    /// timeout while the silence lasts, so the state stream goes on.
     fn silent_bus(&mut self) {
         // Before the first frame there is no bus to be late.
-        let Some(mut fb) = self.last else {
+        let Some(fb) = self.last else {
             return;
         };
+        let now = Instant::now();
+        self.last_event = Some(now);
         self.stats.stale_frames += 1;
         self.stats.deadline_misses += 1;
-        fb.sequence += 1;
-        fb.stamp_ns += self.timeout.as_nanos() as u64;
-        fb.bus_status = 0;
-        self.cycle(&fb, Instant::now(), true);
+        self.cycle(
+            &fb,
+            now,
+            TickFlags {
+                restarted: false,
+                bus_silent: true,
+            },
+        );
+    }
+
+    /// A frame from the bus: a repeat of the last one is answered with the last command; a
+    /// count that went backwards is a new bus session; anything else is the next cycle.
+    fn on_frame(&mut self, frame: &BusFeedback, received: Instant) {
+        self.last_event = Some(received);
+        let mut flags = TickFlags::default();
+        if let Some(last) = &self.last {
+            if frame.sequence == last.sequence {
+                // A lockstep bus re-sends its last frame while our command is late (or was
+                // lost): the cycle was ticked already, so the answer is the same command.
+                self.stats.duplicate_frames += 1;
+                if let Some(cmd) = &self.last_command {
+                    if self.bus.publish(cmd).is_err() {
+                        self.stats.publish_failures += 1;
+                    }
+                }
+                return;
+            }
+            if frame.sequence < last.sequence {
+                // One publisher and a FIFO transport cannot reorder: a count that went
+                // backwards is a restarted simulator or driver, and the controller starts
+                // from its initial state.
+                if let Some(init) = self.initial {
+                    self.controller.restore(init);
+                }
+                flags.restarted = true;
+            } else if frame.sequence == last.sequence + 1
+                && frame.bus_status & bus_status::LOCKSTEP == 0
+            {
+                if let Some(t) = self.last_received {
+                    let period = received.duration_since(t).as_nanos() as u64;
+                    let error = period.abs_diff(self.period_ns);
+                    self.timing.period_error.record(error);
+                    self.stats.max_jitter_ns = self.stats.max_jitter_ns.max(error);
+                }
+            }
+        }
+        self.last_received = Some(received);
+        self.cycle(frame, received, flags);
+        self.last = Some(*frame);
     }
 }
 
@@ -445,49 +539,33 @@ impl Rt {
     }
 
     /// One control cycle on `frame`.
-    fn cycle(&mut self, frame: &BusFeedback, received: Instant, synthetic: bool) {
-        // A bus whose count went backwards is a new session (a restarted simulator or
-        // driver): the controller starts from its initial state.
-        let mut restarted = false;
-        if !synthetic {
-            if let Some(last) = &self.last_real {
-                if frame.sequence < last.sequence {
-                    if let Some(init) = self.initial {
-                        self.controller.restore(init);
-                    }
-                    self.last = None;
-                    restarted = true;
-                }
-            }
-            if let Some(last) = &self.last_real {
-                if frame.sequence == last.sequence + 1 && frame.stamp_ns > last.stamp_ns {
-                    let period_ns = (self.period_s * 1e9) as i64;
-                    let jitter =
-                        ((frame.stamp_ns - last.stamp_ns) as i64 - period_ns).unsigned_abs();
-                    self.stats.max_jitter_ns = self.stats.max_jitter_ns.max(jitter);
-                }
-            }
-            self.last_real = Some(*frame);
-        }
+    fn cycle(&mut self, frame: &BusFeedback, received: Instant, flags: TickFlags) {
         self.drain_inbox();
         let request = self.pending.take().unwrap_or(Request::None);
         let inputs = ffctl::Inputs {
             request,
             gravity_hand: Vec3::from(self.gravity),
+            bus_silent: flags.bus_silent,
         };
         let fb = wire_map::feedback(frame);
         let mut cmd = ffctl::Command::default();
         self.controller.tick(&fb, &inputs, &mut cmd);
         self.command_sequence += 1;
         let bus_cmd = wire_map::command(&cmd, self.command_sequence);
-        let _ = self.bus.publish(&bus_cmd);
+        if self.bus.publish(&bus_cmd).is_err() {
+            self.stats.publish_failures += 1;
+        }
+        self.last_command = Some(bus_cmd);
         let latency = received.elapsed().as_nanos() as u64;
         self.stats.cycles += 1;
-        self.stats.last_cycle_ns = latency;
-        self.stats.max_cycle_ns = self.stats.max_cycle_ns.max(latency);
-        // A lockstep bus waits for its command: it has no deadline.
-        if frame.bus_status & bus_status::LOCKSTEP == 0 && latency > self.deadline_ns {
-            self.stats.deadline_misses += 1;
+        if !flags.bus_silent {
+            self.timing.latency.record(latency);
+            self.stats.last_cycle_ns = latency;
+            self.stats.max_cycle_ns = self.stats.max_cycle_ns.max(latency);
+            // A lockstep bus waits for its command: it has no deadline.
+            if frame.bus_status & bus_status::LOCKSTEP == 0 && latency > self.deadline_ns {
+                self.stats.deadline_misses += 1;
+            }
         }
         let status = *self.controller.status();
         self.stats.sequence_gaps = status.counters.sequence_gaps;
@@ -501,7 +579,9 @@ impl Rt {
             self.lease,
             &self.stats,
         );
-        let _ = self.state_pub.publish(&state);
+        if self.state_pub.publish(&state).is_err() {
+            self.stats.publish_failures += 1;
+        }
         self.counters
             .cycles
             .store(self.stats.cycles, Ordering::Relaxed);
@@ -523,14 +603,13 @@ impl Rt {
                 state,
                 gravity: self.gravity,
                 has_request,
-                restarted,
+                flags,
                 wall_ns: wall_ns(),
             };
             if ticks.push(record).is_err() {
                 self.stats.recorder_drops += 1;
             }
         }
-        self.last = Some(*frame);
     }
 }
 
@@ -589,15 +668,20 @@ fn plan_object(
     pose: Option<ffipc::ObjectPoseHand>,
     full_pose: bool,
 ) -> Result<PlanRecord, (u32, String)> {
-    let path = objects.join(format!("{name}.toml"));
-    if !path.exists() {
+    // The library directory first, then the shipped parts (embedded in the binary).
+    let known = objects.join(format!("{name}.toml")).is_file()
+        || ffgrasp::shipped_names().any(|n| n == name);
+    if !known {
         return Err((
             response_status::UNKNOWN_OBJECT,
-            format!("no object {name:?} in the library {}", objects.display()),
+            format!(
+                "no object {name:?} in the library {} nor among the shipped parts",
+                objects.display()
+            ),
         ));
     }
-    let mut object =
-        ObjectModel::load(&path).map_err(|e| (response_status::INTERNAL, e.to_string()))?;
+    let mut object = ObjectModel::resolve(name, Some(objects))
+        .map_err(|e| (response_status::INTERNAL, e.to_string()))?;
     if let Some(p) = pose {
         let [w, x, y, z] = p.rotation_wxyz;
         object.initial.p_m = Vec3::from(p.position_mm);

@@ -137,7 +137,7 @@ pub fn phase_name(phase: u32) -> &'static str {
 
 /// The reason's name (for people).
 pub fn reason_name(reason: u32) -> &'static str {
-    const NAMES: [(Reason, &str); 17] = [
+    const NAMES: [(Reason, &str); 18] = [
         (Reason::None, "none"),
         (Reason::Aborted, "aborted"),
         (Reason::StaleFeedback, "stale feedback"),
@@ -158,6 +158,7 @@ pub fn reason_name(reason: u32) -> &'static str {
         (Reason::ReleaseTimeout, "release timeout"),
         (Reason::Unreachable, "unreachable"),
         (Reason::RequestRefused, "request refused"),
+        (Reason::TrackingError, "tracking error"),
     ];
     NAMES
         .iter()

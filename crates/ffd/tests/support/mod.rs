@@ -1,0 +1,189 @@
+//! What the daemon's end-to-end tests share: child processes killed on drop, private service
+//! prefixes, the daemon on the shipped configuration, a client, waits on the state stream.
+// Each test file uses its own part of this module.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+use ffipc::Client;
+
+pub const FFD: &str = env!("CARGO_BIN_EXE_ffd");
+
+pub const IDLE: u32 = 0;
+pub const PRESHAPE: u32 = 1;
+pub const HOLD: u32 = 4;
+pub const FAULT: u32 = 6;
+
+/// A file of the repository, absolute (the tests run their children from elsewhere).
+pub fn shipped(p: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../..")
+        .join(p)
+        .canonicalize()
+        .unwrap()
+}
+
+/// A service prefix (and name) no other test or run uses.
+pub fn unique(tag: &str) -> String {
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap()
+        .subsec_nanos();
+    format!("ffd_{tag}_{}_{nanos}", std::process::id())
+}
+
+pub fn tempdir(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(unique(tag));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// `ffd ARGS` run to its end.
+pub fn ffd(args: &[&str]) -> Output {
+    Command::new(FFD).args(args).output().unwrap()
+}
+
+/// The name of a reason code, as the daemon's tools print it.
+pub fn reason(code: u32) -> String {
+    // The names are the ones of docs/wire.md's HandState.reason, in code order.
+    const NAMES: [&str; 18] = [
+        "none",
+        "aborted",
+        "stale feedback",
+        "bad time stamp",
+        "non-finite input",
+        "drive fault",
+        "joint limit",
+        "q3+q4 limit",
+        "actuator saturation",
+        "force outside its polyhedron",
+        "preshape timeout",
+        "approach timeout",
+        "contact missing",
+        "squeeze timeout",
+        "release timeout",
+        "unreachable",
+        "request refused",
+        "tracking error",
+    ];
+    NAMES
+        .get(code as usize)
+        .map_or(format!("unknown {code}"), |n| n.to_string())
+}
+
+/// A child stopped with SIGKILL when dropped (unless already reaped).
+pub struct Proc(Option<Child>);
+
+impl Proc {
+    /// `ffd ARGS` from the current directory.
+    pub fn spawn(args: &[&str]) -> Self {
+        Self::spawn_in(".", args)
+    }
+
+    /// `ffd ARGS` with `dir` as its working directory.
+    pub fn spawn_in(dir: &str, args: &[&str]) -> Self {
+        Proc(Some(
+            Command::new(FFD)
+                .args(args)
+                .current_dir(dir)
+                .stdout(Stdio::null())
+                .stderr(Stdio::piped())
+                .spawn()
+                .unwrap(),
+        ))
+    }
+
+    pub fn pid(&self) -> i32 {
+        self.0.as_ref().unwrap().id() as i32
+    }
+
+    pub fn signal(&self, sig: i32) {
+        // SAFETY: kill(2) on our own child.
+        unsafe { libc::kill(self.pid(), sig) };
+    }
+
+    pub fn wait(mut self, timeout: Duration) -> Output {
+        let mut child = self.0.take().unwrap();
+        let start = Instant::now();
+        while child.try_wait().unwrap().is_none() {
+            if start.elapsed() > timeout {
+                let _ = child.kill();
+                panic!("child did not stop within {timeout:?}");
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        child.wait_with_output().unwrap()
+    }
+
+    pub fn kill(mut self) {
+        let mut c = self.0.take().unwrap();
+        let _ = c.kill();
+        let _ = c.wait();
+    }
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        if let Some(mut c) = self.0.take() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+/// `ffd serve` on `config/ffd.toml` as shipped, from `/`: only the prefix (and the recording's
+/// path, if given) on the command line.
+pub fn serve_shipped(prefix: &str, recording: Option<&Path>) -> Proc {
+    let config = shipped("config/ffd.toml");
+    let mut args = vec![
+        "serve".to_string(),
+        "--config".into(),
+        config.display().to_string(),
+        "--prefix".into(),
+        prefix.into(),
+    ];
+    if let Some(r) = recording {
+        args.extend(["--recording".into(), r.display().to_string()]);
+    }
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    Proc::spawn_in("/", &args)
+}
+
+pub fn connect(prefix: &str, id: u64) -> Client {
+    let start = Instant::now();
+    loop {
+        match Client::builder()
+            .prefix(prefix)
+            .client_id(id)
+            .timeout(Duration::from_secs(10))
+            .plan_timeout(Duration::from_secs(120))
+            .connect()
+        {
+            Ok(c) => return c,
+            Err(e) => {
+                assert!(start.elapsed() < Duration::from_secs(30), "no daemon: {e}");
+                std::thread::sleep(Duration::from_millis(20));
+            }
+        }
+    }
+}
+
+/// The first state that `pred` accepts, within `timeout`.
+pub fn state_where(
+    c: &Client,
+    timeout: Duration,
+    what: &str,
+    pred: impl Fn(&ffipc::HandState) -> bool,
+) -> ffipc::HandState {
+    let start = Instant::now();
+    loop {
+        if let Ok(s) = c.wait_state(Duration::from_secs(1)) {
+            if pred(&s) {
+                return s;
+            }
+        }
+        assert!(start.elapsed() < timeout, "never saw {what}");
+    }
+}
