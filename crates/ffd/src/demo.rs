@@ -29,6 +29,10 @@ pub struct DemoArgs {
     /// Object model: a shipped part's name (door_mirror, bracket, cylinder) or a TOML file.
     #[arg(long, default_value = "door_mirror")]
     object: String,
+    /// A fault for the simulator to inject, as `ffd sim --fault` takes it (repeatable): the
+    /// summary then says which phase it ended and why.
+    #[arg(long = "fault", value_name = "SPEC")]
+    faults: Vec<String>,
     /// Run the bus in lockstep (deterministic, as fast as the machine allows) instead of
     /// real time.
     #[arg(long)]
@@ -88,6 +92,39 @@ struct Step {
     start_s: f64,
     end_s: f64,
     outcome: String,
+    /// Least live margin d seen in this step while it counted (Hold, settled), N.
+    min_margin: f64,
+    /// Why the step did not end ok: the controller's reason and the loop's figures then.
+    fault: Option<serde_json::Value>,
+}
+
+impl Step {
+    fn json(&self) -> serde_json::Value {
+        let mut j = serde_json::json!({"name": self.name, "start": self.start_s, "end": self.end_s, "outcome": self.outcome});
+        if self.min_margin.is_finite() {
+            j["min_margin"] = serde_json::json!(self.min_margin);
+        }
+        if let Some(f) = &self.fault {
+            j["fault"] = f.clone();
+        }
+        j
+    }
+}
+
+/// The fault of a state: its reason and the loop figures at that moment.
+fn fault_json(s: &HandState) -> serde_json::Value {
+    let st = &s.stats;
+    serde_json::json!({
+        "reason": reason_name(s.reason),
+        "cycles": st.cycles,
+        "deadline_misses": st.deadline_misses,
+        "stale_frames": st.stale_frames,
+        "duplicate_frames": st.duplicate_frames,
+        "sequence_gaps": st.sequence_gaps,
+        "max_cycle_us": st.max_cycle_ns as f64 * 1e-3,
+        "max_period_error_us": st.max_jitter_ns as f64 * 1e-3,
+        "publish_failures": st.publish_failures,
+    })
 }
 
 struct Progress {
@@ -113,7 +150,27 @@ impl Progress {
             start_s: t,
             end_s: t,
             outcome: "running".into(),
+            min_margin: f64::INFINITY,
+            fault: None,
         });
+    }
+
+    /// The running step ends in a fault of `s`.
+    fn fault(&mut self, s: &HandState) {
+        if let Some(last) = self.steps.last_mut() {
+            if last.outcome == "running" {
+                last.end_s = stamp_s(s);
+                last.outcome = "fault".into();
+                last.fault = Some(fault_json(s));
+            }
+        }
+    }
+
+    /// A margin sample of the running step.
+    fn margin(&mut self, d: f64) {
+        if let Some(last) = self.steps.last_mut() {
+            last.min_margin = last.min_margin.min(d);
+        }
     }
 
     fn end(&mut self, t: f64, outcome: &str) {
@@ -132,6 +189,8 @@ struct Figures {
     hold_samples: u64,
     force_error_sum: f64,
     min_margin: f64,
+    /// Least margin once the part is back on its seat (not judged), N.
+    put_down_min_margin: f64,
     max_slip_mm: f64,
     contact_slip_mm: f64,
     max_drift_mm: f64,
@@ -169,6 +228,20 @@ const SEGMENTS: [(&str, f64, f64); 7] = [
     ("hold banked", 10.0, 12.0),
     ("turn back and put down", 12.0, 18.0),
 ];
+
+/// Which phases the least margin covers, and why not the others.
+const MARGIN_COVERS: &str = "Hold, from 1 s after it began through the lift, rotation and bank until the lifted part touches its seat again: before that the force loop is still converging on the references (Squeeze, the first second of Hold); once the part is back on its seat the seat carries it and pushes it into the fingers, a load the force LP does not know of (reported as put_down_min_margin, not judged); Release ramps the forces to zero on purpose";
+
+/// The SCHED_FIFO priority the demo asks for its RT threads where the user may have it.
+const DEMO_RT_PRIORITY: i32 = 50;
+
+fn scheduler_name(priority: u64) -> String {
+    if priority > 0 {
+        format!("SCHED_FIFO {priority}")
+    } else {
+        "normal".into()
+    }
+}
 
 /// Runs the demo.
 pub fn run(args: DemoArgs) -> Result<(), CliError> {
@@ -221,6 +294,12 @@ pub fn run(args: DemoArgs) -> Result<(), CliError> {
         "[recording]\npath = {:?}\n",
         recording.display().to_string()
     );
+    // SCHED_FIFO for the RT threads of the daemon and the simulator where the user may have
+    // it (root, or RLIMIT_RTPRIO); the summary says which they got.
+    let sim_priority = ffipc::sched::fifo_priority_allowed().min(DEMO_RT_PRIORITY);
+    if sim_priority > 0 {
+        text += &format!("[rt]\npriority = {sim_priority}\n");
+    }
     std::fs::write(&config, text)
         .map_err(|e| CliError::input(format!("{}: {e}", config.display())))?;
     let mut sim_args = vec![
@@ -235,6 +314,10 @@ pub fn run(args: DemoArgs) -> Result<(), CliError> {
     }
     if args.lockstep {
         sim_args.push("--lockstep".into());
+    }
+    sim_args.extend(["--priority".into(), sim_priority.to_string()]);
+    for f in &args.faults {
+        sim_args.extend(["--fault".into(), f.clone()]);
     }
     let sim_log = tmp.join(format!("ffd-demo-{}-sim.log", std::process::id()));
     let serve_log = tmp.join(format!("ffd-demo-{}-serve.log", std::process::id()));
@@ -252,7 +335,14 @@ pub fn run(args: DemoArgs) -> Result<(), CliError> {
             &serve_log,
         )?,
     ));
-    let result = drive(&args, &prefix, &object_name, &mut children, &recording);
+    let result = drive(
+        &args,
+        &prefix,
+        &object_name,
+        &mut children,
+        &recording,
+        sim_priority,
+    );
     let _ = std::fs::remove_file(&config);
     if result.is_err() {
         for log in [&serve_log, &sim_log] {
@@ -280,6 +370,7 @@ fn drive(
     object: &str,
     children: &mut Children,
     recording: &Path,
+    sim_priority: i32,
 ) -> Result<(), CliError> {
     let wall = Instant::now();
     let deadline = wall + Duration::from_secs_f64(args.timeout_s);
@@ -354,6 +445,7 @@ fn drive(
         .map_err(|e| fail(e.to_string()))?;
     let mut fig = Figures {
         min_margin: f64::INFINITY,
+        put_down_min_margin: f64::INFINITY,
         ..Figures::default()
     };
     let mut bad = 0u64;
@@ -429,7 +521,7 @@ fn drive(
             last_phase = s.phase;
             let name = phase_name(s.phase);
             if s.phase == Phase::Fault as u32 {
-                progress.end(t, "fault");
+                progress.fault(&s);
                 outcome = Err(format!("the controller faulted: {}", reason_name(s.reason)));
                 break;
             }
@@ -438,7 +530,7 @@ fn drive(
             }
         }
         if s.phase == Phase::Fault as u32 {
-            progress.end(t, "fault");
+            progress.fault(&s);
             outcome = Err(format!("the controller faulted: {}", reason_name(s.reason)));
             break;
         }
@@ -451,10 +543,19 @@ fn drive(
                 refn += norm(s.force_ref_hand[i]);
             }
             // Once converged (the first second of Hold is the controller settling).
+            // The put-down: once the lifted part touches its seat again, the seat carries it
+            // and pushes it into the fingers — a load the force LP does not know of. Its
+            // margins are reported apart, not judged.
+            let put_down = fig.lifted && fig.last_truth.is_some_and(|t| t.on_seat != 0);
             if hold_since.is_some_and(|h| t - h > 1.0) && refn > 0.0 {
                 fig.hold_samples += 1;
                 fig.force_error_sum += err / refn;
-                fig.min_margin = fig.min_margin.min(s.margin_min);
+                if put_down {
+                    fig.put_down_min_margin = fig.put_down_min_margin.min(s.margin_min);
+                } else {
+                    fig.min_margin = fig.min_margin.min(s.margin_min);
+                    progress.margin(s.margin_min);
+                }
             }
             if let Some(tr) = &fig.last_truth {
                 if hold_since.is_some_and(|h| t - h > 1.0) {
@@ -551,6 +652,10 @@ fn drive(
         ),
         ("slip of the held part under 1 mm", fig.max_slip_mm < 1.0),
         (
+            "every estimated force inside its polyhedron while held (least margin ≥ 0)",
+            fig.min_margin >= 0.0,
+        ),
+        (
             "the daemon stopped cleanly",
             serve_status.is_some_and(|s| s.success()),
         ),
@@ -573,10 +678,13 @@ fn drive(
         "success": success,
         "error": outcome.as_ref().err(),
         "failed_checks": checks.iter().filter(|(_, ok)| !ok).map(|(n, _)| *n).collect::<Vec<_>>(),
-        "phases": progress.steps.iter().map(|s| serde_json::json!({"name": s.name, "start": s.start_s, "end": s.end_s, "outcome": s.outcome})).collect::<Vec<_>>(),
+        "phases": progress.steps.iter().map(Step::json).collect::<Vec<_>>(),
+        "margin_covers": MARGIN_COVERS,
+        "scheduler": {"daemon": scheduler_name(last.stats.rt_priority), "simulator": scheduler_name(u64::try_from(sim_priority).unwrap_or(0))},
         "plan": {"plan_id": plan.plan_id, "d_min": plan.d_min, "xi": plan.xi, "xi_eq": plan.xi_eq, "q_s": plan.q_s_mm, "plan_ms": plan_ms},
         "force_error_pct": finite(force_error_pct),
         "min_margin": finite(fig.min_margin),
+        "put_down_min_margin": finite(fig.put_down_min_margin),
         "max_slip_mm": fig.max_slip_mm,
         "contact_slip_mm": fig.contact_slip_mm,
         "max_object_drift_mm": fig.max_drift_mm,
@@ -600,7 +708,10 @@ fn drive(
             plan.d_min, plan.xi, plan.xi_eq
         );
         println!("  force error:     {force_error_pct:.2} % (mean |f − f_ref| / |f_ref| in Hold)");
-        println!("  least margin d:  {:.2} N", fig.min_margin);
+        println!(
+            "  least margin d:  {:.2} N while held ({:.2} N once the part is back on its seat, not judged)",
+            fig.min_margin, fig.put_down_min_margin
+        );
         println!(
             "  slip:            {:.3} mm at the pads while held (simulator truth; {:.2} mm while making contact); object drift {:.2} mm",
             fig.max_slip_mm, fig.contact_slip_mm, fig.max_drift_mm
@@ -613,6 +724,18 @@ fn drive(
             last.stats.replans,
             last.stats.max_cycle_ns as f64 * 1e-3
         );
+        println!(
+            "  scheduler:       daemon {}, simulator {}",
+            scheduler_name(last.stats.rt_priority),
+            scheduler_name(u64::try_from(sim_priority).unwrap_or(0))
+        );
+        for step in progress.steps.iter().filter(|s| s.fault.is_some()) {
+            println!(
+                "  {} ended in a fault: {}",
+                step.name,
+                step.fault.as_ref().map_or(String::new(), |f| f.to_string())
+            );
+        }
         println!("  recording:       {}", recording.display());
         for (name, ok) in &checks {
             println!("  {} {name}", if *ok { "✓" } else { "✗" });

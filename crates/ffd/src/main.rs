@@ -12,6 +12,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 mod args;
+mod bench_loop;
 mod client_cmd;
 mod demo;
 mod forces;
@@ -61,6 +62,10 @@ enum Command {
     /// Re-run a recording's inputs through a fresh controller and compare every command bit
     /// for bit; prints the first divergence. Exit 0 only if identical.
     Replay(replay::ReplayArgs),
+    /// The RT loop's timing on a real-time simulated bus while a grasp holds: percentiles
+    /// and a histogram of the period error and of the feedback → command latency, by the
+    /// daemon's clock (optionally on SCHED_FIFO and under competing load).
+    BenchLoop(bench_loop::BenchLoopArgs),
 }
 
 /// `ffd serve`.
@@ -171,6 +176,7 @@ fn main() -> ExitCode {
         Command::Client(args) => client_cmd::run(args),
         Command::Demo(args) => demo::run(args),
         Command::Replay(args) => replay::run(args),
+        Command::BenchLoop(args) => bench_loop::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

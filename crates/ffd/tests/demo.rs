@@ -10,19 +10,10 @@ fn demo(extra: &[&str]) -> serde_json::Value {
     let dir = std::env::temp_dir().join(format!("ffd_demo_test_{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let rec = dir.join(format!("demo{}.mcap", extra.len()));
-    let object = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../config/objects/door_mirror.toml"
-    );
+    // From `/`, with the shipped part by name: nothing found relative to the repository.
     let out = Command::new(env!("CARGO_BIN_EXE_ffd"))
-        .args([
-            "demo",
-            "--json",
-            "--object",
-            object,
-            "--recording",
-            rec.to_str().unwrap(),
-        ])
+        .current_dir("/")
+        .args(["demo", "--json", "--recording", rec.to_str().unwrap()])
         .args(extra)
         .output()
         .unwrap();
@@ -112,4 +103,14 @@ fn the_door_mirror_pick_succeeds_in_lockstep_and_in_real_time() {
     assert_eq!(lockstep["stale_frames"], 0);
     let realtime = demo(&[]);
     check(&realtime);
+    // A dead motor during the hold: the demo fails, and says in which phase and why.
+    let faulted = demo(&["--lockstep", "--fault", "dead_motor,at=8,axis=2"]);
+    assert_eq!(faulted["success"], false);
+    let phases = faulted["phases"].as_array().unwrap();
+    let fault = phases
+        .iter()
+        .find(|p| p["outcome"] == "fault")
+        .unwrap_or_else(|| panic!("no phase ended in the fault: {faulted:#}"));
+    assert_eq!(fault["fault"]["reason"], "drive fault", "{fault:#}");
+    assert!(fault["fault"]["cycles"].as_u64().unwrap() > 1000);
 }

@@ -252,7 +252,7 @@ impl ObjectModel {
             what,
         };
         let file: ObjectFile =
-            toml::from_str(&text).map_err(|e| err(e.to_string().replace('\n', " ")))?;
+            toml::from_str(text).map_err(|e| err(e.to_string().replace('\n', " ")))?;
         let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
         if !(file.mass_kg.is_finite() && file.mass_kg > 0.0) {
             return Err(err(format!("mass_kg = {} must be positive", file.mass_kg)));

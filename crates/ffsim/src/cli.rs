@@ -54,6 +54,10 @@ pub struct Args {
     /// Stop after this much bus time, s.
     #[arg(long)]
     pub duration_s: Option<f64>,
+    /// Run the bus loop on SCHED_FIFO at this priority (1..=99; root or RLIMIT_RTPRIO);
+    /// 0 = the normal scheduler. Not permitted: a warning, and the normal scheduler.
+    #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(i32).range(0..=99))]
+    pub priority: i32,
 }
 
 /// Runs the simulator as `ffsim` does.
@@ -86,6 +90,7 @@ pub fn main_with(args: Args) -> ExitCode {
             return ExitCode::from(2);
         }
     };
+    ffipc::sched::setup_rt_thread("ffsim", args.priority, None);
     match serve(&config, &ports, sim) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

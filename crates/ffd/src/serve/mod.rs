@@ -39,7 +39,7 @@ use ffkin::{HandModel, Vec3};
 
 use crate::record::{Recording, RequestRecord, TickFlags, TickRecord};
 pub use config::DaemonConfig;
-pub use timing::{Histogram, LoopTiming};
+pub use timing::LoopTiming;
 
 /// What the control and planner threads send the RT thread.
 // A grasp target is a few kilobytes held inline: boxing it would allocate per request.
@@ -65,6 +65,19 @@ pub struct SharedCounters {
     pub cycles: AtomicU64,
     /// Phase of the last cycle.
     pub phase: AtomicU64,
+    /// Set by an in-process owner (`ffd bench-loop`): the RT loop empties its timing
+    /// histograms at its next cycle and clears the flag.
+    pub restart_timing: AtomicBool,
+}
+
+/// Controls of an in-process daemon (`ffd bench-loop`): when to stop, and when the loop's
+/// timing should start afresh (say, once the grasp holds).
+#[derive(Clone, Copy, Default)]
+pub struct InProcess<'a> {
+    /// The daemon stops when this is set.
+    pub stop: Option<&'a AtomicBool>,
+    /// The RT loop restarts its timing histograms when this is set (and clears it).
+    pub restart_timing: Option<&'a AtomicBool>,
 }
 
 /// Everything the daemon needs, loaded and checked before any thread starts.
@@ -168,12 +181,12 @@ impl ServeReport {
 
 /// Runs the daemon until SIGINT/SIGTERM.
 pub fn run(daemon: Daemon) -> Result<ServeReport, String> {
-    run_until(daemon, None)
+    run_until(daemon, InProcess::default())
 }
 
 /// Runs the daemon until SIGINT/SIGTERM or until `stop` is set (an in-process daemon, as
 /// `ffd bench-loop` runs it).
-pub fn run_until(daemon: Daemon, stop_when: Option<&AtomicBool>) -> Result<ServeReport, String> {
+pub fn run_until(daemon: Daemon, owner: InProcess<'_>) -> Result<ServeReport, String> {
     let cfg = daemon.config.clone();
     let names = ServiceNames::new(&cfg.prefix).map_err(|e| e.to_string())?;
     let (node, cleaned) = ffipc::node("ffd", ffipc::Signals::Handle).map_err(|e| e.to_string())?;
@@ -324,8 +337,14 @@ pub fn run_until(daemon: Daemon, stop_when: Option<&AtomicBool>) -> Result<Serve
         let mut last_status = Instant::now() - Duration::from_secs(10);
         while !ffipc::termination_requested(&node)
             && !rt_finished.load(Ordering::Acquire)
-            && !stop_when.is_some_and(|s| s.load(Ordering::Acquire))
+            && !owner.stop.is_some_and(|s| s.load(Ordering::Acquire))
         {
+            if owner
+                .restart_timing
+                .is_some_and(|r| r.swap(false, Ordering::AcqRel))
+            {
+                counters.restart_timing.store(true, Ordering::Release);
+            }
             std::thread::sleep(Duration::from_millis(20));
             let cycles = counters.cycles.load(Ordering::Relaxed);
             if watchdog.is_some() && cycles != last_cycles {
@@ -540,6 +559,11 @@ impl Rt {
 
     /// One control cycle on `frame`.
     fn cycle(&mut self, frame: &BusFeedback, received: Instant, flags: TickFlags) {
+        if self.counters.restart_timing.load(Ordering::Relaxed)
+            && self.counters.restart_timing.swap(false, Ordering::AcqRel)
+        {
+            self.timing.clear();
+        }
         self.drain_inbox();
         let request = self.pending.take().unwrap_or(Request::None);
         let inputs = ffctl::Inputs {

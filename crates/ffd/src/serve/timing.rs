@@ -35,6 +35,14 @@ impl Histogram {
         }
     }
 
+    /// Forgets every sample (no allocation).
+    pub fn clear(&mut self) {
+        self.counts.fill(0);
+        self.count = 0;
+        self.max_ns = 0;
+        self.sum_ns = 0;
+    }
+
     /// Adds one sample.
     pub fn record(&mut self, ns: u64) {
         let b = ((ns / BUCKET_NS) as usize).min(BUCKETS - 1);
@@ -125,6 +133,14 @@ pub struct LoopTiming {
     pub period_error: Histogram,
     /// Feedback received → command published, ns.
     pub latency: Histogram,
+}
+
+impl LoopTiming {
+    /// Forgets every sample.
+    pub fn clear(&mut self) {
+        self.period_error.clear();
+        self.latency.clear();
+    }
 }
 
 #[cfg(test)]
