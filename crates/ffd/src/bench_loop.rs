@@ -180,9 +180,13 @@ fn hold_and_measure<'s>(
         .map_err(|e| fail(e.to_string()))?;
     if s.phase != ffctl::Phase::Hold as u32 {
         return Err(fail(format!(
-            "the grasp did not hold through the measurement: {} ({})",
+            "the grasp did not hold through the measurement: {} ({}); silent-bus ticks {}, sequence gaps {}, deadline misses {}, largest period error {:.1} ms",
             serve::wire_map::phase_name(s.phase),
-            serve::wire_map::reason_name(s.reason)
+            serve::wire_map::reason_name(s.reason),
+            s.stats.stale_frames,
+            s.stats.sequence_gaps,
+            s.stats.deadline_misses,
+            s.stats.max_jitter_ns as f64 * 1e-6
         )));
     }
     Ok(())

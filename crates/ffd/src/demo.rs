@@ -37,6 +37,11 @@ pub struct DemoArgs {
     /// real time.
     #[arg(long)]
     lockstep: bool,
+    /// Lockstep: bus time at most this many times as fast as the wall clock (0: unbounded).
+    /// The arm's orientation stream and the daemon's 50 Hz gravity-following re-solves live
+    /// on the wall clock; a bus many times faster than real time leaves them behind.
+    #[arg(long, default_value_t = 2.0)]
+    max_speed: f64,
     /// Service prefix (default: a private one per run).
     #[arg(long)]
     prefix: Option<String>,
@@ -314,6 +319,7 @@ pub fn run(args: DemoArgs) -> Result<(), CliError> {
     }
     if args.lockstep {
         sim_args.push("--lockstep".into());
+        sim_args.extend(["--max-speed".into(), args.max_speed.to_string()]);
     }
     sim_args.extend(["--priority".into(), sim_priority.to_string()]);
     for f in &args.faults {

@@ -6,7 +6,7 @@
 //! the simulator's truth (what the drives apply).
 //!
 //! The tests of this file run one at a time (a lock): each runs a real-time bus at 1 kHz, and
-//! the shipped 20 ms bus timeout must hold on a 2-core machine that also runs the test
+//! the shipped bus timeout must hold on a 2-core machine that also runs the test
 //! process. Every test has its own service prefix and kills its children on every exit path.
 
 mod support;
@@ -20,14 +20,21 @@ use support::{FAULT, HOLD, IDLE, Proc, reason, shipped, state_where, tempdir, un
 struct Shipped {
     bus_timeout: Duration,
     safe_effort_fraction: f64,
+    /// The simulated drives' command watchdog (config/ffsim.toml).
+    drive_watchdog: Duration,
 }
 
 fn shipped_numbers() -> Shipped {
     let text = std::fs::read_to_string(shipped("config/ffd.toml")).unwrap();
     let v: toml::Value = toml::from_str(&text).unwrap();
+    let sim_text = std::fs::read_to_string(shipped("config/ffsim.toml")).unwrap();
+    let sim: toml::Value = toml::from_str(&sim_text).unwrap();
     Shipped {
         bus_timeout: Duration::from_secs_f64(v["bus"]["timeout_s"].as_float().unwrap()),
         safe_effort_fraction: v["controller"]["safe_effort_fraction"].as_float().unwrap(),
+        drive_watchdog: Duration::from_secs_f64(
+            sim["drives"]["command_timeout_s"].as_float().unwrap(),
+        ),
     }
 }
 
@@ -237,7 +244,7 @@ fn a_killed_daemon_leaves_the_drives_bounded_and_a_restarted_one_starts_in_fault
     let mut h = holding("kill_ffd", None);
     let t0 = Instant::now();
     h.daemon.take().unwrap().kill();
-    // The drives' command watchdog (the simulator's 50 ms) bounds every torque.
+    // The drives' command watchdog (config/ffsim.toml) bounds every torque.
     let bounded = loop {
         let truth = h.ports.truth_for(Duration::from_millis(10));
         if truth.last().is_some_and(|t| {
@@ -259,8 +266,9 @@ fn a_killed_daemon_leaves_the_drives_bounded_and_a_restarted_one_starts_in_fault
         );
     };
     assert!(
-        bounded <= Duration::from_millis(50) + shipped.bus_timeout + Duration::from_millis(50),
-        "the drives bounded their torques {bounded:?} after the daemon died"
+        bounded <= shipped.drive_watchdog + Duration::from_millis(50),
+        "the drives bounded their torques {bounded:?} after the daemon died (watchdog {:?})",
+        shipped.drive_watchdog
     );
     assert_effort_bound(
         &h.ports.truth_for(Duration::from_millis(300)),

@@ -54,6 +54,9 @@ pub struct Args {
     /// Stop after this much bus time, s.
     #[arg(long)]
     pub duration_s: Option<f64>,
+    /// Lockstep: bus time at most this many times as fast as the wall clock (0: unbounded).
+    #[arg(long)]
+    pub max_speed: Option<f64>,
     /// Run the bus loop on SCHED_FIFO at this priority (1..=99; root or RLIMIT_RTPRIO);
     /// 0 = the normal scheduler. Not permitted: a warning, and the normal scheduler.
     #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(i32).range(0..=99))]
@@ -114,6 +117,9 @@ fn configure(args: &Args) -> Result<SimConfig, String> {
     if args.lockstep {
         c.bus.mode = BusMode::Lockstep;
     }
+    if let Some(m) = args.max_speed {
+        c.bus.max_speed = m;
+    }
     if let Some(s) = args.seed {
         c.seed = s;
     }
@@ -173,10 +179,10 @@ fn serve(c: &SimConfig, ports: &crate::run::Ports, mut sim: Simulator) -> Result
         c.prefix,
         c.object.display()
     );
-    let stats = crate::run::run(ports, &mut sim, c.bus.mode, c.bus.resend_s, c.duration_s)
-        .map_err(|e| e.to_string())?;
+    let stats =
+        crate::run::run(ports, &mut sim, &c.bus, c.duration_s).map_err(|e| e.to_string())?;
     eprintln!(
-        "ffsim: stopped at {:.3} s bus time: {} cycles, {} frames published, {} withheld, {} commands ({} bad), {} missed, {} overruns",
+        "ffsim: stopped at {:.3} s bus time: {} cycles, {} frames published, {} withheld, {} commands ({} bad), {} missed, {} overruns (real time: the longest cycle {} µs, the latest start {} µs after its time)",
         sim.time_s(),
         stats.cycles,
         stats.published,
@@ -184,7 +190,9 @@ fn serve(c: &SimConfig, ports: &crate::run::Ports, mut sim: Simulator) -> Result
         stats.commands,
         stats.bad_commands,
         stats.missed_commands,
-        stats.overruns
+        stats.overruns,
+        stats.longest_cycle_us,
+        stats.latest_start_us
     );
     Ok(())
 }

@@ -47,6 +47,11 @@ pub struct BusConfig {
     pub resend_s: f64,
     /// Physics steps per bus cycle.
     pub substeps: usize,
+    /// Lockstep: bus time runs at most this many times as fast as the wall clock (0: as
+    /// fast as the daemon answers). Participants that live on the wall clock — an arm client
+    /// streaming the orientation, the daemon's gravity-following re-solves at 50 Hz — fall
+    /// behind a bus that runs many times faster than real time.
+    pub max_speed: f64,
 }
 
 impl Default for BusConfig {
@@ -56,6 +61,7 @@ impl Default for BusConfig {
             mode: BusMode::Realtime,
             resend_s: 0.1,
             substeps: 4,
+            max_speed: 0.0,
         }
     }
 }
@@ -115,7 +121,7 @@ impl Default for DriveConfig {
             position_kd: [9.0, 400.0, 800.0, 400.0, 0.2],
             encoder_resolution: [1.0e-4, 1.0e-5, 1.0e-5, 1.0e-5, 1.0e-4],
             effort_noise: [0.0, 0.2, 0.2, 0.2, 0.01],
-            command_timeout_s: 0.05,
+            command_timeout_s: 0.1,
             watchdog_effort_fraction: 0.3,
         }
     }
@@ -273,6 +279,12 @@ impl SimConfig {
             return err(format!(
                 "bus.substeps = {} is outside 1..=32",
                 self.bus.substeps
+            ));
+        }
+        if !(self.bus.max_speed.is_finite() && self.bus.max_speed >= 0.0) {
+            return err(format!(
+                "bus.max_speed = {} must be finite and ≥ 0",
+                self.bus.max_speed
             ));
         }
         if self.bus.resend_s.is_nan() || self.bus.resend_s <= 0.0 {

@@ -7,7 +7,7 @@ use ffipc::{
     WIRE_VERSION, fixed_str_lossy, response_status, sim_request_code,
 };
 
-use crate::config::BusMode;
+use crate::config::{BusConfig, BusMode};
 use crate::sim::{Fate, Simulator};
 
 /// Counters of one run (printed at exit).
@@ -27,6 +27,10 @@ pub struct RunStats {
     pub missed_commands: u64,
     /// Real time: cycles that started late by more than a period.
     pub overruns: u64,
+    /// Real time: the longest a cycle's work took (requests, commands, physics, publish), µs.
+    pub longest_cycle_us: u64,
+    /// Real time: the latest a cycle started after its due time, µs.
+    pub latest_start_us: u64,
 }
 
 /// The ports of a running simulator.
@@ -133,17 +137,18 @@ fn serve_requests(ports: &Ports, sim: &mut Simulator) -> Result<(), IpcError> {
 pub fn run(
     ports: &Ports,
     sim: &mut Simulator,
-    mode: BusMode,
-    resend_s: f64,
+    bus: &BusConfig,
     duration_s: f64,
 ) -> Result<RunStats, IpcError> {
+    let resend_s = bus.resend_s;
     let mut stats = RunStats::default();
     let period = Duration::from_nanos(sim.period_ns());
     let done = |sim: &Simulator| duration_s > 0.0 && sim.time_s() >= duration_s;
-    match mode {
+    match bus.mode {
         BusMode::Lockstep => {
             let mut published = publish(ports, sim, &mut stats, false)?;
             let mut last_sent = Instant::now();
+            let wall_start = Instant::now();
             while !done(sim) && !ffipc::termination_requested(&ports.node) {
                 serve_requests(ports, sim)?;
                 if published {
@@ -177,6 +182,13 @@ pub fn run(
                 }
                 sim.advance();
                 stats.cycles += 1;
+                if bus.max_speed > 0.0 {
+                    // No faster than max_speed × the wall clock.
+                    let due = Duration::from_secs_f64(sim.time_s() / bus.max_speed);
+                    if let Some(ahead) = due.checked_sub(wall_start.elapsed()) {
+                        std::thread::sleep(ahead);
+                    }
+                }
                 published = publish(ports, sim, &mut stats, false)?;
                 last_sent = Instant::now();
             }
@@ -188,6 +200,7 @@ pub fn run(
             publish(ports, sim, &mut stats, true)?;
             while !done(sim) && !ffipc::termination_requested(&ports.node) {
                 next += period;
+                let due = next;
                 let now = Instant::now();
                 if now < next {
                     std::thread::sleep(next - now);
@@ -195,6 +208,10 @@ pub fn run(
                     stats.overruns += 1;
                     next = now; // do not try to catch up a burst of cycles
                 }
+                let work = Instant::now();
+                stats.latest_start_us = stats
+                    .latest_start_us
+                    .max(work.saturating_duration_since(due).as_micros() as u64);
                 serve_requests(ports, sim)?;
                 while let Some(r) = ports.bus.try_command()? {
                     match r {
@@ -214,6 +231,9 @@ pub fn run(
                 sim.advance();
                 stats.cycles += 1;
                 publish(ports, sim, &mut stats, true)?;
+                stats.longest_cycle_us = stats
+                    .longest_cycle_us
+                    .max(work.elapsed().as_micros() as u64);
             }
         }
     }

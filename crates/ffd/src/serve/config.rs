@@ -23,7 +23,10 @@ impl Default for BusConfig {
     fn default() -> Self {
         Self {
             period_s: 0.001,
-            timeout_s: 0.02,
+            // A general-purpose host deschedules a process for tens of milliseconds now and
+            // then (a shared 2-vCPU VM: up to ~40 ms, see BENCHMARKS.md); 20 ms needs an RT
+            // host.
+            timeout_s: 0.1,
             deadline_s: 0.0005,
         }
     }
@@ -67,7 +70,7 @@ impl Default for ControllerSection {
             safe_state: SafeStateName::Hold,
             friction_pos: c.friction_pos.into(),
             friction_neg: c.friction_neg.into(),
-            stale_timeout_s: c.stale_timeout_s,
+            stale_timeout_s: 0.1,
             phase_timeout_s: c.phase_timeout_s,
             safe_effort_fraction: c.safe_effort_fraction,
             force_gains: [c.gains.kfp, c.gains.kfi],
@@ -263,6 +266,8 @@ impl DaemonConfig {
         let mut c = ffctl::ControllerConfig {
             nominal_period_s: self.bus.period_s,
             stale_timeout_s: s.stale_timeout_s,
+            // Lost frames count as stale after the same time as a stamp gap does.
+            max_sequence_gap: ((s.stale_timeout_s / self.bus.period_s).ceil() as u64).max(2),
             phase_timeout_s: s.phase_timeout_s,
             safe_effort_fraction: s.safe_effort_fraction,
             safe_state: match s.safe_state {
