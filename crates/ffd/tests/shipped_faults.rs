@@ -483,3 +483,41 @@ fn a_fault_campaign_of_random_kills_leaves_a_defined_state_and_replayable_record
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn bench_loop_prints_the_percentiles_of_a_held_grasp() {
+    let _one = serial();
+    let out = std::process::Command::new(support::FFD)
+        .current_dir("/")
+        .args(["bench-loop", "--seconds", "1", "--json"])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{text} {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let j: serde_json::Value = serde_json::from_str(text.trim()).unwrap();
+    for h in ["latency", "period_error"] {
+        let s = &j[h];
+        // About 1000 frames in a second of Hold at 1 kHz; ordered percentiles.
+        assert!(s["samples"].as_u64().unwrap() > 500, "{j:#}");
+        let p: Vec<f64> = ["p50_us", "p99_us", "p99_9_us", "max_us"]
+            .iter()
+            .map(|k| s[k].as_f64().unwrap())
+            .collect();
+        assert!(p.windows(2).all(|w| w[0] <= w[1]), "{h}: {p:?}");
+        let bins: u64 = j["histogram"][h]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|c| c.as_u64().unwrap())
+            .sum();
+        assert_eq!(
+            bins,
+            s["samples"].as_u64().unwrap(),
+            "{h}: the histogram counts every sample"
+        );
+    }
+}

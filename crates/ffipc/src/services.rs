@@ -119,8 +119,9 @@ pub enum IpcError {
         /// iceoryx2's reason.
         detail: String,
     },
-    /// A SIGINT or SIGTERM arrived while waiting.
-    #[error("interrupted by a termination request")]
+    /// A signal interrupted the wait: SIGINT or SIGTERM, but also SIGCONT after SIGSTOP.
+    /// Whether to stop is [`termination_requested`]'s to say.
+    #[error("interrupted by a signal")]
     Interrupted,
 }
 

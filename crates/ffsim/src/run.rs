@@ -174,7 +174,9 @@ pub fn run(
                             }
                             continue;
                         }
-                        Err(IpcError::Interrupted) => break,
+                        // A signal woke the wait (SIGCONT after SIGSTOP, too): the loop's
+                        // own check of the termination request decides whether to stop.
+                        Err(IpcError::Interrupted) => continue,
                         Err(e) => return Err(e),
                     }
                 } else {

@@ -311,7 +311,7 @@ mod tests {
             ("[controller]\nsafe_effort_fraction = 7.0", "controller"),
             ("[bus]\ntimeout_s = 0.0015", "bus.timeout_s"),
             ("[bus]\ntimeout_s = 5.0", "bus.timeout_s"),
-            ("[bus]\nperiod_s = 0.05", "bus.timeout_s"),
+            ("[bus]\nperiod_s = 0.08", "bus.timeout_s"),
             (
                 "[controller]\nstale_timeout_s = 0.001",
                 "controller.stale_timeout_s",

@@ -454,7 +454,9 @@ impl Rt {
                 Ok(Some(Received::Frame(fb))) => self.on_frame(&fb, Instant::now()),
                 Ok(Some(Received::Bad(_))) => self.stats.bad_frames += 1,
                 Ok(None) => self.silent_bus(),
-                Err(ffipc::IpcError::Interrupted) => stop.store(true, Ordering::Release),
+                // A signal woke the wait — SIGCONT after SIGSTOP as well as SIGTERM: the main
+                // thread's check of the termination request is what stops the loop.
+                Err(ffipc::IpcError::Interrupted) => {}
                 Err(e) => return Err(format!("bus: {e}")),
             }
         }
