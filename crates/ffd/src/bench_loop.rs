@@ -127,19 +127,12 @@ fn hold_and_measure<'s>(
     scope: &'s std::thread::Scope<'s, '_>,
 ) -> Result<(), CliError> {
     let fail = |e: String| CliError::domain(format!("bench-loop: {e}"));
-    let start = Instant::now();
-    let client = loop {
-        match Client::builder()
-            .prefix(prefix)
-            .timeout(Duration::from_secs(5))
-            .plan_timeout(Duration::from_secs(120))
-            .connect()
-        {
-            Ok(c) => break c,
-            Err(e) if start.elapsed() > Duration::from_secs(30) => return Err(fail(e.to_string())),
-            Err(_) => std::thread::sleep(Duration::from_millis(50)),
-        }
-    };
+    let client = Client::builder()
+        .prefix(prefix)
+        .timeout(Duration::from_secs(5))
+        .plan_timeout(Duration::from_secs(120))
+        .connect_within(Duration::from_secs(30))
+        .map_err(|e| fail(e.to_string()))?;
     client.acquire_lease().map_err(|e| fail(e.to_string()))?;
     let plan = client
         .plan(&PlanRequest::named("door_mirror").map_err(|e| fail(e.to_string()))?)

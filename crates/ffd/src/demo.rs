@@ -388,22 +388,12 @@ fn drive(
     .map_err(|e| fail(e.to_string()))?;
     let names = ServiceNames::new(prefix).map_err(|e| fail(e.to_string()))?;
     // The daemon needs a moment to start: connect with retries.
-    let client = loop {
-        match Client::builder()
-            .prefix(prefix)
-            .timeout(Duration::from_secs(5))
-            .plan_timeout(Duration::from_secs(120))
-            .connect()
-        {
-            Ok(c) => break c,
-            Err(e) => {
-                if Instant::now() > wall + Duration::from_secs(30) {
-                    return Err(fail(format!("the daemon did not come up: {e}")));
-                }
-                std::thread::sleep(Duration::from_millis(50));
-            }
-        }
-    };
+    let client = Client::builder()
+        .prefix(prefix)
+        .timeout(Duration::from_secs(5))
+        .plan_timeout(Duration::from_secs(120))
+        .connect_within(Duration::from_secs(30))
+        .map_err(|e| fail(format!("the daemon did not come up: {e}")))?;
     let sim = loop {
         match SimControl::connect(&node, &names, Duration::from_secs(5)) {
             Ok(s) => break s,

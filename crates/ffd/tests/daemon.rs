@@ -76,17 +76,7 @@ fn a_recorded_grasp_replays_bit_for_bit_and_a_tampered_one_does_not() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{err}");
     assert!(err.contains("finished"), "{err}");
-    let replay = Command::new(FFD)
-        .args(["replay", "--json", rec.to_str().unwrap()])
-        .output()
-        .unwrap();
-    let text = String::from_utf8_lossy(&replay.stdout);
-    assert!(
-        replay.status.success(),
-        "{text} {}",
-        String::from_utf8_lossy(&replay.stderr)
-    );
-    let j: serde_json::Value = serde_json::from_str(text.trim()).unwrap();
+    let j = support::replay_json(&rec, "the recorded grasp");
     assert_eq!(j["identical"], true);
     assert!(j["ticks"].as_u64().unwrap() > 2000);
     assert_eq!(j["truncated"], false);

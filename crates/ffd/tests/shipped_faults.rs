@@ -334,12 +334,8 @@ fn sigterm_in_every_phase_reaches_the_bounded_safe_state_and_exits_cleanly() {
             assert_effort_bound(&truth, shipped.safe_effort_fraction);
         }
         // The recording replays bit for bit.
-        let replay = support::ffd(&["replay", "--json", rec.to_str().unwrap()]);
-        assert!(
-            replay.status.success(),
-            "phase {phase}: {}",
-            String::from_utf8_lossy(&replay.stderr)
-        );
+        let j = support::replay_json(&rec, &format!("phase {phase}"));
+        assert_eq!(j["identical"], true, "phase {phase}");
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
@@ -471,14 +467,7 @@ fn a_fault_campaign_of_random_kills_leaves_a_defined_state_and_replayable_record
         }
         drop(sim);
         // The recording replays, up to its last complete chunk when the daemon was killed.
-        let replay = support::ffd(&["replay", "--json", rec.to_str().unwrap()]);
-        let out = String::from_utf8_lossy(&replay.stdout);
-        assert!(
-            replay.status.success(),
-            "{what}: {out} {}",
-            String::from_utf8_lossy(&replay.stderr)
-        );
-        let j: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+        let j = support::replay_json(&rec, &what);
         assert_eq!(j["identical"], true, "{what}");
     }
     std::fs::remove_dir_all(&dir).unwrap();

@@ -142,6 +142,19 @@ impl ClientBuilder {
         self
     }
 
+    /// Connects, retrying every 50 ms while the daemon is not up yet (a daemon that was just
+    /// started); the last error once `wait` has passed.
+    pub fn connect_within(self, wait: std::time::Duration) -> Result<Client, ClientError> {
+        let start = std::time::Instant::now();
+        loop {
+            match self.clone().connect() {
+                Ok(c) => return Ok(c),
+                Err(e) if start.elapsed() >= wait => return Err(e),
+                Err(_) => std::thread::sleep(std::time::Duration::from_millis(50)),
+            }
+        }
+    }
+
     /// Connects: fails with [`IpcError::NotRunning`] if no daemon serves the prefix.
     pub fn connect(self) -> Result<Client, ClientError> {
         let names = ServiceNames::new(&self.prefix)?;

@@ -152,22 +152,13 @@ pub fn serve_shipped(prefix: &str, recording: Option<&Path>) -> Proc {
 }
 
 pub fn connect(prefix: &str, id: u64) -> Client {
-    let start = Instant::now();
-    loop {
-        match Client::builder()
-            .prefix(prefix)
-            .client_id(id)
-            .timeout(Duration::from_secs(10))
-            .plan_timeout(Duration::from_secs(120))
-            .connect()
-        {
-            Ok(c) => return c,
-            Err(e) => {
-                assert!(start.elapsed() < Duration::from_secs(30), "no daemon: {e}");
-                std::thread::sleep(Duration::from_millis(20));
-            }
-        }
-    }
+    Client::builder()
+        .prefix(prefix)
+        .client_id(id)
+        .timeout(Duration::from_secs(10))
+        .plan_timeout(Duration::from_secs(120))
+        .connect_within(Duration::from_secs(30))
+        .unwrap_or_else(|e| panic!("no daemon: {e}"))
 }
 
 /// The first state that `pred` accepts, within `timeout`.
@@ -186,4 +177,16 @@ pub fn state_where(
         }
         assert!(start.elapsed() < timeout, "never saw {what}");
     }
+}
+
+/// `ffd replay --json FILE`: it must succeed; its JSON (`identical`, `ticks`, `truncated`).
+pub fn replay_json(recording: &Path, what: &str) -> serde_json::Value {
+    let out = ffd(&["replay", "--json", recording.to_str().unwrap()]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{what}: {text} {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_str(text.trim()).unwrap()
 }
