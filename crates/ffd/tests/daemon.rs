@@ -340,3 +340,27 @@ fn serve_refuses_a_bad_configuration_with_the_keys_name() {
     assert_eq!(out.status.code(), Some(2));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn a_recording_made_before_a_change_replays_bit_for_bit_with_this_binary() {
+    // tools/make_replay_fixture.py made it with the wire-v2 daemon: a lockstep grasp of the
+    // door mirror to Hold, a turn of the hand and its re-solve, SIGTERM.
+    let fixture = root("crates/ffd/tests/fixtures/grasp-wire-v2.mcap");
+    let j = support::replay_json(&fixture, "the fixture");
+    assert_eq!(j["identical"], true, "{j}");
+    assert_eq!(j["ticks"], 5185);
+    assert_eq!(j["truncated"], false);
+    // It exercises what a refactoring could break: a grasp target and a gravity re-solve
+    // among its inputs (kind at byte 32 of each `/ffd/inputs` record, docs in record.rs).
+    let bytes = std::fs::read(&fixture).unwrap();
+    let mut kinds = std::collections::BTreeMap::<u32, u64>::new();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        if m.channel.topic == "/ffd/inputs" {
+            let k = u32::from_le_bytes(m.data[32..36].try_into().unwrap());
+            *kinds.entry(k).or_default() += 1;
+        }
+    }
+    assert_eq!(kinds.get(&1), Some(&1), "one GRASP: {kinds:?}");
+    assert!(kinds.get(&2).is_some_and(|n| *n >= 1), "a re-solve: {kinds:?}");
+}
