@@ -25,7 +25,14 @@ FINGERS = 4
 NAME_LEN = 64
 MESSAGE_LEN = 128
 
+# HandState.phase and HandState.reason codes, in code order (the same table as ffipc's codes;
+# a Rust test compares these two lists with it).
 PHASES = ["idle", "preshape", "approach", "squeeze", "hold", "release", "fault"]
+REASONS = ["none", "aborted", "stale feedback", "bad time stamp", "non-finite input",
+           "drive fault", "joint limit", "q3+q4 limit", "actuator saturation",
+           "force outside its polyhedron", "preshape timeout", "approach timeout",
+           "contact missing", "squeeze timeout", "release timeout", "unreachable",
+           "request refused", "tracking error"]
 
 # Request codes (docs/wire.md, ControlRequest.code).
 PING, PLAN, GRASP, RELEASE, ABORT, SET_ORIENTATION = 1, 2, 3, 4, 5, 6

@@ -478,17 +478,21 @@ impl Controller {
 
     fn handle_request(&mut self, request: &Request, fb: &Feedback) {
         let phase = self.state.status.phase;
+        if !request.accepted_in(phase) {
+            self.refuse();
+            return;
+        }
         match *request {
             Request::None => {}
             Request::Abort => self.fault(Reason::Aborted, fb),
-            Request::ResetFault if phase == Phase::Fault => {
+            Request::ResetFault => {
                 self.state.status.reason = Reason::None;
                 self.state.target = None;
                 self.hold_here(fb);
                 self.enter(Phase::Idle, fb.stamp_ns);
             }
-            Request::Grasp(target) if phase == Phase::Idle => self.start_grasp(target, fb),
-            Request::UpdateForces(forces) if matches!(phase, Phase::Squeeze | Phase::Hold) => {
+            Request::Grasp(target) => self.start_grasp(target, fb),
+            Request::UpdateForces(forces) => {
                 let refs = self.state.status.force_ref;
                 for (fs, r) in self.state.fingers.iter_mut().zip(refs) {
                     fs.ramp_from = r;
@@ -497,14 +501,13 @@ impl Controller {
                 // Restart the ramp clock (in Squeeze this also restarts its timeout).
                 self.enter(phase, fb.stamp_ns);
             }
-            Request::Release if matches!(phase, Phase::Approach | Phase::Squeeze | Phase::Hold) => {
+            Request::Release => {
                 let refs = self.state.status.force_ref;
                 for (fs, r) in self.state.fingers.iter_mut().zip(refs) {
                     fs.ramp_from = r;
                 }
                 self.enter(Phase::Release, fb.stamp_ns);
             }
-            _ => self.refuse(),
         }
     }
 

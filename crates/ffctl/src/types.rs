@@ -115,6 +115,20 @@ pub enum Request {
     ResetFault,
 }
 
+impl Request {
+    /// Whether a controller in `phase` takes this request; it refuses (and counts) the
+    /// others. The daemon's control server asks the same before a request reaches the loop.
+    pub fn accepted_in(&self, phase: Phase) -> bool {
+        match self {
+            Request::None | Request::Abort => true,
+            Request::Grasp(_) => phase == Phase::Idle,
+            Request::UpdateForces(_) => matches!(phase, Phase::Squeeze | Phase::Hold),
+            Request::Release => matches!(phase, Phase::Approach | Phase::Squeeze | Phase::Hold),
+            Request::ResetFault => phase == Phase::Fault,
+        }
+    }
+}
+
 /// The inputs of one tick besides the feedback.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Inputs {
@@ -182,6 +196,19 @@ pub enum Phase {
     Fault = 6,
 }
 
+impl Phase {
+    /// Every phase.
+    pub const ALL: [Phase; 7] = [
+        Phase::Idle,
+        Phase::Preshape,
+        Phase::Approach,
+        Phase::Squeeze,
+        Phase::Hold,
+        Phase::Release,
+        Phase::Fault,
+    ];
+}
+
 /// Why the controller is in Fault (or the last fault): a code, never a string.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 #[repr(u32)]
@@ -227,6 +254,30 @@ pub enum Reason {
     /// drive that does not act): in a joint move, the measured position stayed further than
     /// the tracking tolerance from the reference for longer than the tracking timeout.
     TrackingError = 17,
+}
+
+impl Reason {
+    /// Every reason.
+    pub const ALL: [Reason; 18] = [
+        Reason::None,
+        Reason::Aborted,
+        Reason::StaleFeedback,
+        Reason::BadTimestamp,
+        Reason::NonFinite,
+        Reason::DriveFault,
+        Reason::JointLimit,
+        Reason::Q34Limit,
+        Reason::ActuatorSaturation,
+        Reason::ForceOutsidePolyhedron,
+        Reason::PreshapeTimeout,
+        Reason::ApproachTimeout,
+        Reason::ContactMissing,
+        Reason::SqueezeTimeout,
+        Reason::ReleaseTimeout,
+        Reason::Unreachable,
+        Reason::RequestRefused,
+        Reason::TrackingError,
+    ];
 }
 
 /// Event counters (never reset by the tick).

@@ -145,13 +145,13 @@ fn hold_and_measure<'s>(
         let s = client
             .wait_state(Duration::from_secs(5))
             .map_err(|e| fail(e.to_string()))?;
-        if s.phase == ffctl::Phase::Hold as u32 {
+        if s.phase == ffipc::phase::HOLD {
             break;
         }
-        if s.phase == ffctl::Phase::Fault as u32 {
+        if s.phase == ffipc::phase::FAULT {
             return Err(fail(format!(
                 "the grasp faulted: {}",
-                serve::wire_map::reason_name(s.reason)
+                ffipc::reason::name(s.reason)
             )));
         }
         if Instant::now() > until {
@@ -171,11 +171,11 @@ fn hold_and_measure<'s>(
     let s = client
         .wait_state(Duration::from_secs(5))
         .map_err(|e| fail(e.to_string()))?;
-    if s.phase != ffctl::Phase::Hold as u32 {
+    if s.phase != ffipc::phase::HOLD {
         return Err(fail(format!(
             "the grasp did not hold through the measurement: {} ({}); silent-bus ticks {}, sequence gaps {}, deadline misses {}, largest period error {:.1} ms",
-            serve::wire_map::phase_name(s.phase),
-            serve::wire_map::reason_name(s.reason),
+            ffipc::phase::name(s.phase),
+            ffipc::reason::name(s.reason),
             s.stats.stale_frames,
             s.stats.sequence_gaps,
             s.stats.deadline_misses,

@@ -8,8 +8,8 @@ use ffipc::{
     Client, ClientError, ControlResponse, HandState, ObjectName, ObjectPoseHand, PlanRequest,
 };
 
-use crate::serve::wire_map::{phase_name, reason_name};
 use crate::{CliError, print_json};
+use ffipc::{phase::name as phase_name, reason::name as reason_name};
 
 /// `ffd client`.
 #[derive(Debug, Args)]

@@ -8,11 +8,10 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use clap::Args;
-use ffctl::Phase;
 use ffipc::{Client, HandState, PlanRequest, ServiceNames, SimControl, SimTruth, TruthSubscriber};
 
-use crate::serve::wire_map::{phase_name, reason_name};
 use crate::{CliError, print_json};
+use ffipc::{phase::name as phase_name, reason::name as reason_name};
 
 /// `ffd demo`.
 #[derive(Debug, Args)]
@@ -516,21 +515,21 @@ fn drive(
         if s.phase != last_phase && !scenario_started {
             last_phase = s.phase;
             let name = phase_name(s.phase);
-            if s.phase == Phase::Fault as u32 {
+            if s.phase == ffipc::phase::FAULT {
                 progress.fault(&s);
                 outcome = Err(format!("the controller faulted: {}", reason_name(s.reason)));
                 break;
             }
-            if s.phase != Phase::Idle as u32 {
+            if s.phase != ffipc::phase::IDLE {
                 progress.begin(name, t);
             }
         }
-        if s.phase == Phase::Fault as u32 {
+        if s.phase == ffipc::phase::FAULT {
             progress.fault(&s);
             outcome = Err(format!("the controller faulted: {}", reason_name(s.reason)));
             break;
         }
-        if s.phase == Phase::Hold as u32 {
+        if s.phase == ffipc::phase::HOLD {
             hold_since.get_or_insert(t);
             let (mut err, mut refn) = (0.0, 0.0);
             for i in 0..4 {
@@ -612,7 +611,7 @@ fn drive(
                 client.release().map_err(|e| fail(e.to_string()))?;
                 released = true;
             }
-            if s.phase != Phase::Hold as u32 {
+            if s.phase != ffipc::phase::HOLD {
                 outcome = Err(format!(
                     "the grasp was lost during the motion ({})",
                     phase_name(s.phase)
@@ -620,7 +619,7 @@ fn drive(
                 break;
             }
         }
-        if released && s.phase == Phase::Idle as u32 {
+        if released && s.phase == ffipc::phase::IDLE {
             progress.end(t, "ok");
             fig.last_state = Some(s);
             break;

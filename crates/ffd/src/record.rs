@@ -389,7 +389,7 @@ impl Recording {
         let phase = (s.phase, s.reason);
         if self.last_phase != Some(phase) {
             self.last_phase = Some(phase);
-            let msg = serde_json::json!({"stamp_ns": s.stamp_ns, "phase": crate::serve::wire_map::phase_name(s.phase), "reason": crate::serve::wire_map::reason_name(s.reason), "plan_id": s.plan_id});
+            let msg = serde_json::json!({"stamp_ns": s.stamp_ns, "phase": ffipc::phase::name(s.phase), "reason": ffipc::reason::name(s.reason), "plan_id": s.plan_id});
             self.put(self.ch.phase, time, msg.to_string().as_bytes())?;
         }
         if self.ticks % u64::from(self.decimation) == 0 {

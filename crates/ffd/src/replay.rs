@@ -62,7 +62,7 @@ pub fn run(args: ReplayArgs) -> Result<(), CliError> {
     let stream =
         mcap::MessageStream::new_with_options(&bytes, options).map_err(|e| bad(e.to_string()))?;
     let mut feedback: Option<BusFeedback> = None;
-    let mut pending: Option<ffctl::Command> = None;
+    let mut pending: Option<BusCommand> = None;
     let (mut ticks, mut truncated) = (0u64, false);
     let mut divergence: Option<String> = None;
     let mut command_sequence = 0u64;
@@ -97,25 +97,24 @@ pub fn run(args: ReplayArgs) -> Result<(), CliError> {
                 if inputs.flags.restarted {
                     controller.restore(initial);
                 }
-                let mut cmd = ffctl::Command::default();
-                controller.tick(
-                    &wire_map::feedback(&fb),
+                // The daemon numbers its commands by cycle, from 1.
+                command_sequence += 1;
+                pending = Some(wire_map::step(
+                    &mut controller,
+                    &fb,
                     &ffctl::Inputs {
                         request: inputs.request,
                         gravity_hand: ffkin::Vec3::from(inputs.gravity),
                         bus_silent: inputs.flags.bus_silent,
                     },
-                    &mut cmd,
-                );
-                pending = Some(cmd);
+                    command_sequence,
+                ));
             }
             "/bus/command" => {
                 let recorded = BusCommand::from_bytes(&msg.data).map_err(|e| bad(e.to_string()))?;
-                let Some(cmd) = pending.take() else {
+                let Some(replayed) = pending.take() else {
                     return Err(bad("a command without its inputs".into()));
                 };
-                command_sequence += 1;
-                let replayed = wire_map::command(&cmd, recorded.sequence);
                 if replayed.as_bytes() != recorded.as_bytes() && divergence.is_none() {
                     let axis = replayed
                         .axes
@@ -137,7 +136,6 @@ pub fn run(args: ReplayArgs) -> Result<(), CliError> {
             _ => {}
         }
     }
-    let _ = command_sequence;
     let identical = divergence.is_none() && ticks > 0;
     if args.json {
         print_json(

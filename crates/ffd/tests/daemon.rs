@@ -229,7 +229,7 @@ fn bad_requests_get_typed_errors_and_the_lease_keeps_a_second_client_out() {
     let s = state_where(&a, Duration::from_secs(30), "the abort", |s| {
         s.phase == FAULT
     });
-    assert_eq!(s.reason, 1, "reason: aborted");
+    assert_eq!(s.reason, ffipc::reason::ABORTED);
     // Counted, and the loop never missed a cycle for them (a lockstep bus has no deadline,
     // so no frame went stale either).
     assert!(
@@ -264,7 +264,7 @@ fn a_killed_simulator_is_noticed_and_a_new_one_is_served() {
     let s = state_where(&c, Duration::from_secs(10), "the stale bus", |s| {
         s.phase == FAULT
     });
-    assert_eq!(s.reason, 2, "reason: stale feedback");
+    assert_eq!(s.reason, ffipc::reason::STALE_FEEDBACK);
     assert!(s.stats.stale_frames >= 1);
     // A new simulator: a new bus session, the controller starts again, a grasp runs again.
     let _second = sim(&p);
@@ -362,5 +362,8 @@ fn a_recording_made_before_a_change_replays_bit_for_bit_with_this_binary() {
         }
     }
     assert_eq!(kinds.get(&1), Some(&1), "one GRASP: {kinds:?}");
-    assert!(kinds.get(&2).is_some_and(|n| *n >= 1), "a re-solve: {kinds:?}");
+    assert!(
+        kinds.get(&2).is_some_and(|n| *n >= 1),
+        "a re-solve: {kinds:?}"
+    );
 }

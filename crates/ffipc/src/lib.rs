@@ -9,6 +9,7 @@
 //! client in another language can be written from it.
 
 pub mod client;
+pub mod codes;
 pub mod control;
 pub mod frames;
 pub mod sched;
@@ -17,6 +18,7 @@ pub mod sim_control;
 pub mod validate;
 
 pub use client::{Client, ClientBuilder, ClientError, PlanRequest};
+pub use codes::{phase, reason};
 pub use control::{ControlIncoming, ControlServer, Incoming, status_name};
 pub use frames::*;
 pub use services::{

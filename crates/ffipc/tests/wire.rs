@@ -650,3 +650,24 @@ proptest! {
         }
     }
 }
+
+/// The Python client's `PHASES` and `REASONS` lists are the wire's code tables.
+#[test]
+fn the_python_client_names_the_codes_as_the_wire_does() {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../clients/python/ffhand_client.py"
+    );
+    let text = std::fs::read_to_string(path).unwrap();
+    let list = |name: &str| -> Vec<String> {
+        let start = text.find(&format!("{name} = [")).unwrap() + name.len() + 4;
+        let end = start + text[start..].find(']').unwrap();
+        text[start..end]
+            .split(',')
+            .map(|s| s.trim().trim_matches('"').to_string())
+            .filter(|s| !s.is_empty())
+            .collect()
+    };
+    assert_eq!(list("PHASES"), ffipc::phase::NAMES.to_vec());
+    assert_eq!(list("REASONS"), ffipc::reason::NAMES.to_vec());
+}

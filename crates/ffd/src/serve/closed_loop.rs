@@ -44,21 +44,20 @@ mod tests {
         let mut ctl = Controller::new(&hand, ControllerConfig::default()).unwrap();
         let g = Vec3::new(0.0, 9.81, 0.0);
         let mut request = Request::Grasp(plan.target);
-        let mut cmd = ffctl::Command::default();
         for n in 0..20000u64 {
             let fb = sim.feedback();
-            let feedback = wire_map::feedback(&fb);
-            ctl.tick(
-                &feedback,
+            let command = wire_map::step(
+                &mut ctl,
+                &fb,
                 &Inputs {
                     request,
                     gravity_hand: g,
                     bus_silent: false,
                 },
-                &mut cmd,
+                n + 1,
             );
             request = Request::None;
-            sim.apply(&wire_map::command(&cmd, n + 1));
+            sim.apply(&command);
             sim.advance();
             let st = ctl.snapshot();
             if n % 500 == 0 {

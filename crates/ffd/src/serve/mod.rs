@@ -354,7 +354,7 @@ pub fn run_until(daemon: Daemon, owner: InProcess<'_>) -> Result<ServeReport, St
             last_cycles = cycles;
             if last_status.elapsed() > Duration::from_secs(1) {
                 last_status = Instant::now();
-                let phase = wire_map::phase_name(counters.phase.load(Ordering::Relaxed) as u32);
+                let phase = ffipc::phase::name(counters.phase.load(Ordering::Relaxed) as u32);
                 let _ = sd_notify::notify(&[sd_notify::NotifyState::Status(&format!(
                     "{phase}, {cycles} cycles"
                 ))]);
@@ -573,11 +573,8 @@ impl Rt {
             gravity_hand: Vec3::from(self.gravity),
             bus_silent: flags.bus_silent,
         };
-        let fb = wire_map::feedback(frame);
-        let mut cmd = ffctl::Command::default();
-        self.controller.tick(&fb, &inputs, &mut cmd);
         self.command_sequence += 1;
-        let bus_cmd = wire_map::command(&cmd, self.command_sequence);
+        let bus_cmd = wire_map::step(&mut self.controller, frame, &inputs, self.command_sequence);
         if self.bus.publish(&bus_cmd).is_err() {
             self.stats.publish_failures += 1;
         }
@@ -611,9 +608,10 @@ impl Rt {
         self.counters
             .cycles
             .store(self.stats.cycles, Ordering::Relaxed);
-        self.counters
-            .phase
-            .store(status.phase as u64, Ordering::Relaxed);
+        self.counters.phase.store(
+            u64::from(wire_map::phase_code(status.phase)),
+            Ordering::Relaxed,
+        );
         if let Some(ticks) = &mut self.ticks {
             let has_request = !matches!(request, Request::None)
                 && self.requests.as_mut().is_some_and(|r| {
@@ -841,7 +839,7 @@ fn planner_loop(
             continue;
         };
         let holding = latest.plan_id == plan.plan_id
-            && (latest.phase == Phase::Squeeze as u32 || latest.phase == Phase::Hold as u32);
+            && (latest.phase == ffipc::phase::SQUEEZE || latest.phase == ffipc::phase::HOLD);
         let turned = solved_for.is_none_or(|g: Vec3| {
             let c = g.dot(&gravity) / (g.norm() * gravity.norm()).max(1e-12);
             c.clamp(-1.0, 1.0).acos() > min_angle
@@ -985,6 +983,8 @@ fn control_loop(
             continue;
         }
         let phase = latest.phase;
+        // The controller's own rule for what each phase takes (its gate is the final one).
+        let accepts = |r: &Request| wire_map::phase_of(phase).is_some_and(|p| r.accepted_in(p));
         let mut send = |m: RtMessage, resp: ControlResponse| -> ControlResponse {
             if to_rt.push(m).is_ok() {
                 resp
@@ -1018,11 +1018,11 @@ fn control_loop(
                 None => {
                     resp.with_error(response_status::UNKNOWN_PLAN, &format!("no plan {plan_id}"))
                 }
-                Some(_) if phase != Phase::Idle as u32 => resp.with_error(
+                Some(plan) if !accepts(&Request::Grasp(plan.target)) => resp.with_error(
                     response_status::REFUSED,
                     &format!(
                         "the hand is in {}; grasp from idle",
-                        wire_map::phase_name(phase)
+                        ffipc::phase::name(phase)
                     ),
                 ),
                 Some(plan) => {
@@ -1033,18 +1033,18 @@ fn control_loop(
                 }
             },
             R::Release => {
-                if phase == Phase::Squeeze as u32 || phase == Phase::Hold as u32 {
+                if accepts(&Request::Release) {
                     send(RtMessage::Request(Request::Release), resp)
                 } else {
                     resp.with_error(
                         response_status::REFUSED,
-                        &format!("nothing to release in {}", wire_map::phase_name(phase)),
+                        &format!("nothing to release in {}", ffipc::phase::name(phase)),
                     )
                 }
             }
             R::Abort => send(RtMessage::Request(Request::Abort), resp),
             R::ResetFault => {
-                if phase == Phase::Fault as u32 {
+                if accepts(&Request::ResetFault) {
                     send(RtMessage::Request(Request::ResetFault), resp)
                 } else {
                     resp.with_error(response_status::REFUSED, "no fault to reset")

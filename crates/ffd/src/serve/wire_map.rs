@@ -1,10 +1,27 @@
-//! Between the wire's frames and ffctl's types: 18 bus axes ↔ per finger q1..q5.
+//! Between the wire's frames and ffctl's types: 18 bus axes ↔ per finger q1..q5, and
+//! [`step`], the one control cycle across the wire that the daemon, replay and the
+//! closed-loop test run.
 
-use ffctl::{Command, Feedback, JointFeedback, JointMode, Phase, Reason, Status};
+use ffctl::{
+    Command, Controller, Feedback, Inputs, JointFeedback, JointMode, Phase, Reason, Status,
+};
 use ffipc::{
     AXES, AxisCommand, BusCommand, BusFeedback, FINGERS, HandState, LoopStats, WIRE_VERSION,
     axis_joint, axis_mode, axis_status,
 };
+
+/// One control cycle across the wire: the bus frame as ffctl's feedback, the tick, its
+/// command as the bus frame numbered `command_sequence`. Allocates nothing.
+pub fn step(
+    controller: &mut Controller,
+    frame: &BusFeedback,
+    inputs: &Inputs,
+    command_sequence: u64,
+) -> BusCommand {
+    let mut cmd = Command::default();
+    controller.tick(&feedback(frame), inputs, &mut cmd);
+    command(&cmd, command_sequence)
+}
 
 /// ffctl's feedback of a validated bus frame (the missing q1 of fingers 2, 3 stays zero).
 pub fn feedback(frame: &BusFeedback) -> Feedback {
@@ -69,8 +86,8 @@ pub fn hand_state(
     let v = |x: &nalgebra::Vector3<f64>| [x.x, x.y, x.z];
     let mut s = HandState {
         version: WIRE_VERSION,
-        phase: status.phase as u32,
-        reason: status.reason as u32,
+        phase: phase_code(status.phase),
+        reason: reason_code(status.reason),
         plan_id: status.plan_id,
         in_contact_mask: 0,
         saturated: u32::from(status.saturated),
@@ -121,54 +138,68 @@ pub fn hand_state(
     s
 }
 
-/// The phase's name (for people).
-pub fn phase_name(phase: u32) -> &'static str {
+/// The wire code of a phase (ffipc owns the codes; the match is exhaustive, so a new phase
+/// in ffctl does not compile until it has one).
+pub fn phase_code(phase: Phase) -> u32 {
+    use ffipc::phase as p;
     match phase {
-        x if x == Phase::Idle as u32 => "idle",
-        x if x == Phase::Preshape as u32 => "preshape",
-        x if x == Phase::Approach as u32 => "approach",
-        x if x == Phase::Squeeze as u32 => "squeeze",
-        x if x == Phase::Hold as u32 => "hold",
-        x if x == Phase::Release as u32 => "release",
-        x if x == Phase::Fault as u32 => "fault",
-        _ => "unknown",
+        Phase::Idle => p::IDLE,
+        Phase::Preshape => p::PRESHAPE,
+        Phase::Approach => p::APPROACH,
+        Phase::Squeeze => p::SQUEEZE,
+        Phase::Hold => p::HOLD,
+        Phase::Release => p::RELEASE,
+        Phase::Fault => p::FAULT,
     }
 }
 
-/// The reason's name (for people).
-pub fn reason_name(reason: u32) -> &'static str {
-    const NAMES: [(Reason, &str); 18] = [
-        (Reason::None, "none"),
-        (Reason::Aborted, "aborted"),
-        (Reason::StaleFeedback, "stale feedback"),
-        (Reason::BadTimestamp, "bad time stamp"),
-        (Reason::NonFinite, "non-finite input"),
-        (Reason::DriveFault, "drive fault"),
-        (Reason::JointLimit, "joint limit"),
-        (Reason::Q34Limit, "q3+q4 limit"),
-        (Reason::ActuatorSaturation, "actuator saturation"),
-        (
-            Reason::ForceOutsidePolyhedron,
-            "force outside its polyhedron",
-        ),
-        (Reason::PreshapeTimeout, "preshape timeout"),
-        (Reason::ApproachTimeout, "approach timeout"),
-        (Reason::ContactMissing, "contact missing"),
-        (Reason::SqueezeTimeout, "squeeze timeout"),
-        (Reason::ReleaseTimeout, "release timeout"),
-        (Reason::Unreachable, "unreachable"),
-        (Reason::RequestRefused, "request refused"),
-        (Reason::TrackingError, "tracking error"),
-    ];
-    NAMES
-        .iter()
-        .find(|(r, _)| *r as u32 == reason)
-        .map_or("unknown", |(_, n)| n)
+/// The phase of a wire code, if it is one.
+pub fn phase_of(code: u32) -> Option<Phase> {
+    Phase::ALL.into_iter().find(|p| phase_code(*p) == code)
+}
+
+/// The wire code of a reason (exhaustive, as [`phase_code`]).
+pub fn reason_code(reason: Reason) -> u32 {
+    use ffipc::reason as r;
+    match reason {
+        Reason::None => r::NONE,
+        Reason::Aborted => r::ABORTED,
+        Reason::StaleFeedback => r::STALE_FEEDBACK,
+        Reason::BadTimestamp => r::BAD_TIMESTAMP,
+        Reason::NonFinite => r::NON_FINITE,
+        Reason::DriveFault => r::DRIVE_FAULT,
+        Reason::JointLimit => r::JOINT_LIMIT,
+        Reason::Q34Limit => r::Q34_LIMIT,
+        Reason::ActuatorSaturation => r::ACTUATOR_SATURATION,
+        Reason::ForceOutsidePolyhedron => r::FORCE_OUTSIDE_POLYHEDRON,
+        Reason::PreshapeTimeout => r::PRESHAPE_TIMEOUT,
+        Reason::ApproachTimeout => r::APPROACH_TIMEOUT,
+        Reason::ContactMissing => r::CONTACT_MISSING,
+        Reason::SqueezeTimeout => r::SQUEEZE_TIMEOUT,
+        Reason::ReleaseTimeout => r::RELEASE_TIMEOUT,
+        Reason::Unreachable => r::UNREACHABLE,
+        Reason::RequestRefused => r::REQUEST_REFUSED,
+        Reason::TrackingError => r::TRACKING_ERROR,
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn every_phase_and_reason_has_its_own_wire_code_and_every_code_a_phase_or_reason() {
+        let mut phases: Vec<u32> = Phase::ALL.iter().map(|p| phase_code(*p)).collect();
+        phases.sort_unstable();
+        assert_eq!(phases, (0..=ffipc::phase::MAX).collect::<Vec<_>>());
+        let mut reasons: Vec<u32> = Reason::ALL.iter().map(|r| reason_code(*r)).collect();
+        reasons.sort_unstable();
+        assert_eq!(reasons, (0..=ffipc::reason::MAX).collect::<Vec<_>>());
+        for p in Phase::ALL {
+            assert_eq!(phase_of(phase_code(p)), Some(p));
+        }
+        assert_eq!(phase_of(ffipc::phase::MAX + 1), None);
+    }
 
     #[test]
     fn axes_map_to_fingers_and_back() {

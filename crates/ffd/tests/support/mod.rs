@@ -1,7 +1,7 @@
 //! What the daemon's end-to-end tests share: child processes killed on drop, private service
 //! prefixes, the daemon on the shipped configuration, a client, waits on the state stream.
 // Each test file uses its own part of this module.
-#![allow(dead_code)]
+#![allow(dead_code, unused_imports)]
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
@@ -11,10 +11,7 @@ use ffipc::Client;
 
 pub const FFD: &str = env!("CARGO_BIN_EXE_ffd");
 
-pub const IDLE: u32 = 0;
-pub const PRESHAPE: u32 = 1;
-pub const HOLD: u32 = 4;
-pub const FAULT: u32 = 6;
+pub use ffipc::phase::{FAULT, HOLD, IDLE, PRESHAPE};
 
 /// A file of the repository, absolute (the tests run their children from elsewhere).
 pub fn shipped(p: &str) -> PathBuf {
@@ -47,30 +44,7 @@ pub fn ffd(args: &[&str]) -> Output {
 
 /// The name of a reason code, as the daemon's tools print it.
 pub fn reason(code: u32) -> String {
-    // The names are the ones of docs/wire.md's HandState.reason, in code order.
-    const NAMES: [&str; 18] = [
-        "none",
-        "aborted",
-        "stale feedback",
-        "bad time stamp",
-        "non-finite input",
-        "drive fault",
-        "joint limit",
-        "q3+q4 limit",
-        "actuator saturation",
-        "force outside its polyhedron",
-        "preshape timeout",
-        "approach timeout",
-        "contact missing",
-        "squeeze timeout",
-        "release timeout",
-        "unreachable",
-        "request refused",
-        "tracking error",
-    ];
-    NAMES
-        .get(code as usize)
-        .map_or(format!("unknown {code}"), |n| n.to_string())
+    ffipc::reason::name(code).to_string()
 }
 
 /// A child stopped with SIGKILL when dropped (unless already reaped).
