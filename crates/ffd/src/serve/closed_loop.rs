@@ -25,7 +25,7 @@ mod tests {
     #[ignore = "diagnostic: the closed loop on the simulator does not hold the part within the demo's checks yet"]
     fn grasp_converges_on_the_simulator() {
         let hand = HandModel::default_hand();
-        let plan = super::super::plan_object(
+        let plan = super::super::planner::plan_object(
             &hand,
             &root("config/objects"),
             1,

@@ -1,0 +1,278 @@
+//! The control thread: the client API of docs/wire.md over iceoryx2 request-response, the
+//! control lease, PLAN handed to the planner thread, motion requests to the RT thread.
+
+use std::collections::HashMap;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+use ffctl::Request;
+use ffipc::{ControlResponse, ControlServer, HandState, response_status};
+
+use super::planner::{ExecutablePlan, PlanDone, PlannerJob};
+use super::rt::RtMessage;
+use super::{DaemonConfig, SharedCounters, wire_map};
+
+/// The control lease: one client commands motion; it expires when its holder is silent.
+struct Lease {
+    held: Option<(u64, Instant)>,
+    timeout: Duration,
+}
+
+impl Lease {
+    /// The holder's client id, 0 for none.
+    fn holder(&self) -> u64 {
+        self.held.map_or(0, |(id, _)| id)
+    }
+
+    /// Drops a lease whose holder sent nothing for the timeout; true if it just expired.
+    fn expire(&mut self) -> bool {
+        let expired = self
+            .held
+            .is_some_and(|(_, renewed)| renewed.elapsed() > self.timeout);
+        if expired {
+            self.held = None;
+        }
+        expired
+    }
+
+    /// Any request of the holder renews it.
+    fn renew(&mut self, client: u64) {
+        if let Some((id, renewed)) = &mut self.held {
+            if *id == client {
+                *renewed = Instant::now();
+            }
+        }
+    }
+
+    /// Taken if free or already the client's.
+    fn acquire(&mut self, client: u64) -> bool {
+        let free = matches!(self.holder(), 0) || self.holder() == client;
+        if free {
+            self.held = Some((client, Instant::now()));
+        }
+        free
+    }
+
+    /// Given back by its holder only.
+    fn release(&mut self, client: u64) -> bool {
+        let mine = self.holder() == client && client != 0;
+        if mine {
+            self.held = None;
+        }
+        mine
+    }
+}
+
+/// The control thread: the request-response server of docs/wire.md with the lease. PLAN
+/// goes to the planner and is answered when done; motion requests go to the RT ring.
+pub(super) struct ControlThread<'a> {
+    pub server: &'a ControlServer,
+    /// The RT thread's latest state, in process.
+    pub status: rtrb::Consumer<HandState>,
+    pub to_rt: rtrb::Producer<RtMessage>,
+    pub jobs: mpsc::Sender<PlannerJob>,
+    pub done: mpsc::Receiver<PlanDone>,
+    pub plan_log: mpsc::Sender<serde_json::Value>,
+    pub counters: &'a SharedCounters,
+    pub cfg: &'a DaemonConfig,
+}
+
+/// The newest state in `ring`, or `latest` if nothing came.
+pub(super) fn newest(ring: &mut rtrb::Consumer<HandState>, latest: &mut HandState) {
+    while let Ok(s) = ring.pop() {
+        *latest = s;
+    }
+}
+
+impl ControlThread<'_> {
+    /// Serves until `stop`.
+    pub fn run(self, stop: &AtomicBool) {
+        use ffipc::Request as R;
+        let ControlThread {
+            server,
+            mut status,
+            mut to_rt,
+            jobs,
+            done,
+            plan_log,
+            counters,
+            cfg,
+        } = self;
+        let mut latest = HandState::default();
+        let mut lease = Lease {
+            held: None,
+            timeout: Duration::from_secs_f64(cfg.lease_timeout_s),
+        };
+        let mut plans: HashMap<u32, Arc<ExecutablePlan>> = HashMap::new();
+        let mut next_plan_id = 1u32;
+        let mut waiting: Vec<(u32, ffipc::ControlIncoming, ControlResponse)> = Vec::new();
+        while !stop.load(Ordering::Acquire) {
+            while let Ok(d) = done.try_recv() {
+                if let Some(pos) = waiting.iter().position(|(id, _, _)| *id == d.plan_id) {
+                    let (_, incoming, base) = waiting.swap_remove(pos);
+                    let resp = match d.result {
+                        Ok(plan) => {
+                            let _ = plan_log.send(plan.json.clone());
+                            let r = ControlResponse {
+                                code: base.code,
+                                request_id: base.request_id,
+                                phase: latest.phase,
+                                reason: latest.reason,
+                                lease_holder: base.lease_holder,
+                                stats: latest.stats,
+                                ..plan.response
+                            };
+                            plans.insert(plan.plan_id, plan);
+                            r
+                        }
+                        Err((status, msg)) => {
+                            counters.bad_requests.fetch_add(1, Ordering::Relaxed);
+                            base.with_error(status, &msg)
+                        }
+                    };
+                    let _ = incoming.respond(&resp);
+                }
+            }
+            newest(&mut status, &mut latest);
+            if lease.expire() {
+                let _ = to_rt.push(RtMessage::Lease(0));
+            }
+            let incoming = match server.wait(Duration::from_millis(5)) {
+                Ok(Some(i)) => i,
+                Ok(None) => continue,
+                Err(_) => {
+                    std::thread::sleep(Duration::from_millis(5));
+                    continue;
+                }
+            };
+            // The state as of now: a client may have seen a newer one than the loop's last look.
+            newest(&mut status, &mut latest);
+            let mut resp = ControlResponse::answering(&incoming.frame);
+            let holder = lease.holder();
+            resp.phase = latest.phase;
+            resp.reason = latest.reason;
+            resp.stats = latest.stats;
+            resp.lease_holder = holder;
+            let v = match incoming.request {
+                Ok(v) => v,
+                Err(e) => {
+                    counters.bad_requests.fetch_add(1, Ordering::Relaxed);
+                    let _ = incoming
+                        .respond(&resp.with_error(response_status::BAD_REQUEST, &e.to_string()));
+                    continue;
+                }
+            };
+            lease.renew(v.client_id);
+            if v.request.needs_lease() && holder != v.client_id {
+                counters.bad_requests.fetch_add(1, Ordering::Relaxed);
+                let why = if holder == 0 {
+                    "acquire the control lease first"
+                } else {
+                    "another client holds the control lease"
+                };
+                let _ = incoming.respond(&resp.with_error(response_status::LEASE_HELD, why));
+                continue;
+            }
+            let phase = latest.phase;
+            // The controller's own rule for what each phase takes (its gate is the final one).
+            let accepts = |r: &Request| wire_map::phase_of(phase).is_some_and(|p| r.accepted_in(p));
+            let mut send = |m: RtMessage, resp: ControlResponse| -> ControlResponse {
+                if to_rt.push(m).is_ok() {
+                    resp
+                } else {
+                    resp.with_error(response_status::INTERNAL, "the controller's queue is full")
+                }
+            };
+            let resp = match v.request {
+                R::Ping | R::GetStatistics => resp,
+                R::Plan {
+                    object,
+                    pose,
+                    full_pose,
+                } => {
+                    if waiting.len() >= 4 {
+                        resp.with_error(response_status::BUSY, "four plans are already being made")
+                    } else {
+                        let plan_id = next_plan_id;
+                        next_plan_id = next_plan_id.wrapping_add(1).max(1);
+                        let _ = jobs.send(PlannerJob::Plan {
+                            plan_id,
+                            object: object.as_str().to_string(),
+                            pose,
+                            full_pose,
+                        });
+                        waiting.push((plan_id, incoming, resp));
+                        continue;
+                    }
+                }
+                R::Grasp { plan_id } => match plans.get(&plan_id) {
+                    None => resp
+                        .with_error(response_status::UNKNOWN_PLAN, &format!("no plan {plan_id}")),
+                    Some(plan) if !accepts(&Request::Grasp(plan.target)) => resp.with_error(
+                        response_status::REFUSED,
+                        &format!(
+                            "the hand is in {}; grasp from idle",
+                            ffipc::phase::name(phase)
+                        ),
+                    ),
+                    Some(plan) => {
+                        let _ = jobs.send(PlannerJob::Activate(Some(plan.clone())));
+                        let mut r = send(RtMessage::Request(Request::Grasp(plan.target)), resp);
+                        r.plan_id = plan_id;
+                        r
+                    }
+                },
+                R::Release => {
+                    if accepts(&Request::Release) {
+                        send(RtMessage::Request(Request::Release), resp)
+                    } else {
+                        resp.with_error(
+                            response_status::REFUSED,
+                            &format!("nothing to release in {}", ffipc::phase::name(phase)),
+                        )
+                    }
+                }
+                R::Abort => send(RtMessage::Request(Request::Abort), resp),
+                R::ResetFault => {
+                    if accepts(&Request::ResetFault) {
+                        send(RtMessage::Request(Request::ResetFault), resp)
+                    } else {
+                        resp.with_error(response_status::REFUSED, "no fault to reset")
+                    }
+                }
+                R::SetOrientation { gravity_hand_mps2 } => {
+                    let _ = jobs.send(PlannerJob::Gravity(gravity_hand_mps2));
+                    send(RtMessage::Gravity(gravity_hand_mps2), resp)
+                }
+                R::AcquireLease => {
+                    if lease.acquire(v.client_id) {
+                        let mut r = send(RtMessage::Lease(v.client_id), resp);
+                        r.lease_holder = v.client_id;
+                        r
+                    } else {
+                        counters.bad_requests.fetch_add(1, Ordering::Relaxed);
+                        resp.with_error(
+                            response_status::LEASE_HELD,
+                            "another client holds the control lease",
+                        )
+                    }
+                }
+                R::ReleaseLease => {
+                    if lease.release(v.client_id) {
+                        let mut r = send(RtMessage::Lease(0), resp);
+                        r.lease_holder = 0;
+                        r
+                    } else {
+                        resp.with_error(
+                            response_status::LEASE_HELD,
+                            "this client does not hold the lease",
+                        )
+                    }
+                }
+            };
+            let _ = incoming.respond(&resp);
+        }
+    }
+}

@@ -1,0 +1,272 @@
+//! The planner thread: ffgrasp's alternating optimisation for PLAN, and the force LP
+//! re-solved for the current gravity while a grasp is held (its forces to the RT thread).
+
+use std::path::Path;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+use ffctl::{GraspTarget, MarginRows, Request};
+use ffgrasp::{
+    Contact, GraspProblem, GraspSettings, GraspSolver, ObjectModel, Planner, PlannerSettings,
+};
+use ffipc::{ControlResponse, HandState, response_status};
+use ffkin::{HandModel, Vec3};
+
+use super::DaemonConfig;
+use super::rt::RtMessage;
+
+/// Jobs of the planner thread.
+pub enum PlannerJob {
+    /// PLAN.
+    Plan {
+        /// Id the plan gets.
+        plan_id: u32,
+        /// Library object.
+        object: String,
+        /// Starting pose.
+        pose: Option<ffipc::ObjectPoseHand>,
+        /// Optimise the full pose.
+        full_pose: bool,
+    },
+    /// The plan being executed (its LP follows gravity), or none.
+    Activate(Option<Arc<ExecutablePlan>>),
+    /// New gravity in Σh.
+    Gravity([f64; 3]),
+}
+
+/// A finished plan.
+pub struct PlanDone {
+    /// Its id.
+    pub plan_id: u32,
+    /// The plan, or (response status, reason).
+    pub result: Result<Arc<ExecutablePlan>, (u32, String)>,
+}
+
+/// A plan the daemon can execute.
+pub struct ExecutablePlan {
+    /// Id.
+    pub plan_id: u32,
+    /// The controller's target.
+    pub target: GraspTarget,
+    /// The LP's contacts (fixed while the hand turns).
+    pub contacts: [Contact; 4],
+    /// Object mass, kg.
+    pub mass_kg: f64,
+    /// Centre of mass in Σh, mm.
+    pub com: Vec3,
+    /// Cone edges K.
+    pub edges: usize,
+    /// The response's plan fields.
+    pub response: ControlResponse,
+    /// For the recording.
+    pub json: serde_json::Value,
+}
+
+pub(super) fn plan_object(
+    hand: &HandModel,
+    objects: &Path,
+    plan_id: u32,
+    name: &str,
+    pose: Option<ffipc::ObjectPoseHand>,
+    full_pose: bool,
+) -> Result<ExecutablePlan, (u32, String)> {
+    // The library directory first, then the shipped parts (embedded in the binary).
+    let known = objects.join(format!("{name}.toml")).is_file()
+        || ffgrasp::shipped_names().any(|n| n == name);
+    if !known {
+        return Err((
+            response_status::UNKNOWN_OBJECT,
+            format!(
+                "no object {name:?} in the library {} nor among the shipped parts",
+                objects.display()
+            ),
+        ));
+    }
+    let mut object = ObjectModel::resolve(name, Some(objects))
+        .map_err(|e| (response_status::INTERNAL, e.to_string()))?;
+    if let Some(p) = pose {
+        let [w, x, y, z] = p.rotation_wxyz;
+        object.initial.p_m = Vec3::from(p.position_mm);
+        object.initial.r_hm =
+            nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z))
+                .to_rotation_matrix();
+    }
+    let settings = PlannerSettings {
+        full_pose,
+        ..PlannerSettings::default()
+    };
+    let plan = Planner::new(hand, &object, settings)
+        .plan()
+        .map_err(|e| (response_status::PLAN_FAILED, e.to_string()))?;
+    let e = plan.optimal;
+    let (contacts, _) = ffgrasp::grasp_contacts(hand, &object, &e.config)
+        .map_err(|(i, err)| (response_status::PLAN_FAILED, format!("finger {i}: {err}")))?;
+    let grasp = GraspSettings::builder()
+        .edges(object.edges)
+        .build()
+        .map_err(|err| (response_status::INTERNAL, err.to_string()))?;
+    let mut solver = GraspSolver::new(grasp);
+    solver
+        .solve(&GraspProblem {
+            mass_kg: object.mass_kg,
+            gravity_mps2: object.gravity_hand_mps2,
+            com: e.config.pose.p_m,
+            contacts: &contacts,
+        })
+        .map_err(|err| (response_status::INTERNAL, err.to_string()))?;
+    let mut polyhedra = [MarginRows::NONE; 4];
+    for (rows, poly) in polyhedra.iter_mut().zip(solver.polyhedra()) {
+        rows.len = poly.len();
+        for l in 0..poly.len() {
+            rows.a[l] = *poly.a(l);
+            rows.b[l] = poly.b(l);
+        }
+    }
+    let target = GraspTarget {
+        plan_id,
+        q_s: e.config.pose.q_s,
+        contacts_hand: e.contacts_hand,
+        normals_hand: e.normals_hand,
+        forces_hand: e.forces,
+        polyhedra,
+    };
+    let (xi, xi_eq) = e.disturbance.map_or((0.0, 0.0), |d| (d.xi, d.xi_eq));
+    let q = nalgebra::UnitQuaternion::from_rotation_matrix(&e.config.pose.r_hm);
+    let v = |x: &Vec3| [x.x, x.y, x.z];
+    let response = ControlResponse {
+        plan_id,
+        d_min: e.v,
+        xi,
+        xi_eq,
+        q_s_mm: e.config.pose.q_s,
+        object_position_mm: v(&e.config.pose.p_m),
+        object_rotation_wxyz: [q.w, q.i, q.j, q.k],
+        contacts_hand_mm: e.contacts_hand.map(|c| v(&c)),
+        normals_hand: e.normals_hand.map(|c| v(&c)),
+        forces_hand: e.forces.map(|c| v(&c)),
+        ..ControlResponse::default()
+    };
+    let json = serde_json::json!({
+        "plan_id": plan_id, "object": name, "d_min": e.v, "xi": xi, "xi_eq": xi_eq,
+        "initial_d_min": plan.initial.v, "q_s": e.config.pose.q_s, "p_m": v(&e.config.pose.p_m),
+        "contacts_hand": e.contacts_hand.map(|c| v(&c)), "forces_hand": e.forces.map(|c| v(&c)),
+        "iterations": plan.iterations, "evaluations": plan.evaluations,
+    });
+    Ok(ExecutablePlan {
+        plan_id,
+        target,
+        contacts,
+        mass_kg: object.mass_kg,
+        com: e.config.pose.p_m,
+        edges: object.edges,
+        response,
+        json,
+    })
+}
+
+/// The planner thread: ffgrasp's plan for each PLAN, and while a grasp is held the force
+/// LP re-solved with its contacts fixed whenever gravity turns.
+pub(super) struct PlannerThread<'a> {
+    pub hand: &'a HandModel,
+    pub cfg: &'a DaemonConfig,
+    /// The RT thread's latest state, in process.
+    pub status: rtrb::Consumer<HandState>,
+    pub jobs: mpsc::Receiver<PlannerJob>,
+    pub done: mpsc::Sender<PlanDone>,
+    pub to_rt: rtrb::Producer<RtMessage>,
+}
+
+impl PlannerThread<'_> {
+    /// Plans and follows gravity until `stop`.
+    pub fn run(self, stop: &AtomicBool) {
+        let PlannerThread {
+            hand,
+            cfg,
+            mut status,
+            jobs,
+            done,
+            mut to_rt,
+        } = self;
+        let period = Duration::from_secs_f64(1.0 / cfg.planner.replan_hz);
+        let min_angle = cfg.planner.replan_min_angle_deg.to_radians();
+        let mut gravity = Vec3::from(cfg.gravity_hand_mps2);
+        let mut active: Option<Arc<ExecutablePlan>> = None;
+        let mut solver: Option<(usize, GraspSolver)> = None;
+        let mut solved_for: Option<Vec3> = None;
+        let mut latest = HandState::default();
+        let mut next = Instant::now();
+        while !stop.load(Ordering::Acquire) {
+            let wait = next.saturating_duration_since(Instant::now());
+            match jobs.recv_timeout(wait) {
+                Ok(PlannerJob::Plan {
+                    plan_id,
+                    object,
+                    pose,
+                    full_pose,
+                }) => {
+                    let result = plan_object(hand, &cfg.objects, plan_id, &object, pose, full_pose)
+                        .map(Arc::new);
+                    let _ = done.send(PlanDone { plan_id, result });
+                    continue;
+                }
+                Ok(PlannerJob::Activate(p)) => {
+                    active = p;
+                    solved_for = None;
+                    continue;
+                }
+                Ok(PlannerJob::Gravity(g)) => {
+                    gravity = Vec3::from(g);
+                    continue;
+                }
+                Err(mpsc::RecvTimeoutError::Timeout) => {}
+                Err(mpsc::RecvTimeoutError::Disconnected) => break,
+            }
+            next = Instant::now() + period;
+            super::control::newest(&mut status, &mut latest);
+            let Some(plan) = &active else {
+                continue;
+            };
+            let holding = latest.plan_id == plan.plan_id
+                && (latest.phase == ffipc::phase::SQUEEZE || latest.phase == ffipc::phase::HOLD);
+            let turned = solved_for.is_none_or(|g: Vec3| {
+                let c = g.dot(&gravity) / (g.norm() * gravity.norm()).max(1e-12);
+                c.clamp(-1.0, 1.0).acos() > min_angle
+                    || (g.norm() - gravity.norm()).abs() > 0.01 * g.norm().max(1e-9)
+            });
+            if !holding || !turned {
+                continue;
+            }
+            let s = match &mut solver {
+                Some((k, s)) if *k == plan.edges => s,
+                _ => {
+                    let Ok(settings) = GraspSettings::builder().edges(plan.edges).build() else {
+                        continue;
+                    };
+                    &mut solver.insert((plan.edges, GraspSolver::new(settings))).1
+                }
+            };
+            let problem = GraspProblem {
+                mass_kg: plan.mass_kg,
+                gravity_mps2: gravity,
+                com: plan.com,
+                contacts: &plan.contacts,
+            };
+            if let Ok(sol) = s.solve(&problem) {
+                if sol.status != ffgrasp::GraspStatus::Infeasible {
+                    let mut forces = [Vec3::zeros(); 4];
+                    forces.copy_from_slice(sol.forces());
+                    let xi = sol.disturbance.map_or(0.0, |d| d.xi);
+                    if to_rt
+                        .push(RtMessage::Request(Request::UpdateForces(forces)))
+                        .is_ok()
+                    {
+                        let _ = to_rt.push(RtMessage::Xi(xi));
+                        solved_for = Some(gravity);
+                    }
+                }
+            }
+        }
+    }
+}
