@@ -8,7 +8,7 @@ use std::path::Path;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use ffipc::{Client, ClientError, PlanRequest, Request, response_status};
+use ffipc::{Client, ClientError, ClientRequest, PlanRequest, response_status};
 use support::{FAULT, FFD, HOLD, IDLE, PRESHAPE, Proc, connect, state_where, tempdir, unique};
 
 fn root(p: &str) -> std::path::PathBuf {
@@ -158,19 +158,19 @@ fn bad_requests_get_typed_errors_and_the_lease_keeps_a_second_client_out() {
     let b = connect(&p, 2);
     let before = state_where(&a, Duration::from_secs(30), "a state", |_| true);
     // Bad code, NaN, wrong version, unknown object, unknown plan.
-    let mut bad = Request::Ping.to_frame(1, 10);
+    let mut bad = ClientRequest::Ping.to_frame(1, 10);
     bad.code = 77;
     let r = a.send_frame(&bad, Duration::from_secs(5)).unwrap();
     assert_eq!(r.status, response_status::BAD_REQUEST);
     assert!(r.message().contains("unknown code 77"));
-    let mut nan = Request::SetOrientation {
+    let mut nan = ClientRequest::SetOrientation {
         gravity_hand_mps2: [0.0; 3],
     }
     .to_frame(1, 11);
     nan.gravity_hand_mps2[0] = f64::NAN;
     let r = a.send_frame(&nan, Duration::from_secs(5)).unwrap();
     assert_eq!(r.status, response_status::BAD_REQUEST);
-    let mut old = Request::Ping.to_frame(1, 12);
+    let mut old = ClientRequest::Ping.to_frame(1, 12);
     old.version = 0;
     let r = a.send_frame(&old, Duration::from_secs(5)).unwrap();
     assert!(r.message().contains("wire version 0"), "{}", r.message());

@@ -34,7 +34,7 @@ use crate::services::{
     DEFAULT_PREFIX, IpcError, ServiceNames, Signals, StateSubscriber, Transport, event_service,
     node, port_error, transfer_error,
 };
-use crate::validate::{FrameError, ObjectName, ObjectPoseHand, Request};
+use crate::validate::{ClientRequest, FrameError, ObjectName, ObjectPoseHand};
 
 /// What a client call can fail with.
 #[derive(Debug, thiserror::Error)]
@@ -307,11 +307,11 @@ impl Client {
         Ok(response)
     }
 
-    fn call(&self, request: Request) -> Result<ControlResponse, ClientError> {
+    fn call(&self, request: ClientRequest) -> Result<ControlResponse, ClientError> {
         let id = self.next_request_id.get();
         self.next_request_id.set(id + 1);
         let frame = request.to_frame(self.client_id, id);
-        let timeout = if matches!(request, Request::Plan { .. }) {
+        let timeout = if matches!(request, ClientRequest::Plan { .. }) {
             self.plan_timeout
         } else {
             self.timeout
@@ -329,12 +329,12 @@ impl Client {
 
     /// Liveness: phase, reason and lease holder in the response.
     pub fn ping(&self) -> Result<ControlResponse, ClientError> {
-        self.call(Request::Ping)
+        self.call(ClientRequest::Ping)
     }
 
     /// Plans a grasp; the response carries the plan id and its figures.
     pub fn plan(&self, plan: &PlanRequest) -> Result<ControlResponse, ClientError> {
-        self.call(Request::Plan {
+        self.call(ClientRequest::Plan {
             object: plan.object,
             pose: plan.pose,
             full_pose: plan.full_pose,
@@ -346,22 +346,22 @@ impl Client {
         if plan_id == 0 {
             return Err(ClientError::InvalidArgument("plan id must not be zero"));
         }
-        self.call(Request::Grasp { plan_id })
+        self.call(ClientRequest::Grasp { plan_id })
     }
 
     /// Releases the part (needs the lease).
     pub fn release(&self) -> Result<ControlResponse, ClientError> {
-        self.call(Request::Release)
+        self.call(ClientRequest::Release)
     }
 
     /// Stops into the safe state (anyone may).
     pub fn abort(&self) -> Result<ControlResponse, ClientError> {
-        self.call(Request::Abort)
+        self.call(ClientRequest::Abort)
     }
 
     /// Leaves Fault for Idle (needs the lease).
     pub fn reset_fault(&self) -> Result<ControlResponse, ClientError> {
-        self.call(Request::ResetFault)
+        self.call(ClientRequest::ResetFault)
     }
 
     /// The hand's orientation, as gravity minus the hand's acceleration in Σh, m/s²
@@ -373,22 +373,22 @@ impl Client {
         if !gravity_hand_mps2.iter().all(|v| v.is_finite()) {
             return Err(ClientError::InvalidArgument("gravity must be finite"));
         }
-        self.call(Request::SetOrientation { gravity_hand_mps2 })
+        self.call(ClientRequest::SetOrientation { gravity_hand_mps2 })
     }
 
     /// Takes the control lease.
     pub fn acquire_lease(&self) -> Result<ControlResponse, ClientError> {
-        self.call(Request::AcquireLease)
+        self.call(ClientRequest::AcquireLease)
     }
 
     /// Gives the lease back.
     pub fn release_lease(&self) -> Result<ControlResponse, ClientError> {
-        self.call(Request::ReleaseLease)
+        self.call(ClientRequest::ReleaseLease)
     }
 
     /// The daemon's loop statistics.
     pub fn statistics(&self) -> Result<LoopStats, ClientError> {
-        Ok(self.call(Request::GetStatistics)?.stats)
+        Ok(self.call(ClientRequest::GetStatistics)?.stats)
     }
 
     /// The newest hand state received since the last call, if any.

@@ -27,4 +27,4 @@ pub use services::{
     termination_requested,
 };
 pub use sim_control::{SimControl, SimControlServer, SimIncoming};
-pub use validate::{FrameError, ObjectName, ObjectPoseHand, Request, ValidRequest};
+pub use validate::{ClientRequest, FrameError, ObjectName, ObjectPoseHand, ValidRequest};

@@ -482,12 +482,11 @@ pub(crate) fn wait_for<T>(
     }
 }
 
-fn wait_error(name: &str, e: impl Debug) -> IpcError {
-    let detail = format!("{e:?}");
-    if detail.contains("Interrupt") {
-        IpcError::Interrupted
-    } else {
-        transfer_error(name, "wait", detail)
+fn wait_error(name: &str, e: iceoryx2::port::listener::ListenerWaitError) -> IpcError {
+    use iceoryx2::port::listener::ListenerWaitError as E;
+    match e {
+        E::InterruptSignal => IpcError::Interrupted,
+        E::ContractViolation | E::InternalFailure => transfer_error(name, "wait", e),
     }
 }
 

@@ -329,9 +329,10 @@ pub struct ObjectPoseHand {
     pub rotation_wxyz: [f64; 4],
 }
 
-/// A validated request.
+/// A validated client request (the typed form of a `ControlRequest` frame; the controller has
+/// its own `ffctl::Request`).
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Request {
+pub enum ClientRequest {
     /// PING.
     Ping,
     /// PLAN.
@@ -367,31 +368,31 @@ pub enum Request {
     ResetFault,
 }
 
-impl Request {
+impl ClientRequest {
     /// True for requests that command motion and need the control lease.
     pub fn needs_lease(&self) -> bool {
         matches!(
             self,
-            Request::Grasp { .. }
-                | Request::Release
-                | Request::SetOrientation { .. }
-                | Request::ResetFault
+            ClientRequest::Grasp { .. }
+                | ClientRequest::Release
+                | ClientRequest::SetOrientation { .. }
+                | ClientRequest::ResetFault
         )
     }
 
     /// The request's wire code.
     pub fn code(&self) -> u32 {
         match self {
-            Request::Ping => request_code::PING,
-            Request::Plan { .. } => request_code::PLAN,
-            Request::Grasp { .. } => request_code::GRASP,
-            Request::Release => request_code::RELEASE,
-            Request::Abort => request_code::ABORT,
-            Request::SetOrientation { .. } => request_code::SET_ORIENTATION,
-            Request::AcquireLease => request_code::ACQUIRE_LEASE,
-            Request::ReleaseLease => request_code::RELEASE_LEASE,
-            Request::GetStatistics => request_code::GET_STATISTICS,
-            Request::ResetFault => request_code::RESET_FAULT,
+            ClientRequest::Ping => request_code::PING,
+            ClientRequest::Plan { .. } => request_code::PLAN,
+            ClientRequest::Grasp { .. } => request_code::GRASP,
+            ClientRequest::Release => request_code::RELEASE,
+            ClientRequest::Abort => request_code::ABORT,
+            ClientRequest::SetOrientation { .. } => request_code::SET_ORIENTATION,
+            ClientRequest::AcquireLease => request_code::ACQUIRE_LEASE,
+            ClientRequest::ReleaseLease => request_code::RELEASE_LEASE,
+            ClientRequest::GetStatistics => request_code::GET_STATISTICS,
+            ClientRequest::ResetFault => request_code::RESET_FAULT,
         }
     }
 
@@ -404,7 +405,7 @@ impl Request {
             ..ControlRequest::default()
         };
         match *self {
-            Request::Plan {
+            ClientRequest::Plan {
                 object,
                 pose,
                 full_pose,
@@ -419,8 +420,8 @@ impl Request {
                     f.flags |= plan_flags::FULL_POSE;
                 }
             }
-            Request::Grasp { plan_id } => f.plan_id = plan_id,
-            Request::SetOrientation { gravity_hand_mps2 } => {
+            ClientRequest::Grasp { plan_id } => f.plan_id = plan_id,
+            ClientRequest::SetOrientation { gravity_hand_mps2 } => {
                 f.gravity_hand_mps2 = gravity_hand_mps2
             }
             _ => {}
@@ -437,7 +438,7 @@ pub struct ValidRequest {
     /// The client's request number.
     pub request_id: u64,
     /// What it asks.
-    pub request: Request,
+    pub request: ClientRequest,
 }
 
 impl ControlRequest {
@@ -448,7 +449,7 @@ impl ControlRequest {
             return Err(FrameError::Zero { field: "client_id" });
         }
         let request = match self.code {
-            request_code::PING => Request::Ping,
+            request_code::PING => ClientRequest::Ping,
             request_code::PLAN => {
                 bits("flags", self.flags, plan_flags::ALL)?;
                 let object = ObjectName::new(name("object_name", &self.object_name)?).ok_or(
@@ -469,7 +470,7 @@ impl ControlRequest {
                 } else {
                     None
                 };
-                Request::Plan {
+                ClientRequest::Plan {
                     object,
                     pose,
                     full_pose: self.flags & plan_flags::FULL_POSE != 0,
@@ -479,12 +480,12 @@ impl ControlRequest {
                 if self.plan_id == 0 {
                     return Err(FrameError::Zero { field: "plan_id" });
                 }
-                Request::Grasp {
+                ClientRequest::Grasp {
                     plan_id: self.plan_id,
                 }
             }
-            request_code::RELEASE => Request::Release,
-            request_code::ABORT => Request::Abort,
+            request_code::RELEASE => ClientRequest::Release,
+            request_code::ABORT => ClientRequest::Abort,
             request_code::SET_ORIENTATION => {
                 let g = self.gravity_hand_mps2;
                 all_finite("gravity_hand_mps2", &g)?;
@@ -497,14 +498,14 @@ impl ControlRequest {
                         limit: MAX_GRAVITY_MPS2,
                     });
                 }
-                Request::SetOrientation {
+                ClientRequest::SetOrientation {
                     gravity_hand_mps2: g,
                 }
             }
-            request_code::ACQUIRE_LEASE => Request::AcquireLease,
-            request_code::RELEASE_LEASE => Request::ReleaseLease,
-            request_code::GET_STATISTICS => Request::GetStatistics,
-            request_code::RESET_FAULT => Request::ResetFault,
+            request_code::ACQUIRE_LEASE => ClientRequest::AcquireLease,
+            request_code::RELEASE_LEASE => ClientRequest::ReleaseLease,
+            request_code::GET_STATISTICS => ClientRequest::GetStatistics,
+            request_code::RESET_FAULT => ClientRequest::ResetFault,
             value => {
                 return Err(FrameError::UnknownCode {
                     field: "code",

@@ -61,7 +61,7 @@ fn serve(prefix: &str) {
             Ok(v) => {
                 let holder_ok = lease == v.client_id;
                 match v.request {
-                    Request::Plan {
+                    ClientRequest::Plan {
                         object,
                         pose,
                         full_pose,
@@ -81,26 +81,26 @@ fn serve(prefix: &str) {
                             }
                         }
                     }
-                    Request::AcquireLease => {
+                    ClientRequest::AcquireLease => {
                         if lease == 0 || holder_ok {
                             lease = v.client_id;
                         } else {
                             r = r.with_error(response_status::LEASE_HELD, "held by another client");
                         }
                     }
-                    Request::ReleaseLease if holder_ok => lease = 0,
+                    ClientRequest::ReleaseLease if holder_ok => lease = 0,
                     req if req.needs_lease() && !holder_ok => {
                         r = r.with_error(response_status::LEASE_HELD, "held by another client");
                     }
-                    Request::Grasp { plan_id } => r.plan_id = plan_id,
-                    Request::SetOrientation { gravity_hand_mps2 } => {
+                    ClientRequest::Grasp { plan_id } => r.plan_id = plan_id,
+                    ClientRequest::SetOrientation { gravity_hand_mps2 } => {
                         r.forces_hand[0] = gravity_hand_mps2
                     }
-                    Request::GetStatistics => r.stats.cycles = cycle,
-                    Request::Abort => r.phase = 6,
+                    ClientRequest::GetStatistics => r.stats.cycles = cycle,
+                    ClientRequest::Abort => r.phase = 6,
                     _ => {}
                 }
-                v.request == Request::ResetFault
+                v.request == ClientRequest::ResetFault
             }
         };
         r.lease_holder = lease;
@@ -213,7 +213,7 @@ fn every_request_type_crosses_between_two_processes() {
     assert_eq!(b.abort().unwrap().phase, 6);
     assert!(a.statistics().unwrap().cycles > 0);
     // A malformed frame gets a typed error back, and is counted.
-    let mut bad = Request::Ping.to_frame(11, 99);
+    let mut bad = ClientRequest::Ping.to_frame(11, 99);
     bad.code = 99;
     let r = a.send_frame(&bad, Duration::from_secs(5)).unwrap();
     assert_eq!(
@@ -221,7 +221,7 @@ fn every_request_type_crosses_between_two_processes() {
         (response_status::BAD_REQUEST, 99, 99)
     );
     assert!(r.message().contains("unknown code 99"), "{}", r.message());
-    let mut nan = Request::SetOrientation {
+    let mut nan = ClientRequest::SetOrientation {
         gravity_hand_mps2: [0.0; 3],
     }
     .to_frame(11, 100);

@@ -370,7 +370,7 @@ fn each_request_error_is_reported() {
     assert!(matches!(
         request(request_code::PING).validate(),
         Ok(ValidRequest {
-            request: Request::Ping,
+            request: ClientRequest::Ping,
             ..
         })
     ));
@@ -421,7 +421,7 @@ fn each_request_error_is_reported() {
     assert!(matches!(
         r.validate(),
         Ok(ValidRequest {
-            request: Request::Plan {
+            request: ClientRequest::Plan {
                 pose: None,
                 full_pose: false,
                 ..
@@ -456,7 +456,10 @@ fn each_request_error_is_reported() {
     assert!(matches!(r.validate(), Err(FrameError::NotUnit { .. })));
     r.rotation_wxyz = [1.0, 0.0, 0.0, 0.0];
     let v = r.validate().unwrap();
-    assert!(matches!(v.request, Request::Plan { pose: Some(_), .. }));
+    assert!(matches!(
+        v.request,
+        ClientRequest::Plan { pose: Some(_), .. }
+    ));
     assert_eq!(
         v.request.to_frame(42, 1),
         r,

@@ -165,7 +165,7 @@ fn build(c: &SimConfig) -> Result<Simulator, String> {
     } else {
         Scenario::load(&c.scenario).map_err(|e| e.to_string())?
     };
-    Simulator::new(c, hand, &object, scenario)
+    Simulator::new(c, hand, &object, scenario).map_err(|e| e.to_string())
 }
 
 fn serve(c: &SimConfig, ports: &crate::run::Ports, mut sim: Simulator) -> Result<(), String> {

@@ -28,5 +28,5 @@ pub mod world;
 
 pub use config::{BusMode, ConfigError, SimConfig};
 pub use scenario::Scenario;
-pub use sim::{Fate, Simulator};
+pub use sim::{Fate, SimError, Simulator};
 pub use world::World;

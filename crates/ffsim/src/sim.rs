@@ -63,6 +63,28 @@ pub enum Fate {
     Stalled,
 }
 
+/// Why a simulator cannot be built from its configuration and part.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SimError {
+    /// The part has a point cloud: the pads need a surface to touch.
+    #[error("{path}: the simulator needs a mesh, not a point cloud")]
+    NoMesh {
+        /// The part's file.
+        path: String,
+    },
+    /// The mesh does not make a rigid body (mass properties).
+    #[error("{path}: {what}")]
+    Body {
+        /// The part's file.
+        path: String,
+        /// What is wrong.
+        what: String,
+    },
+    /// A configured fault is malformed.
+    #[error("{0}")]
+    Fault(String),
+}
+
 /// The simulator.
 #[derive(Clone, Debug)]
 pub struct Simulator {
@@ -99,16 +121,20 @@ impl Simulator {
         hand: HandModel,
         object: &ObjectModel,
         scenario: Scenario,
-    ) -> Result<Self, String> {
-        let mesh = object.mesh.as_ref().ok_or_else(|| {
-            format!(
-                "{}: the simulator needs a mesh, not a point cloud",
-                object.path.display()
-            )
-        })?;
+    ) -> Result<Self, SimError> {
+        let path = || object.path.display().to_string();
+        let mesh = object
+            .mesh
+            .as_ref()
+            .ok_or_else(|| SimError::NoMesh { path: path() })?;
         let vertices: Vec<PVec> = mesh.vertices().to_vec();
-        let body = Body::from_mesh(&vertices, mesh.indices(), object.mass_kg, object.mu)
-            .map_err(|e| format!("{}: {e}", object.path.display()))?;
+        let body =
+            Body::from_mesh(&vertices, mesh.indices(), object.mass_kg, object.mu).map_err(|e| {
+                SimError::Body {
+                    path: path(),
+                    what: e.to_string(),
+                }
+            })?;
         let rotation = UnitQuaternion::from_rotation_matrix(&object.initial.r_hm);
         let motion = scenario.at(0.0);
         let world = World::new(
@@ -135,7 +161,8 @@ impl Simulator {
             .fault
             .iter()
             .map(Fault::from_config)
-            .collect::<Result<Vec<_>, _>>()?;
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(SimError::Fault)?;
         let period_ns = (1e9 / config.bus.rate_hz).round() as u64;
         let mut sim = Self {
             world,

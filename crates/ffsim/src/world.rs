@@ -97,9 +97,10 @@ impl Body {
     }
 }
 
-/// Joint state of one finger.
+/// The simulated body of one finger: its joints' state and what its drives apply (ffctl's
+/// `FingerState` is the controller's state of a finger).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct FingerState {
+pub struct FingerBody {
     /// q1..q5.
     pub q: [f64; 5],
     /// Velocities.
@@ -174,7 +175,7 @@ pub struct World {
     contact: ContactConfig,
     body: Body,
     /// Finger joint states.
-    pub fingers: [FingerState; 4],
+    pub fingers: [FingerBody; 4],
     /// The object.
     pub object: ObjectState,
     /// Pad contacts.
@@ -217,7 +218,7 @@ impl World {
         // Start at the seat's static sag so that nothing moves at t = 0.
         let sag = body.mass_kg * gravity_hand_mps2.norm() / contact.seat_stiffness_n_per_mm;
         let effort_limit = std::array::from_fn(|k| drives.effort_limit(k));
-        let mut fingers = [FingerState::default(); 4];
+        let mut fingers = [FingerBody::default(); 4];
         for (i, f) in fingers.iter_mut().enumerate() {
             f.q = joints[i];
             if !hand.finger(i).has_base_joint {

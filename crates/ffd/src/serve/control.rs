@@ -89,7 +89,7 @@ pub(super) fn newest(ring: &mut rtrb::Consumer<HandState>, latest: &mut HandStat
 impl ControlThread<'_> {
     /// Serves until `stop`.
     pub fn run(self, stop: &AtomicBool) {
-        use ffipc::Request as R;
+        use ffipc::ClientRequest as R;
         let ControlThread {
             server,
             mut status,
