@@ -1,0 +1,339 @@
+//! The grasp sequencer: requests, and the phases Idle → Preshape → Approach → Squeeze →
+//! Hold → Release → Idle (Fault from anywhere) with their joint moves and timeouts.
+
+use ffkin::{FingerJoints, Joint, Vec3};
+
+use super::{
+    CONTACT_CONFIRM_S, Controller, FingerState, MOVE_TOL, clamp_inside, force_control::continues,
+};
+use crate::types::{Feedback, GraspTarget, Phase, Reason, Request};
+
+impl Controller {
+    pub(super) fn phase_time(&self, stamp_ns: u64) -> f64 {
+        stamp_ns.saturating_sub(self.state.phase_start_ns) as f64 * 1e-9
+    }
+
+    pub(super) fn enter(&mut self, phase: Phase, stamp_ns: u64) {
+        self.state.status.phase = phase;
+        self.state.phase_start_ns = stamp_ns;
+    }
+
+    pub(super) fn refuse(&mut self) {
+        self.state.status.counters.requests_refused += 1;
+    }
+
+    pub(super) fn handle_request(&mut self, request: &Request, fb: &Feedback) {
+        let phase = self.state.status.phase;
+        if !request.accepted_in(phase) {
+            self.refuse();
+            return;
+        }
+        match *request {
+            Request::None => {}
+            Request::Abort => self.fault(Reason::Aborted, fb),
+            Request::ResetFault => {
+                self.state.status.reason = Reason::None;
+                self.state.target = None;
+                self.hold_here(fb);
+                self.enter(Phase::Idle, fb.stamp_ns);
+            }
+            Request::Grasp(target) => self.start_grasp(target, fb),
+            Request::UpdateForces(forces) => {
+                let refs = self.state.status.force_ref;
+                for (fs, r) in self.state.fingers.iter_mut().zip(refs) {
+                    fs.ramp_from = r;
+                }
+                self.state.planned = forces;
+                // Restart the ramp clock (in Squeeze this also restarts its timeout).
+                self.enter(phase, fb.stamp_ns);
+            }
+            Request::Release => {
+                let refs = self.state.status.force_ref;
+                for (fs, r) in self.state.fingers.iter_mut().zip(refs) {
+                    fs.ramp_from = r;
+                }
+                self.enter(Phase::Release, fb.stamp_ns);
+            }
+        }
+    }
+
+    pub(super) fn hold_here(&mut self, fb: &Feedback) {
+        for i in 0..4 {
+            let q = fb.joints(i);
+            let fs = &mut self.state.fingers[i];
+            fs.move_from = q;
+            fs.move_to = q;
+            fs.q_ref = q;
+        }
+    }
+
+    pub(super) fn start_grasp(&mut self, target: GraspTarget, fb: &Feedback) {
+        let theta = self.config.theta_bar;
+        let standoff = self.config.standoff_mm;
+        for i in 0..4 {
+            let f = &self.fingers[i];
+            let q1 = if i < 2 { target.q_s[i] } else { 0.0 };
+            let n = target.normals_hand[i].normalize();
+            let p_c = target.contacts_hand[i];
+            let current = fb.joints(i);
+            // The contact posture (Theorem 2 with Theorem 1), then the stand-off behind it along
+            // the normal with q3 + q4 held (the pad keeps its orientation); shorter where the
+            // finger cannot back off that far.
+            match f.ik_nearest(
+                q1,
+                &f.point_to_base(&p_c),
+                &f.vector_to_base(&n),
+                theta,
+                &current,
+            ) {
+                Ok(q_c) => {
+                    let mut s = standoff;
+                    let q_pre = loop {
+                        let p_pre = p_c - n * s;
+                        match f.ik_fixed_q34(q1, &f.point_to_base(&p_pre), q_c.q34(), &q_c) {
+                            Ok(q) => break q,
+                            Err(_) if s > 1.0 => s *= 0.5,
+                            Err(_) => {
+                                s = 0.0;
+                                break q_c;
+                            }
+                        }
+                    };
+                    let fs = &mut self.state.fingers[i];
+                    // Keep the PID integrators: the joints are held against gravity right now.
+                    *fs = FingerState {
+                        pid: fs.pid,
+                        q_ref: current,
+                        move_from: current,
+                        move_to: q_pre,
+                        standoff: q_pre,
+                        contact: q_c,
+                        standoff_mm: s,
+                        ..FingerState::default()
+                    };
+                }
+                Err(_) => {
+                    self.state.target = Some(target);
+                    self.fault(Reason::Unreachable, fb);
+                    return;
+                }
+            }
+        }
+        self.state.target = Some(target);
+        self.state.q_s = target.q_s;
+        self.state.planned = target.forces_hand;
+        self.state.status.plan_id = target.plan_id;
+        self.state.status.in_contact = [false; 4];
+        self.state.status.reason = Reason::None;
+        self.enter(Phase::Preshape, fb.stamp_ns);
+    }
+
+    /// Interpolates every finger's joint move for the phase time; true when all have arrived.
+    pub(super) fn joint_move(&mut self, fb: &Feedback) -> bool {
+        let t = self.phase_time(fb.stamp_ns);
+        let speed = self.config.move_speed_rad_s;
+        let mut done = true;
+        for i in 0..4 {
+            let f = &self.fingers[i];
+            let fs = &mut self.state.fingers[i];
+            // The goal as the reference will be clamped, so that "arrived" can happen.
+            let (a, b) = (
+                fs.move_from.to_array(),
+                clamp_inside(f, &fs.move_to, &self.config).to_array(),
+            );
+            let mut duration: f64 = 0.0;
+            for k in 0..5 {
+                let v = match k {
+                    0 => f.limits.get(Joint::Q1).velocity.max(1e-9),
+                    4 => speed * 100.0,
+                    _ => speed,
+                };
+                duration = duration.max((b[k] - a[k]).abs() / v);
+            }
+            let s = if duration > 0.0 {
+                (t / duration).min(1.0)
+            } else {
+                1.0
+            };
+            let mut r = [0.0; 5];
+            for k in 0..5 {
+                r[k] = a[k] + (b[k] - a[k]) * s;
+            }
+            fs.q_ref = FingerJoints::from_array(r);
+            let q = fb.joints(i).to_array();
+            for k in 0..5 {
+                let used = k != 0 || f.has_base_joint;
+                if used && (s < 1.0 || (q[k] - b[k]).abs() > MOVE_TOL[k]) {
+                    done = false;
+                }
+            }
+        }
+        done
+    }
+
+    pub(super) fn sequence(&mut self, fb: &Feedback, dt: f64) {
+        let cfg = self.config;
+        let t = self.phase_time(fb.stamp_ns);
+        let ramp = (t / cfg.force_ramp_s).min(1.0);
+        match self.state.status.phase {
+            Phase::Idle => {
+                self.state.status.force_ref = [Vec3::zeros(); 4];
+                for fs in &mut self.state.fingers {
+                    fs.q_ref = fs.move_to;
+                    fs.force_ff = Vec3::zeros();
+                }
+            }
+            Phase::Preshape => {
+                if self.joint_move(fb) {
+                    for fs in &mut self.state.fingers {
+                        fs.approach_mm = 0.0;
+                        fs.q_ref = fs.move_to;
+                    }
+                    self.enter(Phase::Approach, fb.stamp_ns);
+                } else if t > cfg.phase_timeout_s[0] {
+                    self.fault(Reason::PreshapeTimeout, fb);
+                }
+            }
+            Phase::Approach => {
+                let Some(target) = self.state.target else {
+                    return;
+                };
+                for i in 0..4 {
+                    if self.state.status.in_contact[i] {
+                        let n = target.normals_hand[i].normalize();
+                        self.force_control(i, n * cfg.contact_force_n, n, dt);
+                        continue;
+                    }
+                    let f = &self.fingers[i];
+                    let n = target.normals_hand[i].normalize();
+                    let fs = &mut self.state.fingers[i];
+                    // The least normal force the friction zonotope allows (its box): contact is
+                    // certain only when even that passes the threshold (eq. 48: the friction is
+                    // hyperstatic, so a free finger can read a few newtons).
+                    let half = self.state.status.force_upper[i] - self.state.status.force_mean[i];
+                    let least_normal = fs.force_filtered.dot(&n) - n.abs().dot(&half);
+                    fs.contact_s = if least_normal >= cfg.contact_force_n {
+                        fs.contact_s + dt
+                    } else {
+                        0.0
+                    };
+                    if fs.contact_s >= CONTACT_CONFIRM_S {
+                        // First contact: p_0 of eq. (50), and q3 + q4 held where it touched. The
+                        // approach already holds Q34 of the planned contact; Q34(q2⁰) of the
+                        // measured q2⁰ differs from it by the approach's error, and switching to
+                        // it would jerk the pad while it presses.
+                        let q = fb.joints(i);
+                        fs.p0_hand = f.point_to_hand(&f.fingertip(&q));
+                        fs.q34_hold = q.q34();
+                        fs.force_integral = Vec3::zeros();
+                        fs.offset = Vec3::zeros();
+                        fs.q_ref = q;
+                        self.state.status.in_contact[i] = true;
+                        continue;
+                    }
+                    fs.approach_mm += cfg.approach_speed_mm_s * dt;
+                    if fs.approach_mm > fs.standoff_mm + cfg.max_overtravel_mm {
+                        self.fault(Reason::ContactMissing, fb);
+                        return;
+                    }
+                    if fs.approach_mm <= fs.standoff_mm {
+                        // Up to the planned contact: from the stand-off posture to the contact
+                        // posture in joint space (both within the limits, so every point between
+                        // is; a straight line along n with q3 + q4 held may need the other q4
+                        // branch on the way).
+                        let s = fs.approach_mm / fs.standoff_mm.max(1e-9);
+                        let (a, b) = (fs.standoff.to_array(), fs.contact.to_array());
+                        fs.q_ref = FingerJoints::from_array(core::array::from_fn(|k| {
+                            a[k] + (b[k] - a[k]) * s
+                        }));
+                    } else {
+                        // Past it (the part is not where it was planned): on along n.
+                        let p_d = target.contacts_hand[i] + n * (fs.approach_mm - fs.standoff_mm);
+                        let q1 = if i < 2 { self.state.q_s[i] } else { 0.0 };
+                        if let Ok(q) =
+                            f.ik_fixed_q34(q1, &f.point_to_base(&p_d), fs.contact.q34(), &fs.q_ref)
+                        {
+                            if continues(&fs.q_ref, &q) {
+                                fs.q_ref = q;
+                            }
+                        }
+                    }
+                }
+                if self.state.status.in_contact.iter().all(|c| *c) {
+                    for i in 0..4 {
+                        self.state.fingers[i].ramp_from = self.state.status.force_ref[i];
+                    }
+                    self.enter(Phase::Squeeze, fb.stamp_ns);
+                } else if t > cfg.phase_timeout_s[1] {
+                    self.fault(Reason::ApproachTimeout, fb);
+                }
+            }
+            Phase::Squeeze | Phase::Hold => {
+                let mut converged = ramp >= 1.0;
+                for i in 0..4 {
+                    let fs = &self.state.fingers[i];
+                    let f_ref = fs.ramp_from + (self.state.planned[i] - fs.ramp_from) * ramp;
+                    let n = self
+                        .state
+                        .target
+                        .map_or(Vec3::zeros(), |t| t.normals_hand[i]);
+                    self.force_control(i, f_ref, n, dt);
+                    let err = (self.state.fingers[i].force_filtered - f_ref).norm();
+                    converged &= err <= cfg.converged_fraction * f_ref.norm() + 0.05;
+                }
+                if self.state.status.phase == Phase::Squeeze {
+                    if converged {
+                        for i in 0..4 {
+                            self.state.fingers[i].ramp_from = self.state.planned[i];
+                        }
+                        self.enter(Phase::Hold, fb.stamp_ns);
+                    } else if t > cfg.phase_timeout_s[2] {
+                        self.fault(Reason::SqueezeTimeout, fb);
+                    }
+                }
+            }
+            Phase::Release => {
+                if t < cfg.force_ramp_s {
+                    for i in 0..4 {
+                        let f_ref = self.state.fingers[i].ramp_from * (1.0 - ramp);
+                        let n = self
+                            .state
+                            .target
+                            .map_or(Vec3::zeros(), |t| t.normals_hand[i]);
+                        self.force_control(i, f_ref, n, dt);
+                    }
+                    // Where the opening move starts, once the forces are down.
+                    for fs in &mut self.state.fingers {
+                        fs.move_from = fs.q_ref;
+                        fs.move_to = fs.standoff;
+                    }
+                } else {
+                    self.state.status.force_ref = [Vec3::zeros(); 4];
+                    for fs in &mut self.state.fingers {
+                        fs.force_ff = Vec3::zeros();
+                    }
+                    // The opening move runs on the time after the ramp.
+                    let saved = self.state.phase_start_ns;
+                    self.state.phase_start_ns = saved + (cfg.force_ramp_s * 1e9) as u64;
+                    let done = self.joint_move(fb);
+                    self.state.phase_start_ns = saved;
+                    if done {
+                        self.state.target = None;
+                        self.state.status.in_contact = [false; 4];
+                        self.hold_here(fb);
+                        self.enter(Phase::Idle, fb.stamp_ns);
+                    } else if t > cfg.phase_timeout_s[3] {
+                        self.fault(Reason::ReleaseTimeout, fb);
+                    }
+                }
+            }
+            Phase::Fault => {
+                self.state.status.force_ref = [Vec3::zeros(); 4];
+                for fs in &mut self.state.fingers {
+                    fs.force_ff = Vec3::zeros();
+                }
+                let _ = self.joint_move(fb);
+            }
+        }
+    }
+}
