@@ -57,6 +57,7 @@ impl Controller {
         }
     }
 
+    /// Every joint's move and reference where the joint is now.
     pub(super) fn hold_here(&mut self, fb: &Feedback) {
         for i in 0..4 {
             let q = fb.joints(i);

@@ -54,13 +54,7 @@ impl Controller {
         } else if !self.state.started {
             self.state.started = true;
             self.state.phase_start_ns = fb.stamp_ns;
-            for i in 0..4 {
-                let q = fb.joints(i);
-                let fs = &mut self.state.fingers[i];
-                fs.q_ref = q;
-                fs.move_from = q;
-                fs.move_to = q;
-            }
+            self.hold_here(fb);
             cfg.nominal_period_s
         } else {
             let gap = fb
