@@ -67,6 +67,12 @@ fn run_until(
     );
 }
 
+/// Grasps the door mirror's plan on `plant` until the controller holds it.
+fn grasp_until_hold(ctl: &mut Controller, plant: &mut Plant, cmd: &mut Command) {
+    let (t, _) = door_mirror_target();
+    run_until(ctl, plant, cmd, Phase::Hold, Request::Grasp(t));
+}
+
 /// The safe state bounds every effort to the configured fraction of the limits.
 fn assert_safe(ctl: &Controller, cmd: &Command, reason: Reason) {
     let st = ctl.status();
@@ -268,14 +274,7 @@ fn a_missing_contact_and_a_preshape_that_never_arrives() {
 #[test]
 fn a_silent_bus_is_stale_feedback_and_nothing_integrates_against_it() {
     let (mut ctl, mut plant, mut cmd) = setup(ControllerConfig::default());
-    let (t, _) = door_mirror_target();
-    run_until(
-        &mut ctl,
-        &mut plant,
-        &mut cmd,
-        Phase::Hold,
-        Request::Grasp(t),
-    );
+    grasp_until_hold(&mut ctl, &mut plant, &mut cmd);
     // The daemon's clock says the bus went silent: the last frame is given again, flagged.
     let last = plant.feedback();
     let silent = Inputs {
@@ -342,14 +341,7 @@ fn a_frozen_encoder_in_a_joint_move_is_a_tracking_error() {
 fn a_force_outside_its_polyhedron_in_hold() {
     let (mut ctl, mut plant, mut cmd) = setup(ControllerConfig::default());
     plant.coulomb = Vec4::zeros();
-    let (t, _) = door_mirror_target();
-    run_until(
-        &mut ctl,
-        &mut plant,
-        &mut cmd,
-        Phase::Hold,
-        Request::Grasp(t),
-    );
+    grasp_until_hold(&mut ctl, &mut plant, &mut cmd);
     assert!(ctl.status().margin_min > 0.0);
     // The torques of finger 1 read three times larger: its force leaves the polyhedron.
     for _ in 0..1000 {
@@ -374,14 +366,7 @@ fn the_open_safe_state_backs_away_to_the_stand_off() {
         ..ControllerConfig::default()
     };
     let (mut ctl, mut plant, mut cmd) = setup(config);
-    let (t, _) = door_mirror_target();
-    run_until(
-        &mut ctl,
-        &mut plant,
-        &mut cmd,
-        Phase::Hold,
-        Request::Grasp(t),
-    );
+    grasp_until_hold(&mut ctl, &mut plant, &mut cmd);
     run(&mut ctl, &mut plant, &mut cmd, 1, Request::Abort);
     for _ in 0..3000 {
         ctl.tick(&plant.feedback(), &inputs(Request::None), &mut cmd);

@@ -1,6 +1,6 @@
 //! # ffkin — the hand model and closed-form finger kinematics
 //!
-//! The four-fingered hand of the paper (`../shared/paper/`, §2), loaded from
+//! The four-fingered hand of the paper (§2; see docs/architecture.md, Sources), loaded from
 //! `config/hand.urdf` with urdf-rs and checked against the structure the closed forms assume
 //! ([`urdf`]), then:
 //!
