@@ -53,6 +53,43 @@ impl Default for Gains {
     }
 }
 
+/// How long each moving phase may last before it is a fault, s (bus time).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PhaseTimeouts {
+    /// Preshape: the joint move to the stand-off.
+    pub preshape_s: f64,
+    /// Approach: until every finger feels its contact.
+    pub approach_s: f64,
+    /// Squeeze: until the forces converge to their references.
+    pub squeeze_s: f64,
+    /// Release: the force ramp down and the opening move.
+    pub release_s: f64,
+}
+
+impl PhaseTimeouts {
+    /// In the order Preshape, Approach, Squeeze, Release (the order of `config/ffd.toml`'s
+    /// array form).
+    pub const fn from_array(t: [f64; 4]) -> Self {
+        Self {
+            preshape_s: t[0],
+            approach_s: t[1],
+            squeeze_s: t[2],
+            release_s: t[3],
+        }
+    }
+
+    /// The four timeouts in the order of [`PhaseTimeouts::from_array`].
+    pub const fn to_array(self) -> [f64; 4] {
+        [self.preshape_s, self.approach_s, self.squeeze_s, self.release_s]
+    }
+}
+
+impl Default for PhaseTimeouts {
+    fn default() -> Self {
+        Self::from_array([5.0, 5.0, 3.0, 5.0])
+    }
+}
+
 /// What the safe state does.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum SafeState {
@@ -99,8 +136,8 @@ pub struct ControllerConfig {
     pub force_ramp_s: f64,
     /// Squeeze converges when every force is within this fraction of its reference.
     pub converged_fraction: f64,
-    /// Timeouts of Preshape, Approach, Squeeze, Release, s.
-    pub phase_timeout_s: [f64; 4],
+    /// Timeouts of Preshape, Approach, Squeeze and Release.
+    pub phase_timeouts: PhaseTimeouts,
     /// Saturation lasting longer than this is a fault, s.
     pub saturation_timeout_s: f64,
     /// An estimated force this far outside its polyhedron (N) for longer than
@@ -144,7 +181,7 @@ impl Default for ControllerConfig {
             move_speed_rad_s: 1.0,
             force_ramp_s: 0.5,
             converged_fraction: 0.05,
-            phase_timeout_s: [5.0, 5.0, 3.0, 5.0],
+            phase_timeouts: PhaseTimeouts::default(),
             saturation_timeout_s: 0.25,
             margin_fault_n: 2.0,
             margin_timeout_s: 0.25,
@@ -219,8 +256,8 @@ impl ControllerConfig {
             (pos(self.move_speed_rad_s), "move_speed_rad_s"),
             (pos(self.force_ramp_s), "force_ramp_s"),
             (
-                self.phase_timeout_s.iter().all(|t| pos(*t)),
-                "phase_timeout_s",
+                self.phase_timeouts.to_array().iter().all(|t| pos(*t)),
+                "phase_timeouts",
             ),
             (
                 (0.0..=1.0).contains(&self.safe_effort_fraction),

@@ -37,8 +37,8 @@ pub mod estimator;
 pub mod pid;
 pub mod types;
 
-pub use config::{ConfigError, ControllerConfig, Gains, SafeState};
+pub use config::{ConfigError, ControllerConfig, Gains, PhaseTimeouts, SafeState};
 pub use controller::{Controller, ControllerState, FingerState};
 pub use estimator::{ForceEstimate, estimate_force, estimate_from_jacobian};
-pub use pid::{JointPid, PidTerms};
+pub use pid::{JointPid, PidGains, PidInput, PidTerms};
 pub use types::*;

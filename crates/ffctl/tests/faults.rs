@@ -252,7 +252,10 @@ fn a_missing_contact_and_a_preshape_that_never_arrives() {
         (10.0, Reason::PreshapeTimeout),
     ] {
         let config = ControllerConfig {
-            phase_timeout_s: [0.5, 5.0, 3.0, 5.0],
+            phase_timeouts: ffctl::PhaseTimeouts {
+                preshape_s: 0.5,
+                ..Default::default()
+            },
             saturation_timeout_s: 10.0,
             tracking_timeout_s,
             ..ControllerConfig::default()

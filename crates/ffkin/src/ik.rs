@@ -193,6 +193,7 @@ impl Finger {
         let (px, pz) = (p_base.x, p_base.z - q1);
         let (roots2, n2) = self.q2_roots(px, pz)?;
         let h = p_base.y - k.z12;
+        let target = PlaneTarget { q1, px, pz, h };
         let cos_t = theta_bar.cos();
         let cos2_theta = cos_t * cos_t;
         for &(s2, c2) in &roots2[..n2] {
@@ -201,7 +202,7 @@ impl Finger {
                 continue;
             };
             let q34 = s34.atan2(c34);
-            let Some((cands, n4)) = self.plane_solutions(q1, s2, c2, px, pz, h, (q34, s34, c34))
+            let Some((cands, n4)) = self.plane_solutions(&target, (s2, c2), (q34, s34, c34))
             else {
                 note(IkError::OutOfReachPlane);
                 continue;
@@ -241,11 +242,12 @@ impl Finger {
         let (px, pz) = (p_base.x, p_base.z - q1);
         let (roots2, n2) = self.q2_roots(px, pz)?;
         let h = p_base.y - k.z12;
+        let target = PlaneTarget { q1, px, pz, h };
         let (s34, c34) = q34.sin_cos();
         let mut best: Option<(f64, FingerJoints)> = None;
         let mut worst = IkError::OutOfReachPlane;
         for &(s2, c2) in &roots2[..n2] {
-            let Some((cands, n4)) = self.plane_solutions(q1, s2, c2, px, pz, h, (q34, s34, c34))
+            let Some((cands, n4)) = self.plane_solutions(&target, (s2, c2), (q34, s34, c34))
             else {
                 continue;
             };
@@ -299,15 +301,10 @@ impl Finger {
     /// r = c2·p_x + s2·(p_z − q1) and h = p_y − Z12, Y34·cos q4 − X34·sin q4 = r·c34 − h·s34 − Y45
     /// = R·cos(q4 + β), β = atan2(X34, Y34), so q4 = ∓α4 − β; q3 = q34 − q4;
     /// q5 = r·s34 + h·c34 − X34·cos q4 − Y34·sin q4 − X45. `None` when no q4 exists.
-    #[allow(clippy::too_many_arguments)]
     fn plane_solutions(
         &self,
-        q1: f64,
-        s2: f64,
-        c2: f64,
-        px: f64,
-        pz: f64,
-        h: f64,
+        &PlaneTarget { q1, px, pz, h }: &PlaneTarget,
+        (s2, c2): (f64, f64),
         (q34, s34, c34): (f64, f64, f64),
     ) -> Option<([FingerJoints; 2], usize)> {
         let k = &self.params;
@@ -356,3 +353,13 @@ impl Finger {
             .expect("ik returns at least one candidate"))
     }
 }
+/// The fingertip target as the planar solution of eq. (12)–(14) sees it, mm: q1, the point
+/// (p_x, p_z − q1) in the plane of q2 and h = p_y − Z12 across it.
+#[derive(Clone, Copy)]
+struct PlaneTarget {
+    q1: f64,
+    px: f64,
+    pz: f64,
+    h: f64,
+}
+

@@ -12,7 +12,7 @@ use ffkin::{Finger, FingerJoints, HandModel, Joint, Mat3x4, Vec3, Vec4, joints_2
 
 use crate::config::ControllerConfig;
 use crate::estimator::estimate_from_jacobian;
-use crate::pid::JointPid;
+use crate::pid::{JointPid, PidGains, PidInput};
 use crate::types::{
     Command, Feedback, GraspTarget, Inputs, JointCommand, JointMode, Phase, Status,
 };
@@ -274,16 +274,20 @@ impl Controller {
                 } else {
                     (q_ref.get(Joint::ALL[joint]), 0.0)
                 };
-                let terms = self.state.fingers[i].pid[k].step(
-                    q_ref.get(Joint::ALL[joint]),
-                    pos,
-                    vel,
-                    ff[k],
-                    (g.kp[k], g.kv[k], g.ki[k]),
-                    tau_max[k],
-                    g.integral_limit_fraction * f.tau_max()[k],
-                    dt,
-                );
+                let gains = PidGains {
+                    kp: g.kp[k],
+                    kv: g.kv[k],
+                    ki: g.ki[k],
+                    effort_limit: tau_max[k],
+                    integral_limit: g.integral_limit_fraction * f.tau_max()[k],
+                };
+                let input = PidInput {
+                    q_d: q_ref.get(Joint::ALL[joint]),
+                    q: pos,
+                    q_dot: vel,
+                    feedforward: ff[k],
+                };
+                let terms = self.state.fingers[i].pid[k].step(&gains, input, dt);
                 saturated |= terms.saturated;
                 cmd[joint] = JointCommand {
                     mode: JointMode::Torque,

@@ -191,7 +191,7 @@ impl Controller {
                         fs.q_ref = fs.move_to;
                     }
                     self.enter(Phase::Approach, fb.stamp_ns);
-                } else if t > cfg.phase_timeout_s[0] {
+                } else if t > cfg.phase_timeouts.preshape_s {
                     self.fault(Reason::PreshapeTimeout, fb);
                 }
             }
@@ -265,7 +265,7 @@ impl Controller {
                         self.state.fingers[i].ramp_from = self.state.status.force_ref[i];
                     }
                     self.enter(Phase::Squeeze, fb.stamp_ns);
-                } else if t > cfg.phase_timeout_s[1] {
+                } else if t > cfg.phase_timeouts.approach_s {
                     self.fault(Reason::ApproachTimeout, fb);
                 }
             }
@@ -288,7 +288,7 @@ impl Controller {
                             self.state.fingers[i].ramp_from = self.state.planned[i];
                         }
                         self.enter(Phase::Hold, fb.stamp_ns);
-                    } else if t > cfg.phase_timeout_s[2] {
+                    } else if t > cfg.phase_timeouts.squeeze_s {
                         self.fault(Reason::SqueezeTimeout, fb);
                     }
                 }
@@ -323,7 +323,7 @@ impl Controller {
                         self.state.status.in_contact = [false; 4];
                         self.hold_here(fb);
                         self.enter(Phase::Idle, fb.stamp_ns);
-                    } else if t > cfg.phase_timeout_s[3] {
+                    } else if t > cfg.phase_timeouts.release_s {
                         self.fault(Reason::ReleaseTimeout, fb);
                     }
                 }

@@ -56,11 +56,81 @@ pub struct ControllerSection {
     /// Bus stamps further apart than this are stale, s.
     pub stale_timeout_s: f64,
     /// Timeouts of Preshape, Approach, Squeeze, Release, s.
-    pub phase_timeout_s: [f64; 4],
+    pub phase_timeout_s: PhaseTimeoutsToml,
     /// Effort bound of the safe state, fraction of each joint's limit.
     pub safe_effort_fraction: f64,
-    /// K_fp, K_fi of eq. (50): mm/N, mm/(N·s).
-    pub force_gains: [f64; 2],
+    /// K_fp, K_fi of eq. (50).
+    pub force_gains: ForceGainsToml,
+}
+
+/// `phase_timeout_s`: a table by phase, or an array in the order preshape, approach, squeeze,
+/// release (the form of configurations recorded before the table; replay still reads them).
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
+#[serde(
+    untagged,
+    expecting = "a table { preshape, approach, squeeze, release } in seconds, or an array of the four"
+)]
+pub enum PhaseTimeoutsToml {
+    /// `{ preshape = 5.0, approach = 5.0, squeeze = 3.0, release = 5.0 }`.
+    Named {
+        preshape: f64,
+        approach: f64,
+        squeeze: f64,
+        release: f64,
+    },
+    /// `[5.0, 5.0, 3.0, 5.0]`.
+    InOrder([f64; 4]),
+}
+
+impl PhaseTimeoutsToml {
+    fn timeouts(self) -> ffctl::PhaseTimeouts {
+        match self {
+            Self::Named {
+                preshape,
+                approach,
+                squeeze,
+                release,
+            } => ffctl::PhaseTimeouts {
+                preshape_s: preshape,
+                approach_s: approach,
+                squeeze_s: squeeze,
+                release_s: release,
+            },
+            Self::InOrder(t) => ffctl::PhaseTimeouts::from_array(t),
+        }
+    }
+}
+
+/// `force_gains`: K_fp and K_fi of eq. (50) by name, or the array `[K_fp, K_fi]` of
+/// configurations recorded before the names.
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
+#[serde(
+    untagged,
+    expecting = "a table { kfp_mm_per_n, kfi_mm_per_n_s }, or an array [K_fp, K_fi]"
+)]
+pub enum ForceGainsToml {
+    /// `{ kfp_mm_per_n = 0.02, kfi_mm_per_n_s = 3.0 }`.
+    Named {
+        /// K_fp: fingertip offset per newton of force error, mm/N.
+        kfp_mm_per_n: f64,
+        /// K_fi: mm/(N·s).
+        kfi_mm_per_n_s: f64,
+    },
+    /// `[K_fp, K_fi]`.
+    InOrder([f64; 2]),
+}
+
+impl ForceGainsToml {
+    /// (K_fp mm/N, K_fi mm/(N·s)).
+    fn kfp_kfi(self) -> (f64, f64) {
+        match self {
+            Self::Named {
+                kfp_mm_per_n,
+                kfi_mm_per_n_s,
+            } => (kfp_mm_per_n, kfi_mm_per_n_s),
+            Self::InOrder([kfp, kfi]) => (kfp, kfi),
+        }
+    }
 }
 
 impl Default for ControllerSection {
@@ -71,9 +141,17 @@ impl Default for ControllerSection {
             friction_pos: c.friction_pos.into(),
             friction_neg: c.friction_neg.into(),
             stale_timeout_s: 0.1,
-            phase_timeout_s: c.phase_timeout_s,
+            phase_timeout_s: PhaseTimeoutsToml::Named {
+                preshape: c.phase_timeouts.preshape_s,
+                approach: c.phase_timeouts.approach_s,
+                squeeze: c.phase_timeouts.squeeze_s,
+                release: c.phase_timeouts.release_s,
+            },
             safe_effort_fraction: c.safe_effort_fraction,
-            force_gains: [c.gains.kfp, c.gains.kfi],
+            force_gains: ForceGainsToml::Named {
+                kfp_mm_per_n: c.gains.kfp,
+                kfi_mm_per_n_s: c.gains.kfi,
+            },
         }
     }
 }
@@ -268,7 +346,7 @@ impl DaemonConfig {
             stale_timeout_s: s.stale_timeout_s,
             // Lost frames count as stale after the same time as a stamp gap does.
             max_sequence_gap: ((s.stale_timeout_s / self.bus.period_s).ceil() as u64).max(2),
-            phase_timeout_s: s.phase_timeout_s,
+            phase_timeouts: s.phase_timeout_s.timeouts(),
             safe_effort_fraction: s.safe_effort_fraction,
             safe_state: match s.safe_state {
                 SafeStateName::Hold => ffctl::SafeState::HoldPosition,
@@ -278,8 +356,7 @@ impl DaemonConfig {
             friction_neg: s.friction_neg.into(),
             ..ffctl::ControllerConfig::default()
         };
-        c.gains.kfp = s.force_gains[0];
-        c.gains.kfi = s.force_gains[1];
+        (c.gains.kfp, c.gains.kfi) = s.force_gains.kfp_kfi();
         c.validate().map_err(|e| format!("controller: {e}"))?;
         Ok(c)
     }
@@ -300,6 +377,22 @@ mod tests {
     }
 
     #[test]
+    fn the_array_forms_of_recorded_configurations_mean_the_named_ones() {
+        let named = "[controller]\nphase_timeout_s = { preshape = 1.0, approach = 2.0, squeeze = 3.0, release = 4.0 }\nforce_gains = { kfp_mm_per_n = 0.5, kfi_mm_per_n_s = 6.0 }";
+        let in_order = "[controller]\nphase_timeout_s = [1.0, 2.0, 3.0, 4.0]\nforce_gains = [0.5, 6.0]";
+        let [a, b] = [named, in_order].map(|t| {
+            DaemonConfig::parse(t, "x.toml")
+                .unwrap()
+                .controller_config()
+                .unwrap()
+        });
+        assert_eq!(a, b);
+        assert_eq!(a.phase_timeouts.squeeze_s, 3.0);
+        assert_eq!(a.phase_timeouts.release_s, 4.0);
+        assert_eq!((a.gains.kfp, a.gains.kfi), (0.5, 6.0));
+    }
+
+    #[test]
     fn bad_keys_and_values_are_named() {
         for (text, needle) in [
             ("[bus]\ntimeout = 1", "timeout"),
@@ -317,6 +410,11 @@ mod tests {
                 "controller.stale_timeout_s",
             ),
             ("[bus]\ndeadline_s = 0.002", "bus.deadline_s"),
+            (
+                "[controller]\nphase_timeout_s = { preshape = 1.0 }",
+                "preshape, approach, squeeze, release",
+            ),
+            ("[controller]\nforce_gains = [1.0]", "kfp_mm_per_n"),
         ] {
             let e = DaemonConfig::parse(text, "x.toml").unwrap_err();
             assert!(e.contains(needle), "{text}: {e}");
