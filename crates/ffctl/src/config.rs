@@ -80,7 +80,12 @@ impl PhaseTimeouts {
 
     /// The four timeouts in the order of [`PhaseTimeouts::from_array`].
     pub const fn to_array(self) -> [f64; 4] {
-        [self.preshape_s, self.approach_s, self.squeeze_s, self.release_s]
+        [
+            self.preshape_s,
+            self.approach_s,
+            self.squeeze_s,
+            self.release_s,
+        ]
     }
 }
 

@@ -6,7 +6,7 @@
 //! jumps where an IK branch appears or vanishes, and its best points lie on the boundary of the
 //! reachable set (PAPER-NOTES 21): gradients stall there. Eq. (44) is therefore searched by a
 //! coarse grid over a box around the current configuration (p_m,xz ± 24 mm in 8 mm steps,
-//! q_s over 0…110 mm in 5 levels), followed by a compass (pattern) search from the two best grid
+//! q_s over the base joints' range, 0…110 mm in the shipped URDF, in 5 levels), followed by a compass (pattern) search from the two best grid
 //! points and from the current one — poll ± a step along every coordinate, move to the best
 //! improving neighbour, halve the step when none improves, down to 0.25 mm. Eq. (45) is a
 //! coordinate search: each contact in turn tries every candidate of its search area (up to 48,
@@ -17,7 +17,7 @@
 //! nearest the middle of the joint ranges) for each finger, the Jacobians, the polyhedra and
 //! the LP. An unreachable or infeasible configuration has V = −∞.
 
-use ffkin::{FingerJoints, HandModel, IkError, Vec3, joints_2_to_5};
+use ffkin::{FingerJoints, HandModel, IkError, Joint, Vec3, joints_2_to_5};
 use nalgebra::Rotation3;
 
 use crate::disturbance::Disturbance;
@@ -33,7 +33,7 @@ pub struct PlannerSettings {
     pub grid_half_width_mm: f64,
     /// Grid step of p_m,xz, mm.
     pub grid_step_mm: f64,
-    /// Grid levels of each base joint over 0…110 mm.
+    /// Grid levels of each base joint over its range (the URDF's limits of q01, q11).
     pub q_s_levels: usize,
     /// Pattern-search starts taken from the best grid points (besides the current point).
     pub starts: usize,
@@ -202,6 +202,24 @@ pub fn grasp_contacts(
     Ok((contacts, q))
 }
 
+/// The pose search's coordinates (eq. 44) as a vector a compass search steps along: which
+/// index is which, mm for positions and base joints, rad for the rotation vector (relative
+/// to the initial orientation, the angles of `full_pose`).
+mod coord {
+    pub const P_X_MM: usize = 0;
+    pub const P_Z_MM: usize = 1;
+    /// q_s: q01 and q11, the prismatic base joints of fingers 0 and 1.
+    pub const Q_S_MM: [usize; 2] = [2, 3];
+    pub const P_Y_MM: usize = 4;
+    pub const ROTATION_RAD: std::ops::Range<usize> = 5..8;
+    /// p_x, p_z and q_s; the full pose adds p_y and the rotation.
+    pub const PLANAR: usize = 4;
+    pub const FULL: usize = 8;
+}
+
+/// A point of the pose search, indexed by [`coord`].
+type PoseCoordinates = [f64; coord::FULL];
+
 /// The planner for one object and hand.
 pub struct Planner<'a> {
     hand: &'a HandModel,
@@ -209,6 +227,8 @@ pub struct Planner<'a> {
     settings: PlannerSettings,
     solver: GraspSolver,
     evaluations: usize,
+    /// Range of the base joints q01, q11 from the hand's limits, mm.
+    q_s_range_mm: [(f64, f64); 2],
 }
 
 impl<'a> Planner<'a> {
@@ -224,6 +244,10 @@ impl<'a> Planner<'a> {
             settings,
             solver: GraspSolver::new(grasp),
             evaluations: 0,
+            q_s_range_mm: [0, 1].map(|i| {
+                let l = hand.finger(i).limits.get(Joint::Q1);
+                (l.lower, l.upper)
+            }),
         }
     }
 
@@ -320,36 +344,54 @@ impl<'a> Planner<'a> {
 
     /// The coordinates the pose search moves: p_x, p_z, q01, q11 (+ p_y, rx, ry, rz).
     fn dims(&self) -> usize {
-        if self.settings.full_pose { 8 } else { 4 }
+        if self.settings.full_pose {
+            coord::FULL
+        } else {
+            coord::PLANAR
+        }
     }
 
-    fn apply(&self, base: &GraspConfig, origin: &ObjectPose, x: &[f64; 8]) -> Option<GraspConfig> {
+    fn apply(
+        &self,
+        base: &GraspConfig,
+        origin: &ObjectPose,
+        x: &PoseCoordinates,
+    ) -> Option<GraspConfig> {
+        use coord::*;
         let s = &self.settings;
         let b = &self.object.full_pose;
-        if x[2] < 0.0 || x[2] > 110.0 || x[3] < 0.0 || x[3] > 110.0 {
-            return None;
-        }
-        let box_ok = (x[0] - origin.p_m.x).abs() <= 3.0 * s.grid_half_width_mm
-            && (x[1] - origin.p_m.z).abs() <= 3.0 * s.grid_half_width_mm;
+        let q_s = Q_S_MM.map(|k| x[k]);
+        let q_s_ok = q_s
+            .iter()
+            .zip(&self.q_s_range_mm)
+            .all(|(q, (lo, hi))| (*lo..=*hi).contains(q));
+        let box_ok = (x[P_X_MM] - origin.p_m.x).abs() <= 3.0 * s.grid_half_width_mm
+            && (x[P_Z_MM] - origin.p_m.z).abs() <= 3.0 * s.grid_half_width_mm;
         let init = &self.object.initial;
-        let full_ok = (x[4] - init.p_m.y).abs() <= b.y_range_mm
-            && x[5..8].iter().all(|a| a.abs() <= b.angle_range_rad);
-        if !box_ok || !full_ok {
+        let full_ok = (x[P_Y_MM] - init.p_m.y).abs() <= b.y_range_mm
+            && x[ROTATION_RAD].iter().all(|a| a.abs() <= b.angle_range_rad);
+        if !q_s_ok || !box_ok || !full_ok {
             return None;
         }
         let mut c = *base;
-        c.pose.p_m = Vec3::new(x[0], x[4], x[1]);
-        c.pose.q_s = [x[2], x[3]];
-        c.pose.r_hm = Rotation3::new(Vec3::new(x[5], x[6], x[7])) * init.r_hm;
+        c.pose.p_m = Vec3::new(x[P_X_MM], x[P_Y_MM], x[P_Z_MM]);
+        c.pose.q_s = q_s;
+        c.pose.r_hm = Rotation3::new(Vec3::from_column_slice(&x[ROTATION_RAD])) * init.r_hm;
         Some(c)
     }
 
-    fn coordinates(&self, c: &GraspConfig) -> [f64; 8] {
+    fn coordinates(&self, c: &GraspConfig) -> PoseCoordinates {
+        use coord::*;
         let p = &c.pose;
         let rv = (p.r_hm * self.object.initial.r_hm.inverse()).scaled_axis();
-        [
-            p.p_m.x, p.p_m.z, p.q_s[0], p.q_s[1], p.p_m.y, rv.x, rv.y, rv.z,
-        ]
+        let mut x = [0.0; FULL];
+        x[P_X_MM] = p.p_m.x;
+        x[P_Z_MM] = p.p_m.z;
+        x[Q_S_MM[0]] = p.q_s[0];
+        x[Q_S_MM[1]] = p.q_s[1];
+        x[P_Y_MM] = p.p_m.y;
+        x[ROTATION_RAD].copy_from_slice(rv.as_slice());
+        x
     }
 
     /// Eq. (44): the best (p_m,xz, q_s) (and p_m,y, R_m with `full_pose`) for fixed contacts.
@@ -366,10 +408,13 @@ impl<'a> Planner<'a> {
                 for a in 0..levels {
                     for b in 0..levels {
                         let mut x = x0;
-                        x[0] += f64::from(i) * s.grid_step_mm;
-                        x[1] += f64::from(j) * s.grid_step_mm;
-                        x[2] = 110.0 * a as f64 / (levels - 1) as f64;
-                        x[3] = 110.0 * b as f64 / (levels - 1) as f64;
+                        x[coord::P_X_MM] += f64::from(i) * s.grid_step_mm;
+                        x[coord::P_Z_MM] += f64::from(j) * s.grid_step_mm;
+                        for (k, level) in [a, b].into_iter().enumerate() {
+                            let (lo, hi) = self.q_s_range_mm[k];
+                            x[coord::Q_S_MM[k]] =
+                                lo + (hi - lo) * level as f64 / (levels - 1) as f64;
+                        }
                         if let Some(c) = self.apply(&current.config, &origin, &x) {
                             let e = self.evaluate(&c);
                             if e.v.is_finite() {
@@ -404,12 +449,14 @@ impl<'a> Planner<'a> {
         // The poll that would step back to where the last move came from (known to be worse).
         let mut came_from: Option<(usize, f64)> = None;
         while step >= s.min_step_mm {
-            let mut improved: Option<([f64; 8], Evaluation, usize, f64)> = None;
+            let mut improved: Option<(PoseCoordinates, Evaluation, usize, f64)> = None;
             for d in 0..dims {
-                let scale = match d {
-                    2 | 3 => 2.0,
-                    5..=7 => 0.01,
-                    _ => 1.0,
+                let scale = if coord::Q_S_MM.contains(&d) {
+                    2.0
+                } else if coord::ROTATION_RAD.contains(&d) {
+                    0.01
+                } else {
+                    1.0
                 };
                 for sign in [-1.0, 1.0] {
                     if came_from == Some((d, sign)) {

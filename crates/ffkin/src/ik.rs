@@ -202,8 +202,7 @@ impl Finger {
                 continue;
             };
             let q34 = s34.atan2(c34);
-            let Some((cands, n4)) = self.plane_solutions(&target, (s2, c2), (q34, s34, c34))
-            else {
+            let Some((cands, n4)) = self.plane_solutions(&target, (s2, c2), (q34, s34, c34)) else {
                 note(IkError::OutOfReachPlane);
                 continue;
             };
@@ -247,8 +246,7 @@ impl Finger {
         let mut best: Option<(f64, FingerJoints)> = None;
         let mut worst = IkError::OutOfReachPlane;
         for &(s2, c2) in &roots2[..n2] {
-            let Some((cands, n4)) = self.plane_solutions(&target, (s2, c2), (q34, s34, c34))
-            else {
+            let Some((cands, n4)) = self.plane_solutions(&target, (s2, c2), (q34, s34, c34)) else {
                 continue;
             };
             for q in &cands[..n4] {
@@ -362,4 +360,3 @@ struct PlaneTarget {
     pz: f64,
     h: f64,
 }
-

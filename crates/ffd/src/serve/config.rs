@@ -379,7 +379,8 @@ mod tests {
     #[test]
     fn the_array_forms_of_recorded_configurations_mean_the_named_ones() {
         let named = "[controller]\nphase_timeout_s = { preshape = 1.0, approach = 2.0, squeeze = 3.0, release = 4.0 }\nforce_gains = { kfp_mm_per_n = 0.5, kfi_mm_per_n_s = 6.0 }";
-        let in_order = "[controller]\nphase_timeout_s = [1.0, 2.0, 3.0, 4.0]\nforce_gains = [0.5, 6.0]";
+        let in_order =
+            "[controller]\nphase_timeout_s = [1.0, 2.0, 3.0, 4.0]\nforce_gains = [0.5, 6.0]";
         let [a, b] = [named, in_order].map(|t| {
             DaemonConfig::parse(t, "x.toml")
                 .unwrap()
