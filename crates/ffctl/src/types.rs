@@ -75,6 +75,17 @@ impl MarginRows {
         }
         d
     }
+
+    /// The rows `(a_l, b_l)` in order; those beyond [`MAX_MARGIN_ROWS`] are dropped.
+    pub fn from_rows(rows: impl IntoIterator<Item = (Vec3, f64)>) -> MarginRows {
+        let mut m = MarginRows::NONE;
+        for (a, b) in rows.into_iter().take(MAX_MARGIN_ROWS) {
+            m.a[m.len] = a;
+            m.b[m.len] = b;
+            m.len += 1;
+        }
+        m
+    }
 }
 
 /// A planned grasp, handed to the tick by the daemon.
@@ -92,6 +103,10 @@ pub struct GraspTarget {
     pub forces_hand: [Vec3; 4],
     /// Each contact's constraint polyhedron, hand frame.
     pub polyhedra: [MarginRows; 4],
+    /// The joint solution at the contacts that the plan's polyhedra were built for: it seeds
+    /// the controller's IK, so that the fingers take that branch. `None`: the current joints
+    /// seed it (recordings made before the plan carried its solution).
+    pub contact_joints: Option<[FingerJoints; 4]>,
 }
 
 /// What a client asked for at this tick.

@@ -26,6 +26,7 @@ use std::path::Path;
 
 use ffctl::{GraspTarget, MAX_MARGIN_ROWS, MarginRows, Request};
 use ffipc::{BusCommand, BusFeedback, Frame, HandState};
+use ffkin::FingerJoints;
 use ffkin::Vec3;
 
 /// One tick as the RT thread hands it over.
@@ -68,6 +69,8 @@ const FLAG_RESTART: u32 = 1;
 /// Flag bit of [`encode_inputs`]: the tick ran on a silent bus (no frame within the bus
 /// timeout by the daemon's clock; the feedback is the last one received).
 const FLAG_BUS_SILENT: u32 = 2;
+/// Grasp flag bit of [`encode_inputs`]: the plan's contact joints follow the polyhedra.
+const GRASP_CONTACT_JOINTS: u32 = 1;
 
 /// How a tick ran, besides its feedback and request.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -99,9 +102,10 @@ fn put_vecs(out: &mut Vec<u8>, v: &[Vec3]) {
 
 /// Bytes of one tick's inputs: `u64 sequence, f64[3] gravity, u32 kind, u32 flags` (bit 0 the
 /// controller restarted, bit 1 the bus was silent), then the
-/// request's payload (little endian): GRASP `u32 plan_id, u32 0, f64[2] q_s, f64[4][3]
-/// contacts, normals, forces, then per contact u64 rows, f64[62][3] a, f64[62] b`; UPDATE
-/// `f64[4][3]` forces.
+/// request's payload (little endian): GRASP `u32 plan_id, u32 grasp flags, f64[2] q_s,
+/// f64[4][3] contacts, normals, forces, then per contact u64 rows, f64[62][3] a, f64[62] b`,
+/// then with grasp flag bit 0 the plan's contact joints `f64[4][5]` (q1..q5 per finger; a
+/// recording made before them has flags 0 and none); UPDATE `f64[4][3]` forces.
 pub fn encode_inputs(
     sequence: u64,
     gravity: &[f64; 3],
@@ -124,7 +128,12 @@ pub fn encode_inputs(
     match request {
         Request::Grasp(t) => {
             out.extend_from_slice(&t.plan_id.to_le_bytes());
-            out.extend_from_slice(&0u32.to_le_bytes());
+            let grasp_flags = if t.contact_joints.is_some() {
+                GRASP_CONTACT_JOINTS
+            } else {
+                0
+            };
+            out.extend_from_slice(&grasp_flags.to_le_bytes());
             put_f64s(&mut out, &t.q_s);
             put_vecs(&mut out, &t.contacts_hand);
             put_vecs(&mut out, &t.normals_hand);
@@ -133,6 +142,9 @@ pub fn encode_inputs(
                 out.extend_from_slice(&(p.len as u64).to_le_bytes());
                 put_vecs(&mut out, &p.a);
                 put_f64s(&mut out, &p.b);
+            }
+            for q in t.contact_joints.iter().flatten() {
+                put_f64s(&mut out, &[q.q1, q.q2, q.q3, q.q4, q.q5]);
             }
         }
         Request::UpdateForces(f) => put_vecs(&mut out, f),
@@ -200,7 +212,12 @@ pub fn decode_inputs(bytes: &[u8]) -> Result<DecodedInputs, String> {
         KIND_NONE => Request::None,
         KIND_GRASP => {
             let plan_id = r.u32()?;
-            r.u32()?;
+            let grasp_flags = r.u32()?;
+            if grasp_flags & !GRASP_CONTACT_JOINTS != 0 {
+                return Err(format!(
+                    "unknown grasp flags {grasp_flags:#x} in an inputs record"
+                ));
+            }
             let q_s = [r.f64()?, r.f64()?];
             let contacts_hand = r.vecs::<4>()?;
             let normals_hand = r.vecs::<4>()?;
@@ -213,6 +230,21 @@ pub fn decode_inputs(bytes: &[u8]) -> Result<DecodedInputs, String> {
                     *b = r.f64()?;
                 }
             }
+            let contact_joints = if grasp_flags & GRASP_CONTACT_JOINTS != 0 {
+                let mut q = [FingerJoints::default(); 4];
+                for qi in q.iter_mut() {
+                    *qi = FingerJoints {
+                        q1: r.f64()?,
+                        q2: r.f64()?,
+                        q3: r.f64()?,
+                        q4: r.f64()?,
+                        q5: r.f64()?,
+                    };
+                }
+                Some(q)
+            } else {
+                None
+            };
             Request::Grasp(GraspTarget {
                 plan_id,
                 q_s,
@@ -220,6 +252,7 @@ pub fn decode_inputs(bytes: &[u8]) -> Result<DecodedInputs, String> {
                 normals_hand,
                 forces_hand,
                 polyhedra,
+                contact_joints,
             })
         }
         KIND_UPDATE => Request::UpdateForces(r.vecs::<4>()?),
@@ -442,6 +475,7 @@ mod tests {
             normals_hand: [Vec3::z(); 4],
             forces_hand: [Vec3::new(-1.0, 0.5, 0.25); 4],
             polyhedra: [MarginRows::NONE; 4],
+            contact_joints: None,
         };
         target.polyhedra[2].len = 3;
         target.polyhedra[2].a[1] = Vec3::x();
@@ -454,6 +488,21 @@ mod tests {
             (Request::None, flags(false, false)),
             (Request::None, flags(false, true)),
             (Request::Grasp(target), flags(true, false)),
+            (
+                Request::Grasp(GraspTarget {
+                    contact_joints: Some(
+                        [FingerJoints {
+                            q1: 1.0,
+                            q2: -0.5,
+                            q3: 0.25,
+                            q4: 0.125,
+                            q5: -20.0,
+                        }; 4],
+                    ),
+                    ..target
+                }),
+                flags(false, false),
+            ),
             (Request::UpdateForces([Vec3::y(); 4]), flags(false, false)),
             (Request::Release, flags(true, true)),
             (Request::Abort, flags(false, false)),

@@ -33,7 +33,7 @@ pub use object::{
     shipped_names,
 };
 pub use planner::{
-    Evaluation, GraspConfig, HalfStep, Plan, PlanError, Planner, PlannerSettings, Unfit,
+    Evaluation, GraspConfig, HalfStep, OptimumLp, Plan, PlanError, Planner, PlannerSettings, Unfit,
     grasp_contacts,
 };
 pub use polyhedron::{ConstraintPolyhedron, EdgeLimit, FacetKind, MAX_FACETS, PolyhedronError};

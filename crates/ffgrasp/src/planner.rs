@@ -23,7 +23,7 @@ use nalgebra::Rotation3;
 use crate::disturbance::Disturbance;
 use crate::grasp::{Contact, GraspProblem, GraspSolver, GraspStatus};
 use crate::object::{ObjectModel, ObjectPose, SurfacePoint};
-use crate::polyhedron::EdgeLimit;
+use crate::polyhedron::{ConstraintPolyhedron, EdgeLimit};
 use crate::settings::GraspSettings;
 
 /// Settings of the planner.
@@ -93,6 +93,8 @@ pub enum Unfit {
 /// V and everything behind it for one configuration.
 #[derive(Clone, Copy, Debug)]
 pub struct Evaluation {
+    /// Its number in the planner's sequence of evaluations (from 1).
+    pub id: usize,
     /// The configuration.
     pub config: GraspConfig,
     /// V = d_min, N (−∞ when unfit).
@@ -109,6 +111,18 @@ pub struct Evaluation {
     pub forces: [Vec3; 4],
     /// ξ, ξ_eq, σ (when feasible).
     pub disturbance: Option<Disturbance>,
+}
+
+/// What the LP was built from at the plan's optimum, kept so that nothing downstream runs the
+/// IK or the LP again: the contacts with their joint-limited force bounds (the daemon re-solves
+/// the forces on them when gravity turns) and each contact's constraint polyhedron (the
+/// controller's live margin).
+#[derive(Clone, Copy, Debug)]
+pub struct OptimumLp {
+    /// The LP's contacts, hand frame.
+    pub contacts: [Contact; 4],
+    /// Each contact's polyhedron of eq. (28), hand frame.
+    pub polyhedra: [ConstraintPolyhedron; 4],
 }
 
 /// Which half-step produced a value of V.
@@ -133,6 +147,8 @@ pub struct Plan {
     pub history: Vec<(HalfStep, f64)>,
     /// Evaluations of V (LP solves or IK failures).
     pub evaluations: usize,
+    /// The LP of `optimal` (its joint solution is `optimal.q`).
+    pub optimum_lp: OptimumLp,
 }
 
 /// Why planning cannot start.
@@ -229,6 +245,8 @@ pub struct Planner<'a> {
     evaluations: usize,
     /// Range of the base joints q01, q11 from the hand's limits, mm.
     q_s_range_mm: [(f64, f64); 2],
+    /// The LP of the best feasible evaluation so far, by its id.
+    best_lp: Option<(usize, f64, OptimumLp)>,
 }
 
 impl<'a> Planner<'a> {
@@ -248,6 +266,7 @@ impl<'a> Planner<'a> {
                 let l = hand.finger(i).limits.get(Joint::Q1);
                 (l.lower, l.upper)
             }),
+            best_lp: None,
         }
     }
 
@@ -267,6 +286,7 @@ impl<'a> Planner<'a> {
         self.evaluations += 1;
         let pose = &config.pose;
         let mut eval = Evaluation {
+            id: self.evaluations,
             config: *config,
             v: f64::NEG_INFINITY,
             unfit: None,
@@ -301,6 +321,18 @@ impl<'a> Planner<'a> {
                 eval.v = sol.d_min;
                 eval.forces.copy_from_slice(sol.forces());
                 eval.disturbance = sol.disturbance;
+                if self.best_lp.is_none_or(|(_, v, _)| eval.v > v) {
+                    let mut polyhedra = [self.solver.polyhedra()[0]; 4];
+                    polyhedra.copy_from_slice(self.solver.polyhedra());
+                    self.best_lp = Some((
+                        eval.id,
+                        eval.v,
+                        OptimumLp {
+                            contacts,
+                            polyhedra,
+                        },
+                    ));
+                }
             }
             Ok(_) => eval.unfit = Some(Unfit::Infeasible),
             Err(_) => eval.unfit = Some(Unfit::SolverFailed),
@@ -310,6 +342,7 @@ impl<'a> Planner<'a> {
 
     /// Runs the alternating optimisation from the object's initial grasp.
     pub fn plan(&mut self) -> Result<Plan, PlanError> {
+        self.best_lp = None;
         let initial = self.evaluate(&self.initial_config());
         match initial.unfit {
             Some(Unfit::Unreachable { finger, error }) => {
@@ -333,12 +366,26 @@ impl<'a> Planner<'a> {
                 break;
             }
         }
+        // Every search keeps only strict improvements, so the optimum is the first evaluation
+        // that reached the greatest V, whose LP was kept; a tie broken otherwise would be
+        // evaluated again.
+        let optimum_lp = match self.best_lp {
+            Some((id, _, lp)) if id == best.id => lp,
+            _ => {
+                self.best_lp = None;
+                best = self.evaluate(&best.config);
+                self.best_lp
+                    .map(|(_, _, lp)| lp)
+                    .ok_or(PlanError::SolverFailed)?
+            }
+        };
         Ok(Plan {
             initial,
             optimal: best,
             iterations,
             history,
             evaluations: self.evaluations,
+            optimum_lp,
         })
     }
 

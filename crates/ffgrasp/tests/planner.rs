@@ -101,6 +101,23 @@ fn check_plan_independently(hand: &HandModel, obj: &ObjectModel, plan: &Plan) {
         "forces do not balance the weight: {total}"
     );
     assert!(moment.norm() < 1e-4, "moments do not balance: {moment}");
+    // The LP kept with the plan is the optimum's: its contacts and the polyhedra in which the
+    // optimal forces keep exactly the least distance V (eq. 34–36).
+    let lp = &plan.optimum_lp;
+    let mut least = f64::INFINITY;
+    for i in 0..4 {
+        assert_eq!(lp.contacts[i].point, e.contacts_hand[i]);
+        let p = &lp.polyhedra[i];
+        for l in 0..p.len() {
+            least = least.min(p.b(l) - p.a(l).dot(&e.forces[i]));
+        }
+    }
+    assert!(
+        (least - e.v).abs() < 1e-6 * e.v.max(1.0),
+        "{}: the kept polyhedra give {least}, the plan V = {}",
+        obj.name,
+        e.v
+    );
 }
 
 #[test]

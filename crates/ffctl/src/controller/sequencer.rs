@@ -77,15 +77,16 @@ impl Controller {
             let n = target.normals_hand[i].normalize();
             let p_c = target.contacts_hand[i];
             let current = fb.joints(i);
-            // The contact posture (Theorem 2 with Theorem 1), then the stand-off behind it along
-            // the normal with q3 + q4 held (the pad keeps its orientation); shorter where the
-            // finger cannot back off that far.
+            // The contact posture (Theorem 2 with Theorem 1) on the plan's branch, then the
+            // stand-off behind it along the normal with q3 + q4 held (the pad keeps its
+            // orientation); shorter where the finger cannot back off that far.
+            let seed = target.contact_joints.map_or(current, |q| q[i]);
             match f.ik_nearest(
                 q1,
                 &f.point_to_base(&p_c),
                 &f.vector_to_base(&n),
                 theta,
-                &current,
+                &seed,
             ) {
                 Ok(q_c) => {
                     let mut s = standoff;

@@ -202,6 +202,7 @@ pub fn door_mirror_target() -> (GraspTarget, [FingerJoints; 4]) {
             normals_hand: e.normals_hand,
             forces_hand: e.forces,
             polyhedra,
+            contact_joints: Some(e.q),
         };
         (target, e.q)
     })

@@ -101,29 +101,11 @@ pub(super) fn plan_object(
         .plan()
         .map_err(|e| (response_status::PLAN_FAILED, e.to_string()))?;
     let e = plan.optimal;
-    let (contacts, _) = ffgrasp::grasp_contacts(hand, &object, &e.config)
-        .map_err(|(i, err)| (response_status::PLAN_FAILED, format!("finger {i}: {err}")))?;
-    let grasp = GraspSettings::builder()
-        .edges(object.edges)
-        .build()
-        .map_err(|err| (response_status::INTERNAL, err.to_string()))?;
-    let mut solver = GraspSolver::new(grasp);
-    solver
-        .solve(&GraspProblem {
-            mass_kg: object.mass_kg,
-            gravity_mps2: object.gravity_hand_mps2,
-            com: e.config.pose.p_m,
-            contacts: &contacts,
-        })
-        .map_err(|err| (response_status::INTERNAL, err.to_string()))?;
-    let mut polyhedra = [MarginRows::NONE; 4];
-    for (rows, poly) in polyhedra.iter_mut().zip(solver.polyhedra()) {
-        rows.len = poly.len();
-        for l in 0..poly.len() {
-            rows.a[l] = *poly.a(l);
-            rows.b[l] = poly.b(l);
-        }
-    }
+    // The LP and the joint solution the plan was scored with: no IK or LP runs again.
+    let lp = plan.optimum_lp;
+    let polyhedra = lp
+        .polyhedra
+        .map(|p| MarginRows::from_rows((0..p.len()).map(|l| (*p.a(l), p.b(l)))));
     let target = GraspTarget {
         plan_id,
         q_s: e.config.pose.q_s,
@@ -131,6 +113,7 @@ pub(super) fn plan_object(
         normals_hand: e.normals_hand,
         forces_hand: e.forces,
         polyhedra,
+        contact_joints: Some(e.q),
     };
     let (xi, xi_eq) = e.disturbance.map_or((0.0, 0.0), |d| (d.xi, d.xi_eq));
     let q = nalgebra::UnitQuaternion::from_rotation_matrix(&e.config.pose.r_hm);
@@ -157,7 +140,7 @@ pub(super) fn plan_object(
     Ok(ExecutablePlan {
         plan_id,
         target,
-        contacts,
+        contacts: lp.contacts,
         mass_kg: object.mass_kg,
         com: e.config.pose.p_m,
         edges: object.edges,
