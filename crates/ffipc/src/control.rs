@@ -39,11 +39,11 @@ pub(crate) fn control_service(
     if create {
         builder
             .open_or_create()
-            .map_err(|e| crate::services::open_only_error(&name, e, "daemon"))
+            .map_err(|e| crate::open_error::open_error(&name, &e, Some("daemon")))
     } else {
         builder
             .open()
-            .map_err(|e| crate::services::open_only_error(&name, e, "daemon (ffd serve)"))
+            .map_err(|e| crate::open_error::open_error(&name, &e, Some("daemon (ffd serve)")))
     }
 }
 

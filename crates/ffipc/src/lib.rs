@@ -12,6 +12,7 @@ pub mod client;
 pub mod codes;
 pub mod control;
 pub mod frames;
+mod open_error;
 pub mod sched;
 pub mod services;
 pub mod sim_control;

@@ -23,6 +23,7 @@ use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::{event, publish_subscribe};
 
 use crate::frames::*;
+use crate::open_error::open_error;
 use crate::validate::FrameError;
 
 /// The iceoryx2 service type of every ffhand port: inter-process, and thread-safe so that one
@@ -235,33 +236,6 @@ pub(crate) fn service_name(name: &str) -> Result<ServiceName, IpcError> {
     })
 }
 
-/// iceoryx2 open/create errors are nested enums; the variants whose names start with
-/// `Incompatible` or `DoesNotSupport` mean "exists with other settings".
-fn open_error(name: &str, e: impl Debug, owner: Option<&'static str>) -> IpcError {
-    let detail = format!("{e:?}");
-    let innermost = detail
-        .rsplit('(')
-        .next()
-        .unwrap_or(&detail)
-        .trim_end_matches(')');
-    if innermost.starts_with("Incompatible") || innermost.starts_with("DoesNotSupport") {
-        IpcError::Incompatible {
-            service: name.to_string(),
-            detail: innermost.to_string(),
-        }
-    } else if innermost == "DoesNotExist" {
-        IpcError::NotRunning {
-            service: name.to_string(),
-            owner: owner.unwrap_or("owner"),
-        }
-    } else {
-        IpcError::Service {
-            service: name.to_string(),
-            detail,
-        }
-    }
-}
-
 pub(crate) fn port_error(name: &str, port: &'static str, e: impl Debug) -> IpcError {
     IpcError::Port {
         service: name.to_string(),
@@ -292,7 +266,7 @@ pub(crate) fn pubsub<T: Debug + ZeroCopySend + Copy + 'static>(
         .history_size(history)
         .enable_safe_overflow(true)
         .open_or_create()
-        .map_err(|e| open_error(name, e, None))
+        .map_err(|e| open_error(name, &e, None))
 }
 
 /// Opens (or creates) an event service.
@@ -305,11 +279,7 @@ pub(crate) fn event_service(
         .max_notifiers(settings::EVENT_NOTIFIERS)
         .max_listeners(settings::EVENT_LISTENERS)
         .open_or_create()
-        .map_err(|e| open_error(name, e, None))
-}
-
-pub(crate) fn open_only_error(name: &str, e: impl Debug, owner: &'static str) -> IpcError {
-    open_error(name, e, Some(owner))
+        .map_err(|e| open_error(name, &e, None))
 }
 
 /// One side's end of a publish-subscribe service plus its event: a publisher that notifies.

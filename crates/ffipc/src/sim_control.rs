@@ -35,11 +35,11 @@ fn sim_service(
     if create {
         builder
             .open_or_create()
-            .map_err(|e| crate::services::open_only_error(&name, e, "simulator"))
+            .map_err(|e| crate::open_error::open_error(&name, &e, Some("simulator")))
     } else {
         builder
             .open()
-            .map_err(|e| crate::services::open_only_error(&name, e, "simulator (ffsim)"))
+            .map_err(|e| crate::open_error::open_error(&name, &e, Some("simulator (ffsim)")))
     }
 }
 

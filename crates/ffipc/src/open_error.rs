@@ -1,0 +1,200 @@
+//! What an iceoryx2 error on opening a service means to a caller, matched by its variant
+//! (exhaustively: a variant a new iceoryx2 adds is a compile error here, not a silent
+//! "other").
+
+use core::fmt::Debug;
+
+use iceoryx2::service::builder::event::{EventOpenError, EventOpenOrCreateError};
+use iceoryx2::service::builder::publish_subscribe::{
+    PublishSubscribeOpenError, PublishSubscribeOpenOrCreateError,
+};
+use iceoryx2::service::builder::request_response::{
+    RequestResponseOpenError, RequestResponseOpenOrCreateError,
+};
+
+use crate::services::IpcError;
+
+/// The three answers a caller acts on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Opening {
+    /// No such service: its owner is not running.
+    DoesNotExist,
+    /// The service exists with other settings or types (another wire version, another
+    /// build's limits).
+    Incompatible,
+    /// Anything else (permissions, a corrupted or dying service, resources).
+    Other,
+}
+
+/// An iceoryx2 open or open-or-create error.
+pub(crate) trait OpenFailure: Debug {
+    fn opening(&self) -> Opening;
+}
+
+impl OpenFailure for PublishSubscribeOpenError {
+    fn opening(&self) -> Opening {
+        use PublishSubscribeOpenError as E;
+        match self {
+            E::DoesNotExist => Opening::DoesNotExist,
+            E::IncompatibleTypes
+            | E::IncompatibleMessagingPattern
+            | E::IncompatibleAttributes
+            | E::IncompatibleOverflowBehavior
+            | E::DoesNotSupportRequestedMinBufferSize
+            | E::DoesNotSupportRequestedMinHistorySize
+            | E::DoesNotSupportRequestedMinSubscriberBorrowedSamples
+            | E::DoesNotSupportRequestedAmountOfPublishers
+            | E::DoesNotSupportRequestedAmountOfSubscribers
+            | E::DoesNotSupportRequestedAmountOfNodes
+            | E::VersionMismatch
+            | E::InvalidTypeDefinition => Opening::Incompatible,
+            E::Interrupt
+            | E::InternalFailure
+            | E::InsufficientPermissions
+            | E::ServiceInCorruptedState
+            | E::HangsInCreation
+            | E::ExceedsMaxNumberOfNodes
+            | E::IsMarkedForDestruction
+            | E::UnableToCreateServiceTag
+            | E::UnableToAcquireTypeDefinition => Opening::Other,
+        }
+    }
+}
+
+impl OpenFailure for PublishSubscribeOpenOrCreateError {
+    fn opening(&self) -> Opening {
+        match self {
+            Self::PublishSubscribeOpenError(e) => e.opening(),
+            Self::PublishSubscribeCreateError(_) | Self::SystemInFlux => Opening::Other,
+        }
+    }
+}
+
+impl OpenFailure for EventOpenError {
+    fn opening(&self) -> Opening {
+        use EventOpenError as E;
+        match self {
+            E::DoesNotExist => Opening::DoesNotExist,
+            E::IncompatibleMessagingPattern
+            | E::IncompatibleAttributes
+            | E::IncompatibleDeadline
+            | E::IncompatibleNotifierCreatedEvent
+            | E::IncompatibleNotifierDroppedEvent
+            | E::IncompatibleNotifierDeadEvent
+            | E::DoesNotSupportRequestedAmountOfNotifiers
+            | E::DoesNotSupportRequestedAmountOfListeners
+            | E::DoesNotSupportRequestedMaxEventId
+            | E::DoesNotSupportRequestedAmountOfNodes
+            | E::VersionMismatch => Opening::Incompatible,
+            E::Interrupt
+            | E::InsufficientPermissions
+            | E::ServiceInCorruptedState
+            | E::InternalFailure
+            | E::HangsInCreation
+            | E::ExceedsMaxNumberOfNodes
+            | E::IsMarkedForDestruction
+            | E::UnableToCreateServiceTag => Opening::Other,
+        }
+    }
+}
+
+impl OpenFailure for EventOpenOrCreateError {
+    fn opening(&self) -> Opening {
+        match self {
+            Self::EventOpenError(e) => e.opening(),
+            Self::EventCreateError(_) | Self::SystemInFlux => Opening::Other,
+        }
+    }
+}
+
+impl OpenFailure for RequestResponseOpenError {
+    fn opening(&self) -> Opening {
+        use RequestResponseOpenError as E;
+        match self {
+            E::DoesNotExist => Opening::DoesNotExist,
+            E::DoesNotSupportRequestedAmountOfClientRequestLoans
+            | E::DoesNotSupportRequestedAmountOfActiveRequestsPerClient
+            | E::DoesNotSupportRequestedResponseBufferSize
+            | E::DoesNotSupportRequestedAmountOfServers
+            | E::DoesNotSupportRequestedAmountOfClients
+            | E::DoesNotSupportRequestedAmountOfNodes
+            | E::DoesNotSupportRequestedAmountOfBorrowedResponsesPerPendingResponse
+            | E::IncompatibleRequestOrResponseType
+            | E::IncompatibleAttributes
+            | E::IncompatibleMessagingPattern
+            | E::IncompatibleOverflowBehaviorForRequests
+            | E::IncompatibleOverflowBehaviorForResponses
+            | E::IncompatibleBehaviorForFireAndForgetRequests
+            | E::VersionMismatch
+            | E::InvalidTypeDefinition => Opening::Incompatible,
+            E::Interrupt
+            | E::ExceedsMaxNumberOfNodes
+            | E::HangsInCreation
+            | E::InsufficientPermissions
+            | E::InternalFailure
+            | E::IsMarkedForDestruction
+            | E::ServiceInCorruptedState
+            | E::UnableToCreateServiceTag
+            | E::UnableToAcquireTypeDefinition => Opening::Other,
+        }
+    }
+}
+
+impl OpenFailure for RequestResponseOpenOrCreateError {
+    fn opening(&self) -> Opening {
+        match self {
+            Self::RequestResponseOpenError(e) => e.opening(),
+            Self::RequestResponseCreateError(_) | Self::SystemInFlux => Opening::Other,
+        }
+    }
+}
+
+/// The [`IpcError`] of failing to open service `name`; `owner` names who should be running
+/// (open only), `None` for open-or-create.
+pub(crate) fn open_error(
+    name: &str,
+    e: &impl OpenFailure,
+    owner: Option<&'static str>,
+) -> IpcError {
+    match e.opening() {
+        Opening::DoesNotExist => IpcError::NotRunning {
+            service: name.to_string(),
+            owner: owner.unwrap_or("owner"),
+        },
+        Opening::Incompatible => IpcError::Incompatible {
+            service: name.to_string(),
+            detail: format!("{e:?}"),
+        },
+        Opening::Other => IpcError::Service {
+            service: name.to_string(),
+            detail: format!("{e:?}"),
+        },
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn nested_errors_are_classified_by_their_innermost_variant() {
+        let missing = RequestResponseOpenOrCreateError::RequestResponseOpenError(
+            RequestResponseOpenError::DoesNotExist,
+        );
+        assert_eq!(missing.opening(), Opening::DoesNotExist);
+        let other_types = PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(
+            PublishSubscribeOpenError::IncompatibleTypes,
+        );
+        assert_eq!(other_types.opening(), Opening::Incompatible);
+        assert_eq!(
+            EventOpenError::InsufficientPermissions.opening(),
+            Opening::Other
+        );
+        match open_error("p/control", &missing, Some("daemon")) {
+            IpcError::NotRunning { service, owner } => {
+                assert_eq!((service.as_str(), owner), ("p/control", "daemon"));
+            }
+            e => panic!("{e:?}"),
+        }
+    }
+}
