@@ -91,7 +91,8 @@ pub fn run(args: BenchLoopArgs) -> Result<(), CliError> {
     config.bus.deadline_s = config.bus.deadline_s.min(0.5 / args.rate);
     config.rt.priority = args.priority;
     config.check().map_err(CliError::input)?;
-    let daemon = Daemon::from_config(config, String::new()).map_err(CliError::input)?;
+    let daemon =
+        Daemon::from_config(config, String::new()).map_err(|e| CliError::input(e.to_string()))?;
 
     let stop = AtomicBool::new(false);
     let restart = AtomicBool::new(false);
@@ -114,7 +115,9 @@ pub fn run(args: BenchLoopArgs) -> Result<(), CliError> {
     });
     drop(sim);
     drive?;
-    let report = report.and_then(|r| r).map_err(CliError::domain)?;
+    let report = report
+        .and_then(|r| r.map_err(|e| e.to_string()))
+        .map_err(CliError::domain)?;
     print_report(&args, &report)
 }
 

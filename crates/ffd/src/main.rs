@@ -83,7 +83,8 @@ struct ServeArgs {
 }
 
 fn serve_main(args: ServeArgs) -> Result<(), CliError> {
-    let mut daemon = serve::Daemon::load(args.config.as_deref()).map_err(CliError::input)?;
+    let mut daemon =
+        serve::Daemon::load(args.config.as_deref()).map_err(|e| CliError::input(e.to_string()))?;
     let mut cfg = daemon.config().clone();
     if let Some(p) = args.prefix {
         cfg.prefix = p;
@@ -93,7 +94,7 @@ fn serve_main(args: ServeArgs) -> Result<(), CliError> {
     }
     cfg.check().map_err(CliError::input)?;
     let text = toml_text_of(args.config.as_deref());
-    daemon = serve::Daemon::from_config(cfg, text).map_err(CliError::input)?;
+    daemon = serve::Daemon::from_config(cfg, text).map_err(|e| CliError::input(e.to_string()))?;
     eprintln!(
         "ffd: serving under prefix {:?}{}",
         daemon.config().prefix,
@@ -116,7 +117,7 @@ fn serve_main(args: ServeArgs) -> Result<(), CliError> {
             }
             Ok(())
         }
-        Err(e) => Err(CliError::domain(e)),
+        Err(e) => Err(CliError::domain(e.to_string())),
     }
 }
 

@@ -22,7 +22,7 @@
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufWriter;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use ffctl::{GraspTarget, MAX_MARGIN_ROWS, MarginRows, Request};
 use ffipc::{BusCommand, BusFeedback, Frame, HandState};
@@ -289,6 +289,7 @@ struct Channels {
 
 /// An MCAP recording being written.
 pub struct Recording {
+    path: PathBuf,
     writer: mcap::Writer<BufWriter<File>>,
     ch: Channels,
     seq: u32,
@@ -297,6 +298,27 @@ pub struct Recording {
     last_phase: Option<(u32, u32)>,
     /// Ticks written.
     pub written: u64,
+}
+
+/// Why a recording cannot be created or written.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordError {
+    /// The file cannot be created.
+    #[error("recording {}: cannot create: {source}", path.display())]
+    Create {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// Writing the MCAP failed (a full disk, an I/O error).
+    #[error("recording {}: {source}", path.display())]
+    Write {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: mcap::McapError,
+    },
 }
 
 fn schema(
@@ -320,15 +342,20 @@ impl Recording {
         decimation: u32,
         config_text: &str,
         hand_urdf: &str,
-    ) -> Result<Self, String> {
-        let file =
-            File::create(path).map_err(|e| format!("{}: cannot create: {e}", path.display()))?;
+    ) -> Result<Self, RecordError> {
+        let file = File::create(path).map_err(|source| RecordError::Create {
+            path: path.to_path_buf(),
+            source,
+        })?;
         let opts = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
             .chunk_size(Some(chunk_bytes))
             .profile("")
             .library(concat!("ffd ", env!("CARGO_PKG_VERSION")));
-        let mcap_err = |e: mcap::McapError| format!("{}: {e}", path.display());
+        let mcap_err = |source| RecordError::Write {
+            path: path.to_path_buf(),
+            source,
+        };
         let mut w = opts.create(BufWriter::new(file)).map_err(mcap_err)?;
         let none = BTreeMap::new();
         let raw_fb = w
@@ -381,6 +408,7 @@ impl Recording {
         })
         .map_err(mcap_err)?;
         Ok(Self {
+            path: path.to_path_buf(),
             writer: w,
             ch,
             seq: 0,
@@ -391,7 +419,14 @@ impl Recording {
         })
     }
 
-    fn put(&mut self, channel: u16, time: u64, data: &[u8]) -> Result<(), String> {
+    fn write_error(&self, source: mcap::McapError) -> RecordError {
+        RecordError::Write {
+            path: self.path.clone(),
+            source,
+        }
+    }
+
+    fn put(&mut self, channel: u16, time: u64, data: &[u8]) -> Result<(), RecordError> {
         self.seq = self.seq.wrapping_add(1);
         self.writer
             .write_to_known_channel(
@@ -403,11 +438,11 @@ impl Recording {
                 },
                 data,
             )
-            .map_err(|e| format!("recording: {e}"))
+            .map_err(|e| self.write_error(e))
     }
 
     /// Writes one tick (and its request, if any).
-    pub fn tick(&mut self, t: &TickRecord, request: Option<&Request>) -> Result<(), String> {
+    pub fn tick(&mut self, t: &TickRecord, request: Option<&Request>) -> Result<(), RecordError> {
         let time = t.wall_ns;
         self.put(self.ch.feedback, time, t.feedback.as_bytes())?;
         let inputs = encode_inputs(
@@ -449,15 +484,13 @@ impl Recording {
     }
 
     /// Writes a plan (from the control thread).
-    pub fn plan(&mut self, wall_ns: u64, plan: &serde_json::Value) -> Result<(), String> {
+    pub fn plan(&mut self, wall_ns: u64, plan: &serde_json::Value) -> Result<(), RecordError> {
         self.put(self.ch.plan, wall_ns, plan.to_string().as_bytes())
     }
 
     /// Finishes the file (summary, end magic).
-    pub fn finish(mut self) -> Result<(), String> {
-        self.writer
-            .finish()
-            .map_err(|e| format!("recording: {e}"))?;
+    pub fn finish(mut self) -> Result<(), RecordError> {
+        self.writer.finish().map_err(|e| self.write_error(e))?;
         Ok(())
     }
 }

@@ -19,6 +19,7 @@
 mod closed_loop;
 pub mod config;
 mod control;
+mod error;
 mod planner;
 mod recorder;
 mod rt;
@@ -38,6 +39,7 @@ use ffkin::HandModel;
 use crate::record::{Recording, RequestRecord, TickRecord};
 pub use config::DaemonConfig;
 use control::ControlThread;
+pub use error::DaemonError;
 use planner::{PlanDone, PlannerJob, PlannerThread};
 use recorder::RecorderThread;
 use rt::{Rt, RtMessage, rt_setup};
@@ -77,12 +79,16 @@ pub struct Daemon {
 
 impl Daemon {
     /// Loads the configuration (`None`: the defaults) and the hand.
-    pub fn load(config_path: Option<&Path>) -> Result<Self, String> {
+    pub fn load(config_path: Option<&Path>) -> Result<Self, DaemonError> {
         let (config, config_text) = match config_path {
             Some(p) => {
-                let text = std::fs::read_to_string(p)
-                    .map_err(|e| format!("{}: cannot read: {e}", p.display()))?;
-                (DaemonConfig::parse(&text, &p.display().to_string())?, text)
+                let text = std::fs::read_to_string(p).map_err(|source| DaemonError::Read {
+                    path: p.to_path_buf(),
+                    source,
+                })?;
+                let config = DaemonConfig::parse(&text, &p.display().to_string())
+                    .map_err(DaemonError::Config)?;
+                (config, text)
             }
             None => (DaemonConfig::default(), String::new()),
         };
@@ -90,14 +96,16 @@ impl Daemon {
     }
 
     /// From a parsed configuration and its text (kept in recordings).
-    pub fn from_config(config: DaemonConfig, config_text: String) -> Result<Self, String> {
+    pub fn from_config(config: DaemonConfig, config_text: String) -> Result<Self, DaemonError> {
         let hand_urdf = if config.hand.as_os_str().is_empty() {
             ffkin::DEFAULT_URDF.to_string()
         } else {
-            std::fs::read_to_string(&config.hand)
-                .map_err(|e| format!("{}: cannot read: {e}", config.hand.display()))?
+            std::fs::read_to_string(&config.hand).map_err(|source| DaemonError::Read {
+                path: config.hand.clone(),
+                source,
+            })?
         };
-        let hand = HandModel::from_urdf_str(&hand_urdf).map_err(|e| format!("hand: {e}"))?;
+        let hand = HandModel::from_urdf_str(&hand_urdf)?;
         Ok(Self {
             config,
             config_text,
@@ -167,24 +175,24 @@ impl ServeReport {
 }
 
 /// Runs the daemon until SIGINT/SIGTERM.
-pub fn run(daemon: Daemon) -> Result<ServeReport, String> {
+pub fn run(daemon: Daemon) -> Result<ServeReport, DaemonError> {
     run_until(daemon, InProcess::default())
 }
 
 /// Runs the daemon until SIGINT/SIGTERM or until `stop` is set (an in-process daemon, as
 /// `ffd bench-loop` runs it).
-pub fn run_until(daemon: Daemon, owner: InProcess<'_>) -> Result<ServeReport, String> {
+pub fn run_until(daemon: Daemon, owner: InProcess<'_>) -> Result<ServeReport, DaemonError> {
     let cfg = daemon.config.clone();
-    let names = ServiceNames::new(&cfg.prefix).map_err(|e| e.to_string())?;
-    let (node, cleaned) = ffipc::node("ffd", ffipc::Signals::Handle).map_err(|e| e.to_string())?;
+    let names = ServiceNames::new(&cfg.prefix)?;
+    let (node, cleaned) = ffipc::node("ffd", ffipc::Signals::Handle)?;
     if cleaned > 0 {
         eprintln!("ffd: removed the shared memory of {cleaned} dead process(es)");
     }
-    let bus = BusMaster::new(&node, &names).map_err(|e| e.to_string())?;
-    let state_pub = StatePublisher::new(&node, &names).map_err(|e| e.to_string())?;
-    let server = ControlServer::new(&node, &names).map_err(|e| e.to_string())?;
-    let controller_config = cfg.controller_config()?;
-    let controller = Controller::new(&daemon.hand, controller_config).map_err(|e| e.to_string())?;
+    let bus = BusMaster::new(&node, &names)?;
+    let state_pub = StatePublisher::new(&node, &names)?;
+    let server = ControlServer::new(&node, &names)?;
+    let controller_config = cfg.controller_config().map_err(DaemonError::Config)?;
+    let controller = Controller::new(&daemon.hand, controller_config)?;
 
     if cfg.rt.mlockall {
         // SAFETY: mlockall(2) has no memory-safety preconditions.
@@ -225,154 +233,162 @@ pub fn run_until(daemon: Daemon, owner: InProcess<'_>) -> Result<ServeReport, St
     let (plan_log_tx, plan_log_rx) = mpsc::channel::<serde_json::Value>();
     let rt_finished = Arc::new(AtomicBool::new(false));
 
-    let (timing, stats) = std::thread::scope(|scope| -> Result<(LoopTiming, LoopStats), String> {
-        let rt = {
-            let stop = stop.clone();
-            let counters = counters.clone();
-            let cfg = cfg.clone();
-            let finished = rt_finished.clone();
-            let recording_on = recording.is_some();
-            std::thread::Builder::new()
-                .name("ffd-rt".into())
-                .spawn_scoped(scope, move || {
-                    let priority = rt_setup(&cfg.rt);
-                    let mut rt = Rt {
-                        controller,
-                        bus,
-                        state_pub,
-                        status_out: [control_status_tx, planner_status_tx],
-                        inbox: [ctl_rx, plan_rx],
-                        ticks: recording_on.then_some(tick_tx),
-                        requests: recording_on.then_some(req_tx),
-                        counters,
-                        gravity: cfg.gravity_hand_mps2,
-                        lease: 0,
-                        xi: 0.0,
-                        stats: LoopStats {
-                            rt_priority: u64::from(priority),
-                            ..LoopStats::default()
-                        },
-                        timing: LoopTiming::default(),
-                        period_ns: (cfg.bus.period_s * 1e9) as u64,
-                        timeout: Duration::from_secs_f64(cfg.bus.timeout_s),
-                        deadline_ns: (cfg.bus.deadline_s * 1e9) as u64,
-                        initial: None,
-                        last: None,
-                        last_received: None,
-                        last_event: None,
-                        last_command: None,
-                        command_sequence: 0,
-                        pending: None,
-                    };
-                    let r = rt.run(&stop);
-                    finished.store(true, Ordering::Release);
-                    r.map(|()| (rt.timing, rt.stats))
-                })
-                .map_err(|e| e.to_string())?
-        };
-        let control = {
-            let stop = stop.clone();
-            let counters = counters.clone();
-            let cfg = cfg.clone();
-            std::thread::Builder::new()
-                .name("ffd-control".into())
-                .spawn_scoped(scope, move || {
-                    ControlThread {
-                        server: &server,
-                        status: control_status_rx,
-                        to_rt: ctl_tx,
-                        jobs: job_tx,
-                        done: done_rx,
-                        plan_log: plan_log_tx,
-                        counters: &counters,
-                        cfg: &cfg,
-                    }
-                    .run(&stop)
-                })
-                .map_err(|e| e.to_string())?
-        };
-        let planner = {
-            let stop = stop.clone();
-            let cfg = cfg.clone();
-            let hand = &daemon.hand;
-            std::thread::Builder::new()
-                .name("ffd-planner".into())
-                .spawn_scoped(scope, move || {
-                    PlannerThread {
-                        hand,
-                        cfg: &cfg,
-                        status: planner_status_rx,
-                        jobs: job_rx,
-                        done: done_tx,
-                        to_rt: plan_tx,
-                    }
-                    .run(&stop)
-                })
-                .map_err(|e| e.to_string())?
-        };
-        let recorder = recording.map(|(_, rec)| {
-            let finished = rt_finished.clone();
-            std::thread::Builder::new()
-                .name("ffd-recorder".into())
-                .spawn_scoped(scope, move || {
-                    RecorderThread {
-                        recording: rec,
-                        ticks: tick_rx,
-                        requests: req_rx,
-                        plans: plan_log_rx,
-                    }
-                    .run(&finished)
-                })
-        });
+    let (timing, stats) =
+        std::thread::scope(|scope| -> Result<(LoopTiming, LoopStats), DaemonError> {
+            let rt = {
+                let stop = stop.clone();
+                let counters = counters.clone();
+                let cfg = cfg.clone();
+                let finished = rt_finished.clone();
+                let recording_on = recording.is_some();
+                std::thread::Builder::new()
+                    .name("ffd-rt".into())
+                    .spawn_scoped(scope, move || {
+                        let priority = rt_setup(&cfg.rt);
+                        let mut rt = Rt {
+                            controller,
+                            bus,
+                            state_pub,
+                            status_out: [control_status_tx, planner_status_tx],
+                            inbox: [ctl_rx, plan_rx],
+                            ticks: recording_on.then_some(tick_tx),
+                            requests: recording_on.then_some(req_tx),
+                            counters,
+                            gravity: cfg.gravity_hand_mps2,
+                            lease: 0,
+                            xi: 0.0,
+                            stats: LoopStats {
+                                rt_priority: u64::from(priority),
+                                ..LoopStats::default()
+                            },
+                            timing: LoopTiming::default(),
+                            period_ns: (cfg.bus.period_s * 1e9) as u64,
+                            timeout: Duration::from_secs_f64(cfg.bus.timeout_s),
+                            deadline_ns: (cfg.bus.deadline_s * 1e9) as u64,
+                            initial: None,
+                            last: None,
+                            last_received: None,
+                            last_event: None,
+                            last_command: None,
+                            command_sequence: 0,
+                            pending: None,
+                        };
+                        let r = rt.run(&stop);
+                        finished.store(true, Ordering::Release);
+                        r.map(|()| (rt.timing, rt.stats))
+                    })
+                    .map_err(|source| DaemonError::Spawn { name: "RT", source })?
+            };
+            let control = {
+                let stop = stop.clone();
+                let counters = counters.clone();
+                let cfg = cfg.clone();
+                std::thread::Builder::new()
+                    .name("ffd-control".into())
+                    .spawn_scoped(scope, move || {
+                        ControlThread {
+                            server: &server,
+                            status: control_status_rx,
+                            to_rt: ctl_tx,
+                            jobs: job_tx,
+                            done: done_rx,
+                            plan_log: plan_log_tx,
+                            counters: &counters,
+                            cfg: &cfg,
+                        }
+                        .run(&stop)
+                    })
+                    .map_err(|source| DaemonError::Spawn {
+                        name: "control",
+                        source,
+                    })?
+            };
+            let planner = {
+                let stop = stop.clone();
+                let cfg = cfg.clone();
+                let hand = &daemon.hand;
+                std::thread::Builder::new()
+                    .name("ffd-planner".into())
+                    .spawn_scoped(scope, move || {
+                        PlannerThread {
+                            hand,
+                            cfg: &cfg,
+                            status: planner_status_rx,
+                            jobs: job_rx,
+                            done: done_tx,
+                            to_rt: plan_tx,
+                        }
+                        .run(&stop)
+                    })
+                    .map_err(|source| DaemonError::Spawn {
+                        name: "planner",
+                        source,
+                    })?
+            };
+            let recorder = recording.map(|(_, rec)| {
+                let finished = rt_finished.clone();
+                std::thread::Builder::new()
+                    .name("ffd-recorder".into())
+                    .spawn_scoped(scope, move || {
+                        RecorderThread {
+                            recording: rec,
+                            ticks: tick_rx,
+                            requests: req_rx,
+                            plans: plan_log_rx,
+                        }
+                        .run(&finished)
+                    })
+            });
 
-        // Main thread: systemd and signals.
-        let _ = sd_notify::notify(&[sd_notify::NotifyState::Ready]);
-        let watchdog = sd_notify::watchdog_enabled();
-        let mut last_cycles = 0;
-        let mut last_status = Instant::now() - Duration::from_secs(10);
-        while !ffipc::termination_requested(&node)
-            && !rt_finished.load(Ordering::Acquire)
-            && !owner.stop.is_some_and(|s| s.load(Ordering::Acquire))
-        {
-            if owner
-                .restart_timing
-                .is_some_and(|r| r.swap(false, Ordering::AcqRel))
+            // Main thread: systemd and signals.
+            let _ = sd_notify::notify(&[sd_notify::NotifyState::Ready]);
+            let watchdog = sd_notify::watchdog_enabled();
+            let mut last_cycles = 0;
+            let mut last_status = Instant::now() - Duration::from_secs(10);
+            while !ffipc::termination_requested(&node)
+                && !rt_finished.load(Ordering::Acquire)
+                && !owner.stop.is_some_and(|s| s.load(Ordering::Acquire))
             {
-                counters.restart_timing.store(true, Ordering::Release);
+                if owner
+                    .restart_timing
+                    .is_some_and(|r| r.swap(false, Ordering::AcqRel))
+                {
+                    counters.restart_timing.store(true, Ordering::Release);
+                }
+                std::thread::sleep(Duration::from_millis(20));
+                let cycles = counters.cycles.load(Ordering::Relaxed);
+                if watchdog.is_some() && cycles != last_cycles {
+                    // Fed only while the RT loop makes progress.
+                    let _ = sd_notify::notify(&[sd_notify::NotifyState::Watchdog]);
+                }
+                last_cycles = cycles;
+                if last_status.elapsed() > Duration::from_secs(1) {
+                    last_status = Instant::now();
+                    let phase = ffipc::phase::name(counters.phase.load(Ordering::Relaxed) as u32);
+                    let _ = sd_notify::notify(&[sd_notify::NotifyState::Status(&format!(
+                        "{phase}, {cycles} cycles"
+                    ))]);
+                }
             }
-            std::thread::sleep(Duration::from_millis(20));
-            let cycles = counters.cycles.load(Ordering::Relaxed);
-            if watchdog.is_some() && cycles != last_cycles {
-                // Fed only while the RT loop makes progress.
-                let _ = sd_notify::notify(&[sd_notify::NotifyState::Watchdog]);
-            }
-            last_cycles = cycles;
-            if last_status.elapsed() > Duration::from_secs(1) {
-                last_status = Instant::now();
-                let phase = ffipc::phase::name(counters.phase.load(Ordering::Relaxed) as u32);
-                let _ = sd_notify::notify(&[sd_notify::NotifyState::Status(&format!(
-                    "{phase}, {cycles} cycles"
-                ))]);
-            }
-        }
-        let _ = sd_notify::notify(&[sd_notify::NotifyState::Stopping]);
-        stop.store(true, Ordering::Release);
-        let rt_result = rt
-            .join()
-            .map_err(|_| "the RT thread panicked".to_string())?;
-        control
-            .join()
-            .map_err(|_| "the control thread panicked".to_string())?;
-        planner
-            .join()
-            .map_err(|_| "the planner thread panicked".to_string())?;
-        if let Some(r) = recorder {
-            r.map_err(|e| e.to_string())?
+            let _ = sd_notify::notify(&[sd_notify::NotifyState::Stopping]);
+            stop.store(true, Ordering::Release);
+            let rt_result = rt.join().map_err(|_| DaemonError::Panicked("RT"))?;
+            control
                 .join()
-                .map_err(|_| "the recorder thread panicked".to_string())??;
-        }
-        rt_result
-    })?;
+                .map_err(|_| DaemonError::Panicked("control"))?;
+            planner
+                .join()
+                .map_err(|_| DaemonError::Panicked("planner"))?;
+            if let Some(r) = recorder {
+                r.map_err(|source| DaemonError::Spawn {
+                    name: "recorder",
+                    source,
+                })?
+                .join()
+                .map_err(|_| DaemonError::Panicked("recorder"))??;
+            }
+            rt_result
+        })?;
     Ok(ServeReport {
         recording: recording_path,
         timing,

@@ -4,7 +4,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc;
 use std::time::Duration;
 
-use crate::record::{Recording, RequestRecord, TickRecord};
+use crate::record::{RecordError, Recording, RequestRecord, TickRecord};
 
 use super::wall_ns;
 
@@ -19,7 +19,7 @@ pub(super) struct RecorderThread {
 
 impl RecorderThread {
     /// Writes until `rt_finished` and the ring is empty, then finishes the file.
-    pub fn run(self, rt_finished: &AtomicBool) -> Result<(), String> {
+    pub fn run(self, rt_finished: &AtomicBool) -> Result<(), RecordError> {
         let RecorderThread {
             recording: mut rec,
             mut ticks,

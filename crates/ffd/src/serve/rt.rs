@@ -16,6 +16,7 @@ use ffkin::Vec3;
 
 use crate::record::{RequestRecord, TickFlags, TickRecord};
 
+use super::DaemonError;
 use super::timing::LoopTiming;
 use super::{SharedCounters, config, wall_ns, wire_map};
 
@@ -74,7 +75,7 @@ pub(super) struct Rt {
 }
 
 impl Rt {
-    pub(super) fn run(&mut self, stop: &AtomicBool) -> Result<(), String> {
+    pub(super) fn run(&mut self, stop: &AtomicBool) -> Result<(), DaemonError> {
         self.initial = Some(self.controller.snapshot());
         let mut stopping_since: Option<u64> = None;
         loop {
@@ -109,7 +110,7 @@ impl Rt {
                 // A signal woke the wait — SIGCONT after SIGSTOP as well as SIGTERM: the main
                 // thread's check of the termination request is what stops the loop.
                 Err(ffipc::IpcError::Interrupted) => {}
-                Err(e) => return Err(format!("bus: {e}")),
+                Err(e) => return Err(DaemonError::Bus(e)),
             }
         }
     }
