@@ -20,6 +20,7 @@
 
 pub mod cli;
 pub mod config;
+pub mod edge;
 pub mod faults;
 pub mod run;
 pub mod scenario;

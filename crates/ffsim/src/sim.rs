@@ -4,14 +4,15 @@
 
 use ffgrasp::ObjectModel;
 use ffipc::{
-    AXES, AxisFeedback, BusCommand, BusFeedback, SimTruth, WIRE_VERSION, axis_joint, axis_mode,
-    axis_status, bus_status,
+    AxisFeedback, BusCommand, BusFeedback, SimTruth, WIRE_VERSION, axis_mode, axis_status,
+    bus_status,
 };
 use ffkin::HandModel;
 use nalgebra::UnitQuaternion;
 use parry3d_f64::math::Vector as PVec;
 
 use crate::config::SimConfig;
+use crate::edge::{self, PerJoint};
 use crate::faults::{Fault, Faults};
 use crate::scenario::Scenario;
 use crate::world::{Body, DriveInput, World};
@@ -100,8 +101,8 @@ pub struct Simulator {
     inputs: [[DriveInput; 5]; 4],
     resolution: [f64; 5],
     effort_noise: [f64; 5],
-    frozen: [Option<f64>; AXES],
-    last_position: [f64; AXES],
+    frozen: PerJoint<Option<f64>>,
+    last_position: PerJoint<f64>,
     lockstep: bool,
     command_missed: bool,
     /// Bus time of the last command applied, ns (`None` before the first).
@@ -177,8 +178,8 @@ impl Simulator {
             inputs,
             resolution: config.drives.encoder_resolution,
             effort_noise: config.drives.effort_noise,
-            frozen: [None; AXES],
-            last_position: [0.0; AXES],
+            frozen: [[None; 5]; 4],
+            last_position: [[0.0; 5]; 4],
             lockstep: config.bus.mode == crate::config::BusMode::Lockstep,
             command_missed: false,
             last_command_ns: None,
@@ -187,8 +188,8 @@ impl Simulator {
             watchdog_effort_fraction: config.drives.watchdog_effort_fraction,
             last_feedback: BusFeedback::default(),
         };
-        for a in 0..AXES {
-            sim.last_position[a] = sim.encoder(a);
+        for (i, joint) in edge::drives() {
+            sim.last_position[i][joint - 1] = sim.encoder(i, joint);
         }
         Ok(sim)
     }
@@ -240,19 +241,12 @@ impl Simulator {
     /// Removes every fault (a frozen encoder reads again).
     pub fn clear_faults(&mut self) {
         self.faults.clear();
-        self.frozen = [None; AXES];
+        self.frozen = [[None; 5]; 4];
     }
 
     /// Takes a validated command as the drives' set-points.
     pub fn apply(&mut self, command: &BusCommand) {
-        for (a, c) in command.axes.iter().enumerate() {
-            if let Some((i, joint)) = axis_joint(a) {
-                let d = &mut self.inputs[i][joint - 1];
-                d.mode = c.mode;
-                d.position = c.position;
-                d.effort = c.effort;
-            }
-        }
+        edge::take_set_points(command, &mut self.inputs);
         self.command_missed = false;
         self.last_command_ns = Some(self.time_ns);
         self.watchdog = false;
@@ -272,10 +266,8 @@ impl Simulator {
     /// One bus cycle of physics under the scenario's motion and the faults.
     pub fn advance(&mut self) {
         let t = self.time_s();
-        for a in 0..AXES {
-            if let Some((i, joint)) = axis_joint(a) {
-                self.inputs[i][joint - 1].dead = self.faults.motor_dead(t, a);
-            }
+        for (i, joint) in edge::drives() {
+            self.inputs[i][joint - 1].dead = self.faults.motor_dead(t, edge::axis(i, joint));
         }
         // The command watchdog: a commanded bus that goes quiet bounds every torque (a drive
         // that was never commanded holds its initial posture in position mode).
@@ -323,11 +315,8 @@ impl Simulator {
         }
     }
 
-    fn encoder(&self, a: usize) -> f64 {
-        let Some((i, joint)) = axis_joint(a) else {
-            return 0.0;
-        };
-        let q = self.frozen[a].unwrap_or(self.world.fingers[i].q[joint - 1]);
+    fn encoder(&self, i: usize, joint: usize) -> f64 {
+        let q = self.frozen[i][joint - 1].unwrap_or(self.world.fingers[i].q[joint - 1]);
         let r = self.resolution[joint - 1];
         (q / r).round() * r
     }
@@ -353,27 +342,26 @@ impl Simulator {
                 },
             sequence: self.sequence,
             stamp_ns: self.time_ns,
-            axes: [AxisFeedback::default(); AXES],
+            axes: [AxisFeedback::default(); ffipc::AXES],
         };
-        for a in 0..AXES {
-            let Some((i, joint)) = axis_joint(a) else {
-                continue;
-            };
+        // In bus axis order: the effort noise draws from one seeded stream.
+        let mut readings: PerJoint<AxisFeedback> = [[AxisFeedback::default(); 5]; 4];
+        for (i, joint) in edge::drives() {
             let k = joint - 1;
-            if self.faults.encoder_frozen(t, a) {
-                if self.frozen[a].is_none() {
-                    self.frozen[a] = Some(self.world.fingers[i].q[k]);
+            if self.faults.encoder_frozen(t, edge::axis(i, joint)) {
+                if self.frozen[i][k].is_none() {
+                    self.frozen[i][k] = Some(self.world.fingers[i].q[k]);
                 }
             } else {
-                self.frozen[a] = None;
+                self.frozen[i][k] = None;
             }
-            let position = self.encoder(a);
-            let velocity = (position - self.last_position[a]) / period_s;
-            self.last_position[a] = position;
+            let position = self.encoder(i, joint);
+            let velocity = (position - self.last_position[i][k]) / period_s;
+            self.last_position[i][k] = position;
             let dead = self.inputs[i][k].dead;
             let noise = self.effort_noise[k] * self.rng.normal();
             let f = &self.world.fingers[i];
-            fb.axes[a] = AxisFeedback {
+            readings[i][k] = AxisFeedback {
                 position,
                 velocity,
                 effort: if dead { 0.0 } else { f.effort[k] + noise },
@@ -390,6 +378,7 @@ impl Simulator {
                 reserved: 0,
             };
         }
+        fb.axes = edge::frame_axes(&readings);
         self.last_feedback = fb;
         fb
     }
@@ -428,11 +417,7 @@ impl Simulator {
             truth.contact_force_hand[i] = pad.force_hand.into();
             truth.slip_mm[i] = pad.slip_mm;
         }
-        for a in 0..AXES {
-            if let Some((i, joint)) = axis_joint(a) {
-                truth.applied_effort[a] = w.fingers[i].effort[joint - 1];
-            }
-        }
+        truth.applied_effort = edge::per_axis(&w.fingers.each_ref().map(|f| f.effort));
         truth
     }
 }
