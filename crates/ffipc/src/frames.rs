@@ -4,6 +4,10 @@
 //!
 //! Units as everywhere in ffhand: mm, rad, N, N·mm, s; stamps in ns. Byte order is the host's
 //! (shared memory never leaves the machine).
+//!
+//! One file, over 600 lines on purpose: the wire is every frame field by field with its unit,
+//! read in one place beside `docs/wire.md`; split, a reader would page between files to see
+//! one frame's layout.
 
 use iceoryx2::prelude::ZeroCopySend;
 

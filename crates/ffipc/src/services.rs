@@ -11,6 +11,9 @@
 //!
 //! Every received frame is validated before it is handed out; a frame that fails is counted by
 //! the caller and dropped.
+//!
+//! One file, a little over 600 lines: the settings with which each side opens a service must
+//! agree (iceoryx2 refuses a mismatch), so both sides' ports are written here together.
 
 use core::fmt::Debug;
 use core::time::Duration;

@@ -1,5 +1,9 @@
 //! Validation of every received frame: shared memory is untrusted input. Each check names the
 //! field it refuses; nothing here allocates or panics, whatever the bytes.
+//!
+//! One file, over 600 lines on purpose: every check of the untrusted input sits in one place,
+//! frame by frame in the order of `docs/wire.md`, so that a review of what the daemon accepts
+//! reads one file.
 
 use crate::frames::*;
 

@@ -1,6 +1,9 @@
 //! The wire against its documentation and against hostile bytes: every frame's size and field
 //! offsets match `docs/wire.md`; each validation error is triggered by a crafted frame; random
 //! bytes never panic the validators.
+//!
+//! One file, over 600 lines on purpose: the layout table of `docs/wire.md` and a crafted frame
+//! for each of its validation errors are checked side by side.
 
 use ffipc::*;
 use proptest::prelude::*;

@@ -3,12 +3,17 @@
 //! a client and as the arm, plans the door-mirror grasp, grasps, lifts, rotates and banks the
 //! part (the simulator's scenario), holds, puts it back and releases, and sums up.
 
+mod children;
+mod progress;
+
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use clap::Args;
-use ffipc::{Client, HandState, PlanRequest, ServiceNames, SimControl, SimTruth, TruthSubscriber};
+use ffipc::{Client, PlanRequest, ServiceNames, SimControl, TruthSubscriber};
+
+use children::{Children, spawn};
+use progress::{Figures, Progress, Step, norm, stamp_s};
 
 use crate::{CliError, print_json};
 use ffipc::{phase::name as phase_name, reason::name as reason_name};
@@ -51,175 +56,6 @@ pub struct DemoArgs {
     /// (simulator) force.
     #[arg(long)]
     verbose: bool,
-}
-
-/// Child processes, stopped (SIGTERM, then SIGKILL after 10 s) on every exit path.
-struct Children(Vec<(&'static str, Child)>);
-
-impl Children {
-    fn stop(&mut self, name: &str) -> Option<std::process::ExitStatus> {
-        let pos = self.0.iter().position(|(n, _)| *n == name)?;
-        let (_, mut child) = self.0.remove(pos);
-        terminate(&mut child)
-    }
-}
-
-fn terminate(child: &mut Child) -> Option<std::process::ExitStatus> {
-    if let Ok(Some(s)) = child.try_wait() {
-        return Some(s);
-    }
-    // SAFETY: kill(2) on our own child.
-    unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
-    let start = Instant::now();
-    while start.elapsed() < Duration::from_secs(10) {
-        if let Ok(Some(s)) = child.try_wait() {
-            return Some(s);
-        }
-        std::thread::sleep(Duration::from_millis(10));
-    }
-    let _ = child.kill();
-    child.wait().ok()
-}
-
-impl Drop for Children {
-    fn drop(&mut self) {
-        for (_, c) in self.0.iter_mut().rev() {
-            terminate(c);
-        }
-    }
-}
-
-/// One step of the demo with its bus times.
-#[derive(Clone, Debug)]
-struct Step {
-    name: String,
-    start_s: f64,
-    end_s: f64,
-    outcome: String,
-    /// Least live margin d seen in this step while it counted (Hold, settled), N.
-    min_margin: f64,
-    /// Why the step did not end ok: the controller's reason and the loop's figures then.
-    fault: Option<serde_json::Value>,
-}
-
-impl Step {
-    fn json(&self) -> serde_json::Value {
-        let mut j = serde_json::json!({"name": self.name, "start": self.start_s, "end": self.end_s, "outcome": self.outcome});
-        if self.min_margin.is_finite() {
-            j["min_margin"] = serde_json::json!(self.min_margin);
-        }
-        if let Some(f) = &self.fault {
-            j["fault"] = f.clone();
-        }
-        j
-    }
-}
-
-/// The fault of a state: its reason and the loop figures at that moment.
-fn fault_json(s: &HandState) -> serde_json::Value {
-    let st = &s.stats;
-    serde_json::json!({
-        "reason": reason_name(s.reason),
-        "cycles": st.cycles,
-        "deadline_misses": st.deadline_misses,
-        "stale_frames": st.stale_frames,
-        "duplicate_frames": st.duplicate_frames,
-        "sequence_gaps": st.sequence_gaps,
-        "max_cycle_us": st.max_cycle_ns as f64 * 1e-3,
-        "max_period_error_us": st.max_jitter_ns as f64 * 1e-3,
-        "publish_failures": st.publish_failures,
-    })
-}
-
-struct Progress {
-    steps: Vec<Step>,
-    json: bool,
-}
-
-impl Progress {
-    fn begin(&mut self, name: &str, t: f64) {
-        if let Some(last) = self.steps.last_mut() {
-            if last.outcome == "running" {
-                last.end_s = t;
-                last.outcome = "ok".into();
-            }
-        }
-        if !self.json {
-            println!("  {t:8.3} s  {name}");
-        } else {
-            eprintln!("ffd demo: {t:8.3} s  {name}");
-        }
-        self.steps.push(Step {
-            name: name.into(),
-            start_s: t,
-            end_s: t,
-            outcome: "running".into(),
-            min_margin: f64::INFINITY,
-            fault: None,
-        });
-    }
-
-    /// The running step ends in a fault of `s`.
-    fn fault(&mut self, s: &HandState) {
-        if let Some(last) = self.steps.last_mut() {
-            if last.outcome == "running" {
-                last.end_s = stamp_s(s);
-                last.outcome = "fault".into();
-                last.fault = Some(fault_json(s));
-            }
-        }
-    }
-
-    /// A margin sample of the running step.
-    fn margin(&mut self, d: f64) {
-        if let Some(last) = self.steps.last_mut() {
-            last.min_margin = last.min_margin.min(d);
-        }
-    }
-
-    fn end(&mut self, t: f64, outcome: &str) {
-        if let Some(last) = self.steps.last_mut() {
-            if last.outcome == "running" {
-                last.end_s = t;
-                last.outcome = outcome.into();
-            }
-        }
-    }
-}
-
-/// What the run measured.
-#[derive(Default)]
-struct Figures {
-    hold_samples: u64,
-    force_error_sum: f64,
-    min_margin: f64,
-    /// Least margin once the part is back on its seat (not judged), N.
-    put_down_min_margin: f64,
-    max_slip_mm: f64,
-    contact_slip_mm: f64,
-    max_drift_mm: f64,
-    lifted: bool,
-    last_state: Option<HandState>,
-    last_truth: Option<SimTruth>,
-}
-
-fn stamp_s(s: &HandState) -> f64 {
-    s.stamp_ns as f64 * 1e-9
-}
-
-fn norm(v: [f64; 3]) -> f64 {
-    (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
-}
-
-fn spawn(exe: &Path, args: &[String], log: &Path) -> Result<Child, CliError> {
-    let file = std::fs::File::create(log)
-        .map_err(|e| CliError::input(format!("{}: {e}", log.display())))?;
-    Command::new(exe)
-        .args(args)
-        .stdout(Stdio::null())
-        .stderr(file)
-        .spawn()
-        .map_err(|e| CliError::input(format!("cannot start {}: {e}", exe.display())))
 }
 
 /// The built-in scenario's segments (name, start, end in scenario time).
