@@ -94,7 +94,7 @@ pub struct GraspTarget {
     /// Plan id (for the state the clients see).
     pub plan_id: u32,
     /// Base joints q_s = [q01, q11], mm.
-    pub q_s: [f64; 2],
+    pub q_s_mm: [f64; 2],
     /// Contact points, hand frame, mm.
     pub contacts_hand: [Vec3; 4],
     /// Inward contact normals, hand frame.

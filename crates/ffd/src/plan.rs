@@ -114,7 +114,7 @@ fn evaluation_json(e: &Evaluation) -> Value {
         "xi": d.xi,
         "xi_eq": if d.xi_eq.is_finite() { json!(d.xi_eq) } else { Value::Null },
         "sigma": d.sigma,
-        "q_s": pose.q_s,
+        "q_s": pose.q_s_mm,
         "p_m": v3(&pose.p_m),
         "orientation_rpy_deg": [rpy.0.to_degrees(), rpy.1.to_degrees(), rpy.2.to_degrees()],
         "contacts_object": e.config.contacts.iter().map(|c| v3(&c.point)).collect::<Vec<_>>(),
@@ -152,7 +152,7 @@ fn report(object: &ObjectModel, plan: &Plan, plan_ms: f64, out: &Value) -> Strin
         let _ = writeln!(
             s,
             "  p_m = ({:.2}, {:.2}, {:.2}) mm, q_s = ({:.2}, {:.2}) mm",
-            p.p_m.x, p.p_m.y, p.p_m.z, p.q_s[0], p.q_s[1]
+            p.p_m.x, p.p_m.y, p.p_m.z, p.q_s_mm[0], p.q_s_mm[1]
         );
         let _ = writeln!(
             s,
@@ -212,7 +212,7 @@ fn draw(hand: &HandModel, object: &ObjectModel, plan: &Plan) -> String {
     let areas: Vec<Vec<ConvexPolygon>> = (0..4)
         .map(|i| {
             let f = hand.finger(i);
-            let shift = Vec2::new(0.0, if i < 2 { pose.q_s[i] } else { 0.0 });
+            let shift = Vec2::new(0.0, if i < 2 { pose.q_s_mm[i] } else { 0.0 });
             f.reachable_area(
                 &opt.normals_hand[i],
                 opt.contacts_hand[i].y,
@@ -358,7 +358,7 @@ fn draw(hand: &HandModel, object: &ObjectModel, plan: &Plan) -> String {
         "#333",
         &format!(
             "black ×/○: initial object position / contacts; purple ×, green ●: optimal; blue cells: object area at q_s = ({:.1}, {:.1}) mm ({cells} mm²); shaded: reachable areas",
-            pose.q_s[0], pose.q_s[1]
+            pose.q_s_mm[0], pose.q_s_mm[1]
         ),
     );
     // Right panel: cones, normals, forces in 3-D (gravity +Y_h points down the page).

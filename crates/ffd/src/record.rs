@@ -134,7 +134,7 @@ pub fn encode_inputs(
                 0
             };
             out.extend_from_slice(&grasp_flags.to_le_bytes());
-            put_f64s(&mut out, &t.q_s);
+            put_f64s(&mut out, &t.q_s_mm);
             put_vecs(&mut out, &t.contacts_hand);
             put_vecs(&mut out, &t.normals_hand);
             put_vecs(&mut out, &t.forces_hand);
@@ -247,7 +247,7 @@ pub fn decode_inputs(bytes: &[u8]) -> Result<DecodedInputs, String> {
             };
             Request::Grasp(GraspTarget {
                 plan_id,
-                q_s,
+                q_s_mm: q_s,
                 contacts_hand,
                 normals_hand,
                 forces_hand,
@@ -503,7 +503,7 @@ mod tests {
     fn inputs_round_trip() {
         let mut target = GraspTarget {
             plan_id: 9,
-            q_s: [1.0, 2.0],
+            q_s_mm: [1.0, 2.0],
             contacts_hand: [Vec3::new(1.0, 2.0, 3.0); 4],
             normals_hand: [Vec3::z(); 4],
             forces_hand: [Vec3::new(-1.0, 0.5, 0.25); 4],

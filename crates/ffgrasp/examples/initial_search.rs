@@ -19,7 +19,7 @@ fn main() {
                     for b in 0..=5 {
                         let mut c = base;
                         c.pose.p_m = ffkin::Vec3::new(2.0 * f64::from(xi), y, 2.0 * f64::from(zi));
-                        c.pose.q_s = [22.0 * f64::from(a), 22.0 * f64::from(b)];
+                        c.pose.q_s_mm = [22.0 * f64::from(a), 22.0 * f64::from(b)];
                         let v = planner.evaluate(&c).v;
                         if v.is_finite() && best.is_none_or(|(bv, _)| v > bv) {
                             best = Some((
@@ -28,8 +28,8 @@ fn main() {
                                     c.pose.p_m.x,
                                     c.pose.p_m.y,
                                     c.pose.p_m.z,
-                                    c.pose.q_s[0],
-                                    c.pose.q_s[1],
+                                    c.pose.q_s_mm[0],
+                                    c.pose.q_s_mm[1],
                                 ],
                             ));
                         }

@@ -29,7 +29,7 @@ fn main() {
             e.v,
             d.xi,
             d.xi_eq,
-            e.config.pose.q_s,
+            e.config.pose.q_s_mm,
             e.config.pose.p_m.as_slice()
         );
     }

@@ -44,7 +44,7 @@ pub struct ObjectPose {
     /// Orientation R_hm of the object frame in the hand frame.
     pub r_hm: Rotation3<f64>,
     /// q_s = [q01, q11], the base joints of fingers 0 and 1, mm (PAPER-NOTES 16).
-    pub q_s: [f64; 2],
+    pub q_s_mm: [f64; 2],
 }
 
 /// Bounds of the beyond-the-paper search over p_m,y and the orientation (`--full-pose`).
@@ -356,7 +356,7 @@ impl ObjectModel {
             initial: ObjectPose {
                 p_m: Vec3::new(ini.p_m_xz_mm[0], ini.p_m_y_mm, ini.p_m_xz_mm[1]),
                 r_hm: UnitQuaternion::from_euler_angles(r, p, y).to_rotation_matrix(),
-                q_s: ini.q_s_mm,
+                q_s_mm: ini.q_s_mm,
             },
             full_pose: full,
             samples,

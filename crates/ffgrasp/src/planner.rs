@@ -193,7 +193,7 @@ pub fn grasp_contacts(
         let f = hand.finger(i);
         let p = pose.p_m + pose.r_hm * config.contacts[i].point;
         let n = pose.r_hm * config.contacts[i].normal;
-        let q1 = if i < 2 { pose.q_s[i] } else { 0.0 };
+        let q1 = if i < 2 { pose.q_s_mm[i] } else { 0.0 };
         let qi = f
             .ik_nearest(
                 q1,
@@ -422,7 +422,7 @@ impl<'a> Planner<'a> {
         }
         let mut c = *base;
         c.pose.p_m = Vec3::new(x[P_X_MM], x[P_Y_MM], x[P_Z_MM]);
-        c.pose.q_s = q_s;
+        c.pose.q_s_mm = q_s;
         c.pose.r_hm = Rotation3::new(Vec3::from_column_slice(&x[ROTATION_RAD])) * init.r_hm;
         Some(c)
     }
@@ -434,8 +434,8 @@ impl<'a> Planner<'a> {
         let mut x = [0.0; FULL];
         x[P_X_MM] = p.p_m.x;
         x[P_Z_MM] = p.p_m.z;
-        x[Q_S_MM[0]] = p.q_s[0];
-        x[Q_S_MM[1]] = p.q_s[1];
+        x[Q_S_MM[0]] = p.q_s_mm[0];
+        x[Q_S_MM[1]] = p.q_s_mm[1];
         x[P_Y_MM] = p.p_m.y;
         x[ROTATION_RAD].copy_from_slice(rv.as_slice());
         x

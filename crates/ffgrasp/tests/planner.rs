@@ -65,7 +65,7 @@ fn check_plan_independently(hand: &HandModel, obj: &ObjectModel, plan: &Plan) {
             "finger {i} outside its limits: {q:?}"
         );
         if i < 2 {
-            assert_eq!(q.q1, pose.q_s[i]);
+            assert_eq!(q.q1, pose.q_s_mm[i]);
         }
         // Theorem 1: the pad's long side normal to n, its normal within θ̄.
         let n_base = f.vector_to_base(&n_hand);

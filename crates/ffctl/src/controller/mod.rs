@@ -92,7 +92,7 @@ pub struct ControllerState {
     /// Since when some joint in a joint move has been outside its tracking tolerance, ns.
     pub tracking_bad_since_ns: Option<u64>,
     /// Base joints q_s during a grasp, mm.
-    pub q_s: [f64; 2],
+    pub q_s_mm: [f64; 2],
 }
 
 /// The controller of the hand.

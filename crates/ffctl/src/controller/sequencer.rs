@@ -73,7 +73,7 @@ impl Controller {
         let standoff = self.config.standoff_mm;
         for i in 0..4 {
             let f = &self.fingers[i];
-            let q1 = if i < 2 { target.q_s[i] } else { 0.0 };
+            let q1 = if i < 2 { target.q_s_mm[i] } else { 0.0 };
             let n = target.normals_hand[i].normalize();
             let p_c = target.contacts_hand[i];
             let current = fb.joints(i);
@@ -122,7 +122,7 @@ impl Controller {
             }
         }
         self.state.target = Some(target);
-        self.state.q_s = target.q_s;
+        self.state.q_s_mm = target.q_s_mm;
         self.state.planned = target.forces_hand;
         self.state.status.plan_id = target.plan_id;
         self.state.status.in_contact = [false; 4];
@@ -251,7 +251,7 @@ impl Controller {
                     } else {
                         // Past it (the part is not where it was planned): on along n.
                         let p_d = target.contacts_hand[i] + n * (fs.approach_mm - fs.standoff_mm);
-                        let q1 = if i < 2 { self.state.q_s[i] } else { 0.0 };
+                        let q1 = if i < 2 { self.state.q_s_mm[i] } else { 0.0 };
                         if let Ok(q) =
                             f.ik_fixed_q34(q1, &f.point_to_base(&p_d), fs.contact.q34(), &fs.q_ref)
                         {

@@ -226,7 +226,7 @@ fn request_is_finite(r: &Request) -> bool {
     let v = |x: &Vec3| x.iter().all(|c| c.is_finite());
     match r {
         Request::Grasp(t) => {
-            t.q_s.iter().all(|x| x.is_finite())
+            t.q_s_mm.iter().all(|x| x.is_finite())
                 && t.contacts_hand.iter().all(v)
                 && t.normals_hand.iter().all(|n| v(n) && n.norm() > 1e-9)
                 && t.forces_hand.iter().all(v)

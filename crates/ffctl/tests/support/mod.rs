@@ -197,7 +197,7 @@ pub fn door_mirror_target() -> (GraspTarget, [FingerJoints; 4]) {
         }
         let target = GraspTarget {
             plan_id: 7,
-            q_s: e.config.pose.q_s,
+            q_s_mm: e.config.pose.q_s_mm,
             contacts_hand: e.contacts_hand,
             normals_hand: e.normals_hand,
             forces_hand: e.forces,

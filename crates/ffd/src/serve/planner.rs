@@ -108,7 +108,7 @@ pub(super) fn plan_object(
         .map(|p| MarginRows::from_rows((0..p.len()).map(|l| (*p.a(l), p.b(l)))));
     let target = GraspTarget {
         plan_id,
-        q_s: e.config.pose.q_s,
+        q_s_mm: e.config.pose.q_s_mm,
         contacts_hand: e.contacts_hand,
         normals_hand: e.normals_hand,
         forces_hand: e.forces,
@@ -123,7 +123,7 @@ pub(super) fn plan_object(
         d_min: e.v,
         xi,
         xi_eq,
-        q_s_mm: e.config.pose.q_s,
+        q_s_mm: e.config.pose.q_s_mm,
         object_position_mm: v(&e.config.pose.p_m),
         object_rotation_wxyz: [q.w, q.i, q.j, q.k],
         contacts_hand_mm: e.contacts_hand.map(|c| v(&c)),
@@ -133,7 +133,7 @@ pub(super) fn plan_object(
     };
     let json = serde_json::json!({
         "plan_id": plan_id, "object": name, "d_min": e.v, "xi": xi, "xi_eq": xi_eq,
-        "initial_d_min": plan.initial.v, "q_s": e.config.pose.q_s, "p_m": v(&e.config.pose.p_m),
+        "initial_d_min": plan.initial.v, "q_s": e.config.pose.q_s_mm, "p_m": v(&e.config.pose.p_m),
         "contacts_hand": e.contacts_hand.map(|c| v(&c)), "forces_hand": e.forces.map(|c| v(&c)),
         "iterations": plan.iterations, "evaluations": plan.evaluations,
     });
