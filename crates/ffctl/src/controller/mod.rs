@@ -205,9 +205,11 @@ impl Controller {
             s.force_lower[i] = est.lower;
             s.force_upper[i] = est.upper;
             s.residual[i] = est.residual;
+            // By reference: the target holds the polyhedra (kilobytes), not to be copied per tick.
             s.margin[i] = self
                 .state
                 .target
+                .as_ref()
                 .map_or(f64::INFINITY, |t| t.polyhedra[i].margin(&est.mean));
             margin_min = margin_min.min(s.margin[i]);
             let fs = &mut self.state.fingers[i];

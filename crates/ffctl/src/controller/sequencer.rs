@@ -197,17 +197,23 @@ impl Controller {
                 }
             }
             Phase::Approach => {
-                let Some(target) = self.state.target else {
+                // Only what the approach needs: the target holds the polyhedra (kilobytes).
+                let Some((normals_hand, contacts_hand)) = self
+                    .state
+                    .target
+                    .as_ref()
+                    .map(|t| (t.normals_hand, t.contacts_hand))
+                else {
                     return;
                 };
                 for i in 0..4 {
                     if self.state.status.in_contact[i] {
-                        let n = target.normals_hand[i].normalize();
+                        let n = normals_hand[i].normalize();
                         self.force_control(i, n * cfg.contact_force_n, n, dt);
                         continue;
                     }
                     let f = &self.fingers[i];
-                    let n = target.normals_hand[i].normalize();
+                    let n = normals_hand[i].normalize();
                     let fs = &mut self.state.fingers[i];
                     // The least normal force the friction zonotope allows (its box): contact is
                     // certain only when even that passes the threshold (eq. 48: the friction is
@@ -250,7 +256,7 @@ impl Controller {
                         }));
                     } else {
                         // Past it (the part is not where it was planned): on along n.
-                        let p_d = target.contacts_hand[i] + n * (fs.approach_mm - fs.standoff_mm);
+                        let p_d = contacts_hand[i] + n * (fs.approach_mm - fs.standoff_mm);
                         let q1 = if i < 2 { self.state.q_s_mm[i] } else { 0.0 };
                         if let Ok(q) =
                             f.ik_fixed_q34(q1, &f.point_to_base(&p_d), fs.contact.q34(), &fs.q_ref)
@@ -278,6 +284,7 @@ impl Controller {
                     let n = self
                         .state
                         .target
+                        .as_ref()
                         .map_or(Vec3::zeros(), |t| t.normals_hand[i]);
                     self.force_control(i, f_ref, n, dt);
                     let err = (self.state.fingers[i].force_filtered - f_ref).norm();
@@ -301,6 +308,7 @@ impl Controller {
                         let n = self
                             .state
                             .target
+                            .as_ref()
                             .map_or(Vec3::zeros(), |t| t.normals_hand[i]);
                         self.force_control(i, f_ref, n, dt);
                     }
