@@ -88,6 +88,12 @@ impl MarginRows {
     }
 }
 
+impl Default for MarginRows {
+    fn default() -> Self {
+        Self::NONE
+    }
+}
+
 /// A planned grasp, handed to the tick by the daemon.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct GraspTarget {
