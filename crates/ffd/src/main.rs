@@ -110,10 +110,20 @@ fn serve_main(args: ServeArgs) -> Result<(), CliError> {
     match serve::run(daemon) {
         Ok(report) => {
             eprintln!("ffd: {}", report.summary());
-            if let Some(p) = &report.recording {
-                eprintln!("ffd: stopped; recording {} finished", p.display());
-            } else {
-                eprintln!("ffd: stopped");
+            match (&report.recording, &report.recorder) {
+                (Some(p), Some(r)) => {
+                    eprintln!(
+                        "ffd: stopped; recording {} finished: {} file(s) kept, {} removed beyond keep_files, {} ticks not recorded{}",
+                        p.display(),
+                        r.files.len(),
+                        r.removed_files,
+                        r.dropped_ticks,
+                        r.stopped
+                            .as_ref()
+                            .map_or(String::new(), |w| format!(" (it ended early: {w})"))
+                    );
+                }
+                _ => eprintln!("ffd: stopped"),
             }
             Ok(())
         }

@@ -47,6 +47,65 @@ pub struct TickRecord {
     pub flags: TickFlags,
     /// Wall time, ns since the Unix epoch.
     pub wall_ns: u64,
+    /// The RT cycle of this tick, from 0 (orders ticks against [`StateSnapshot`]s).
+    pub cycle: u64,
+}
+
+/// The controller's state at a file boundary, from the RT thread: the state before the tick
+/// numbered `before_cycle`, and the start-up state a bus restart returns to. A file starts
+/// with it, so that it replays on its own.
+#[derive(Clone, Copy, Debug)]
+pub struct StateSnapshot {
+    /// The RT cycle (from 0) of the tick this state precedes.
+    pub before_cycle: u64,
+    /// The command sequence of the tick before it (the daemon numbers commands from 1).
+    pub command_sequence: u64,
+    /// The state a restarted bus session returns to.
+    pub initial: ffctl::ControllerState,
+    /// The state before that tick.
+    pub current: ffctl::ControllerState,
+}
+
+/// Bytes of a [`StateSnapshot`] on `/ffd/state`: `u64 before_cycle, u64 command_sequence,
+/// u32 n, n bytes of the initial state, u32 m, m bytes of the current state` (each
+/// [`ffctl::encode_state`], versioned).
+pub fn encode_snapshot(s: &StateSnapshot) -> Vec<u8> {
+    let mut out = Vec::with_capacity(40_000);
+    out.extend_from_slice(&s.before_cycle.to_le_bytes());
+    out.extend_from_slice(&s.command_sequence.to_le_bytes());
+    for state in [&s.initial, &s.current] {
+        let mut bytes = Vec::new();
+        ffctl::encode_state(state, &mut bytes);
+        out.extend_from_slice(&(bytes.len() as u32).to_le_bytes());
+        out.extend_from_slice(&bytes);
+    }
+    out
+}
+
+/// The inverse of [`encode_snapshot`].
+pub fn decode_snapshot(bytes: &[u8]) -> Result<StateSnapshot, String> {
+    let mut r = Reader(bytes);
+    let before_cycle = r.u64()?;
+    let command_sequence = r.u64()?;
+    let mut states = [ffctl::ControllerState::default(); 2];
+    for state in states.iter_mut() {
+        let n = r.u32()? as usize;
+        if r.0.len() < n {
+            return Err("state record too short".into());
+        }
+        let (head, rest) = r.0.split_at(n);
+        *state = ffctl::decode_state(head).map_err(|e| e.to_string())?;
+        r.0 = rest;
+    }
+    if !r.0.is_empty() {
+        return Err("state record has trailing bytes".into());
+    }
+    Ok(StateSnapshot {
+        before_cycle,
+        command_sequence,
+        initial: states[0],
+        current: states[1],
+    })
 }
 
 /// A request applied at a tick (rare, large: a grasp target).
@@ -285,6 +344,7 @@ struct Channels {
     margins: u16,
     phase: u16,
     plan: u16,
+    state: u16,
 }
 
 /// An MCAP recording being written.
@@ -367,6 +427,9 @@ impl Recording {
         let raw_in = w
             .add_schema("ffhand.TickInputs", "", b"")
             .map_err(mcap_err)?;
+        let raw_state = w
+            .add_schema("ffhand.ControllerSnapshot", "", b"")
+            .map_err(mcap_err)?;
         let j = schema(&mut w, "ffhand.JointStates", serde_json::json!({"stamp_ns": {"type": "integer"}, "position": array("number"), "effort": array("number")})).map_err(mcap_err)?;
         let f = schema(&mut w, "ffhand.Forces", serde_json::json!({"stamp_ns": {"type": "integer"}, "fingers": {"type": "array", "items": {"type": "object", "properties": {"estimate": array("number"), "lower": array("number"), "upper": array("number"), "reference": array("number")}}}})).map_err(mcap_err)?;
         let m = schema(&mut w, "ffhand.Margins", serde_json::json!({"stamp_ns": {"type": "integer"}, "margin": array("number"), "margin_min": {"type": "number"}, "xi": {"type": "number"}})).map_err(mcap_err)?;
@@ -396,6 +459,9 @@ impl Recording {
                 .map_err(mcap_err)?,
             plan: w
                 .add_channel(pl, "/hand/plan", "json", &none)
+                .map_err(mcap_err)?,
+            state: w
+                .add_channel(raw_state, "/ffd/state", "ffhand-state-v1", &none)
                 .map_err(mcap_err)?,
         };
         let mut meta = BTreeMap::new();
@@ -481,6 +547,21 @@ impl Recording {
         self.ticks += 1;
         self.written += 1;
         Ok(())
+    }
+
+    /// Writes the controller's state at the start of this file.
+    pub fn snapshot(&mut self, wall_ns: u64, s: &StateSnapshot) -> Result<(), RecordError> {
+        self.put(self.ch.state, wall_ns, &encode_snapshot(s))
+    }
+
+    /// Bytes written to the file so far (compressed chunks flushed; the open chunk not).
+    pub fn bytes_on_disk(&self) -> u64 {
+        std::fs::metadata(&self.path).map_or(0, |m| m.len())
+    }
+
+    /// The file.
+    pub fn path(&self) -> &Path {
+        &self.path
     }
 
     /// Writes a plan (from the control thread).

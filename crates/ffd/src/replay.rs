@@ -1,28 +1,117 @@
-//! `ffd replay RECORDING.mcap`: the recorded inputs through a fresh controller built from the
+//! `ffd replay RECORDING.mcap…`: the recorded inputs through a fresh controller built from the
 //! recorded configuration and hand, every command compared bit for bit with the recorded one.
+//! A file that starts with the controller's state (`/ffd/state`, as every file of a rotating
+//! recording does) replays from it on its own; consecutive files are also checked to continue
+//! each other: the state the replay ends a file in is the state the next file starts with.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use clap::Args;
 use ffipc::{BusCommand, BusFeedback, Frame};
 
-use crate::record::decode_inputs;
+use crate::record::{decode_inputs, decode_snapshot};
 use crate::serve::{DaemonConfig, wire_map};
 use crate::{CliError, print_json};
 
 /// `ffd replay`.
 #[derive(Debug, Args)]
 pub struct ReplayArgs {
-    /// The recording (MCAP) of `ffd serve` or `ffd demo`.
-    recording: PathBuf,
+    /// The recording (MCAP) of `ffd serve` or `ffd demo`; several consecutive files of a
+    /// rotating recording, in order, are replayed each from its own start and checked to
+    /// continue each other.
+    #[arg(required = true, num_args = 1..)]
+    recordings: Vec<PathBuf>,
     /// Print the result as JSON.
     #[arg(long)]
     json: bool,
 }
 
-/// Replays; exit 0 only if every command is identical.
+/// What one file's replay found.
+struct FileReplay {
+    ticks: u64,
+    truncated: bool,
+    divergence: Option<String>,
+    /// The controller's state the file starts with, encoded (files with `/ffd/state`).
+    start_state: Option<Vec<u8>>,
+    /// The replayed controller's state after the file's last tick, encoded.
+    end_state: Vec<u8>,
+}
+
+/// Replays; exit 0 only if every command is identical (and consecutive files continue).
 pub fn run(args: ReplayArgs) -> Result<(), CliError> {
-    let path = &args.recording;
+    let mut results = Vec::new();
+    for path in &args.recordings {
+        results.push(replay_file(path)?);
+    }
+    // A file continues the one before when it starts in the state the replay ended that in.
+    let mut broken = None;
+    for (k, pair) in results.windows(2).enumerate() {
+        if pair[1].start_state.as_deref() != Some(pair[0].end_state.as_slice()) {
+            broken = Some(format!(
+                "{} does not continue {}: it starts in another controller state",
+                args.recordings[k + 1].display(),
+                args.recordings[k].display()
+            ));
+            break;
+        }
+    }
+    let ticks: u64 = results.iter().map(|r| r.ticks).sum();
+    let truncated = results.iter().any(|r| r.truncated);
+    let divergence = results.iter().zip(&args.recordings).find_map(|(r, p)| {
+        r.divergence
+            .as_ref()
+            .map(|d| format!("{}: replay diverges at {d}", p.display()))
+    });
+    let empty = results
+        .iter()
+        .zip(&args.recordings)
+        .find(|(r, _)| r.ticks == 0)
+        .map(|(_, p)| p);
+    let identical = divergence.is_none() && empty.is_none();
+    if args.json {
+        let files: Vec<_> = results
+            .iter()
+            .zip(&args.recordings)
+            .map(|(r, p)| {
+                serde_json::json!({"file": p.display().to_string(), "ticks": r.ticks,
+                    "identical": r.divergence.is_none() && r.ticks > 0, "truncated": r.truncated,
+                    "starts_from_state": r.start_state.is_some()})
+            })
+            .collect();
+        print_json(&serde_json::json!({
+            "identical": identical, "ticks": ticks, "truncated": truncated,
+            "first_divergence": divergence, "continuous": broken.is_none(), "files": files,
+        }))?;
+    } else if identical && broken.is_none() {
+        let what = match args.recordings.as_slice() {
+            [one] => one.display().to_string(),
+            many => format!("{} consecutive files", many.len()),
+        };
+        println!(
+            "{what}: {ticks} ticks replayed, every command identical{}",
+            if truncated {
+                " (a file ends in a torn chunk: replayed up to it)"
+            } else {
+                ""
+            }
+        );
+    }
+    if let Some(d) = divergence {
+        return Err(CliError::domain(d));
+    }
+    if let Some(p) = empty {
+        return Err(CliError::domain(format!(
+            "{}: no ticks recorded",
+            p.display()
+        )));
+    }
+    if let Some(b) = broken {
+        return Err(CliError::domain(b));
+    }
+    Ok(())
+}
+
+fn replay_file(path: &Path) -> Result<FileReplay, CliError> {
     let bytes =
         std::fs::read(path).map_err(|e| CliError::input(format!("{}: {e}", path.display())))?;
     let bad = |what: String| CliError::input(format!("{}: {what}", path.display()));
@@ -57,7 +146,8 @@ pub fn run(args: ReplayArgs) -> Result<(), CliError> {
         .map_err(|e| bad(format!("recorded hand: {e}")))?;
     let mut controller = ffctl::Controller::new(&hand, config.controller_config().map_err(bad)?)
         .map_err(|e| bad(e.to_string()))?;
-    let initial = controller.snapshot();
+    let mut initial = controller.snapshot();
+    let mut start_state = None;
 
     let stream =
         mcap::MessageStream::new_with_options(&bytes, options).map_err(|e| bad(e.to_string()))?;
@@ -76,6 +166,19 @@ pub fn run(args: ReplayArgs) -> Result<(), CliError> {
             }
         };
         match msg.channel.topic.as_str() {
+            "/ffd/state" => {
+                // The state the file starts in: before its first tick.
+                if ticks > 0 || feedback.is_some() {
+                    return Err(bad("a controller state after the first tick".into()));
+                }
+                let s = decode_snapshot(&msg.data).map_err(bad)?;
+                controller.restore(s.current);
+                initial = s.initial;
+                command_sequence = s.command_sequence;
+                let mut encoded = Vec::new();
+                ffctl::encode_state(&s.current, &mut encoded);
+                start_state = Some(encoded);
+            }
             "/bus/feedback" => {
                 feedback =
                     Some(BusFeedback::from_bytes(&msg.data).map_err(|e| bad(e.to_string()))?);
@@ -136,28 +239,13 @@ pub fn run(args: ReplayArgs) -> Result<(), CliError> {
             _ => {}
         }
     }
-    let identical = divergence.is_none() && ticks > 0;
-    if args.json {
-        print_json(
-            &serde_json::json!({"identical": identical, "ticks": ticks, "truncated": truncated, "first_divergence": divergence}),
-        )?;
-    } else if identical {
-        println!(
-            "{}: {ticks} ticks replayed, every command identical{}",
-            path.display(),
-            if truncated {
-                " (the file ends in a torn chunk: replayed up to it)"
-            } else {
-                ""
-            }
-        );
-    }
-    match divergence {
-        Some(d) => Err(CliError::domain(format!("replay diverges at {d}"))),
-        None if ticks == 0 => Err(CliError::domain(format!(
-            "{}: no ticks recorded",
-            path.display()
-        ))),
-        None => Ok(()),
-    }
+    let mut end_state = Vec::new();
+    ffctl::encode_state(&controller.snapshot(), &mut end_state);
+    Ok(FileReplay {
+        ticks,
+        truncated,
+        divergence,
+        start_state,
+        end_state,
+    })
 }

@@ -187,6 +187,14 @@ pub struct RecordingSection {
     pub queue_capacity: usize,
     /// MCAP chunk size, bytes.
     pub chunk_bytes: u64,
+    /// A file reaching this size is finished and the next begun (each replays on its own);
+    /// 0 = one file, unbounded.
+    pub max_file_mb: u64,
+    /// Files of one run kept, the oldest removed beyond; 0 = all.
+    pub keep_files: usize,
+    /// Below this much free space in the recording's directory the recorder stops (the loop
+    /// runs on), MB.
+    pub min_free_mb: u64,
 }
 
 impl Default for RecordingSection {
@@ -196,6 +204,9 @@ impl Default for RecordingSection {
             decimation: 10,
             queue_capacity: 65536,
             chunk_bytes: 256 * 1024,
+            max_file_mb: 0,
+            keep_files: 0,
+            min_free_mb: 256,
         }
     }
 }
@@ -324,6 +335,14 @@ impl DaemonConfig {
         }
         if self.recording.queue_capacity < 16 {
             return Err("recording.queue_capacity must be at least 16".into());
+        }
+        if self.recording.max_file_mb > 0
+            && self.recording.max_file_mb * 1_000_000 < 4 * self.recording.chunk_bytes
+        {
+            return Err(format!(
+                "recording.max_file_mb = {} must hold at least four chunks (recording.chunk_bytes = {})",
+                self.recording.max_file_mb, self.recording.chunk_bytes
+            ));
         }
         if !(0..=99).contains(&self.rt.priority) {
             return Err(format!(

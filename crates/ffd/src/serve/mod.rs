@@ -36,12 +36,13 @@ use ffctl::Controller;
 use ffipc::{BusMaster, ControlServer, HandState, LoopStats, ServiceNames, StatePublisher};
 use ffkin::HandModel;
 
-use crate::record::{Recording, RequestRecord, TickRecord};
+use crate::record::{RequestRecord, StateSnapshot, TickRecord};
 pub use config::DaemonConfig;
 use control::ControlThread;
 pub use error::DaemonError;
 use planner::{PlanDone, PlannerJob, PlannerThread};
-use recorder::RecorderThread;
+pub use recorder::RecorderReport;
+use recorder::{FileSettings, RecorderThread};
 use rt::{Rt, RtMessage, rt_setup};
 pub use timing::LoopTiming;
 
@@ -57,6 +58,9 @@ pub struct SharedCounters {
     /// Set by an in-process owner (`ffd bench-loop`): the RT loop empties its timing
     /// histograms at its next cycle and clears the flag.
     pub restart_timing: AtomicBool,
+    /// Set by the recorder when a file begins: the RT loop hands it the controller's state
+    /// at its next cycle and clears the flag.
+    pub snapshot_wanted: AtomicBool,
 }
 
 /// Controls of an in-process daemon (`ffd bench-loop`): when to stop, and when the loop's
@@ -139,8 +143,10 @@ fn recording_path(template: &Path) -> PathBuf {
 
 /// What a daemon run leaves: its recording and its loop's measurements.
 pub struct ServeReport {
-    /// The recording's path, if any.
+    /// The recording's (first) file, if any.
     pub recording: Option<PathBuf>,
+    /// What the recorder did: its files, drops, whether it stopped early.
+    pub recorder: Option<RecorderReport>,
     /// Period error and latency histograms of the RT loop.
     pub timing: LoopTiming,
     /// The loop's statistics at the end.
@@ -207,15 +213,20 @@ pub fn run_until(daemon: Daemon, owner: InProcess<'_>) -> Result<ServeReport, Da
     let recording = if cfg.recording.path.as_os_str().is_empty() {
         None
     } else {
-        let path = recording_path(&cfg.recording.path);
-        let rec = Recording::create(
-            &path,
-            cfg.recording.chunk_bytes,
-            cfg.recording.decimation,
-            &daemon.config_text,
-            &daemon.hand_urdf,
-        )?;
-        Some((path, rec))
+        let r = &cfg.recording;
+        let settings = FileSettings {
+            base_path: recording_path(&r.path),
+            max_file_bytes: r.max_file_mb * 1_000_000,
+            keep_files: r.keep_files,
+            min_free_bytes: r.min_free_mb * 1_000_000,
+            chunk_bytes: r.chunk_bytes,
+            decimation: r.decimation,
+            config_text: daemon.config_text.clone(),
+            hand_urdf: daemon.hand_urdf.clone(),
+        };
+        let path = settings.path_of(1);
+        let rec = settings.create(&path)?;
+        Some((path, (settings, rec)))
     };
     let recording_path = recording.as_ref().map(|(p, _)| p.clone());
 
@@ -225,6 +236,11 @@ pub fn run_until(daemon: Daemon, owner: InProcess<'_>) -> Result<ServeReport, Da
     let (plan_tx, plan_rx) = rtrb::RingBuffer::<RtMessage>::new(256);
     let (tick_tx, tick_rx) = rtrb::RingBuffer::<TickRecord>::new(cfg.recording.queue_capacity);
     let (req_tx, req_rx) = rtrb::RingBuffer::<RequestRecord>::new(256);
+    let (snap_tx, snap_rx) = rtrb::RingBuffer::<StateSnapshot>::new(2);
+    // The first file begins with the state before the first tick.
+    counters
+        .snapshot_wanted
+        .store(recording.is_some(), Ordering::Release);
     // The RT thread's state for the control and planner threads: 64 cycles of slack.
     let (control_status_tx, control_status_rx) = rtrb::RingBuffer::<HandState>::new(64);
     let (planner_status_tx, planner_status_rx) = rtrb::RingBuffer::<HandState>::new(64);
@@ -233,8 +249,8 @@ pub fn run_until(daemon: Daemon, owner: InProcess<'_>) -> Result<ServeReport, Da
     let (plan_log_tx, plan_log_rx) = mpsc::channel::<serde_json::Value>();
     let rt_finished = Arc::new(AtomicBool::new(false));
 
-    let (timing, stats) =
-        std::thread::scope(|scope| -> Result<(LoopTiming, LoopStats), DaemonError> {
+    let (timing, stats, recorder) = std::thread::scope(
+        |scope| -> Result<(LoopTiming, LoopStats, Option<RecorderReport>), DaemonError> {
             let rt = {
                 let stop = stop.clone();
                 let counters = counters.clone();
@@ -253,6 +269,7 @@ pub fn run_until(daemon: Daemon, owner: InProcess<'_>) -> Result<ServeReport, Da
                             inbox: [ctl_rx, plan_rx],
                             ticks: recording_on.then_some(tick_tx),
                             requests: recording_on.then_some(req_tx),
+                            snapshots: recording_on.then_some(snap_tx),
                             counters,
                             gravity: cfg.gravity_hand_mps2,
                             lease: 0,
@@ -325,16 +342,20 @@ pub fn run_until(daemon: Daemon, owner: InProcess<'_>) -> Result<ServeReport, Da
                         source,
                     })?
             };
-            let recorder = recording.map(|(_, rec)| {
+            let recorder = recording.map(|(_, (settings, first))| {
                 let finished = rt_finished.clone();
+                let counters = &counters;
                 std::thread::Builder::new()
                     .name("ffd-recorder".into())
                     .spawn_scoped(scope, move || {
                         RecorderThread {
-                            recording: rec,
+                            settings,
+                            first,
                             ticks: tick_rx,
                             requests: req_rx,
+                            snapshots: snap_rx,
                             plans: plan_log_rx,
+                            counters,
                         }
                         .run(&finished)
                     })
@@ -379,18 +400,23 @@ pub fn run_until(daemon: Daemon, owner: InProcess<'_>) -> Result<ServeReport, Da
             planner
                 .join()
                 .map_err(|_| DaemonError::Panicked("planner"))?;
-            if let Some(r) = recorder {
-                r.map_err(|source| DaemonError::Spawn {
-                    name: "recorder",
-                    source,
-                })?
-                .join()
-                .map_err(|_| DaemonError::Panicked("recorder"))??;
-            }
-            rt_result
-        })?;
+            let recorder = match recorder {
+                Some(r) => Some(
+                    r.map_err(|source| DaemonError::Spawn {
+                        name: "recorder",
+                        source,
+                    })?
+                    .join()
+                    .map_err(|_| DaemonError::Panicked("recorder"))?,
+                ),
+                None => None,
+            };
+            rt_result.map(|(timing, stats)| (timing, stats, recorder))
+        },
+    )?;
     Ok(ServeReport {
         recording: recording_path,
+        recorder,
         timing,
         stats,
     })

@@ -14,7 +14,7 @@ use ffipc::{
 };
 use ffkin::Vec3;
 
-use crate::record::{RequestRecord, TickFlags, TickRecord};
+use crate::record::{RequestRecord, StateSnapshot, TickFlags, TickRecord};
 
 use super::DaemonError;
 use super::timing::LoopTiming;
@@ -51,6 +51,9 @@ pub(super) struct Rt {
     pub(super) inbox: [rtrb::Consumer<RtMessage>; 2],
     pub(super) ticks: Option<rtrb::Producer<TickRecord>>,
     pub(super) requests: Option<rtrb::Producer<RequestRecord>>,
+    /// The controller's state for the recorder at a file boundary (asked for through
+    /// `SharedCounters::snapshot_wanted`).
+    pub(super) snapshots: Option<rtrb::Producer<StateSnapshot>>,
     pub(super) counters: Arc<SharedCounters>,
     pub(super) gravity: [f64; 3],
     pub(super) lease: u64,
@@ -226,6 +229,20 @@ impl Rt {
             gravity_hand: Vec3::from(self.gravity),
             bus_silent: flags.bus_silent,
         };
+        let cycle = self.stats.cycles;
+        if self.counters.snapshot_wanted.load(Ordering::Relaxed)
+            && self.counters.snapshot_wanted.swap(false, Ordering::AcqRel)
+        {
+            if let (Some(out), Some(initial)) = (&mut self.snapshots, self.initial) {
+                // A copy into a preallocated ring: no allocation on this thread.
+                let _ = out.push(StateSnapshot {
+                    before_cycle: cycle,
+                    command_sequence: self.command_sequence,
+                    initial,
+                    current: self.controller.snapshot(),
+                });
+            }
+        }
         self.command_sequence += 1;
         let bus_cmd = wire_map::step(&mut self.controller, frame, &inputs, self.command_sequence);
         if self.bus.publish(&bus_cmd).is_err() {
@@ -287,6 +304,7 @@ impl Rt {
                 has_request,
                 flags,
                 wall_ns: wall_ns(),
+                cycle,
             };
             if ticks.push(record).is_err() {
                 self.stats.recorder_drops += 1;
