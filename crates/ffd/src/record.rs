@@ -394,21 +394,37 @@ fn array(items: &str) -> serde_json::Value {
     serde_json::json!({"type": "array", "items": {"type": items}})
 }
 
+/// How a file is written.
+#[derive(Clone, Copy, Debug)]
+pub struct FileFormat {
+    /// MCAP chunk size, bytes (uncompressed).
+    pub chunk_bytes: u64,
+    /// The JSON channels get every N-th tick.
+    pub decimation: u32,
+    /// zstd level of the chunks (1..=19).
+    pub zstd_level: u32,
+}
+
 impl Recording {
     /// Creates `path` and writes the header, schemas, channels and the metadata.
     pub fn create(
         path: &Path,
-        chunk_bytes: u64,
-        decimation: u32,
+        format: &FileFormat,
         config_text: &str,
         hand_urdf: &str,
     ) -> Result<Self, RecordError> {
+        let FileFormat {
+            chunk_bytes,
+            decimation,
+            zstd_level,
+        } = *format;
         let file = File::create(path).map_err(|source| RecordError::Create {
             path: path.to_path_buf(),
             source,
         })?;
         let opts = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
+            .compression_level(zstd_level)
             .chunk_size(Some(chunk_bytes))
             .profile("")
             .library(concat!("ffd ", env!("CARGO_PKG_VERSION")));

@@ -1,5 +1,5 @@
 //! Bounded recordings: a lockstep grasp held long enough to rotate files many times leaves
-//! at most `keep_files` files, each under `max_file_mb` plus a chunk, each replaying on its
+//! at most `keep_files` files, each under `max_file_mb` plus one chunk, each replaying on its
 //! own and the kept ones continuing each other; a recording directory below
 //! `min_free_mb` stops the recorder with one message while the loop runs on, missing
 //! nothing. Each test has its own prefix and directory; children are killed on every exit.
@@ -104,7 +104,7 @@ fn a_rotating_recording_keeps_its_last_files_each_replayable_and_continuous() {
     for (k, f) in files.iter().enumerate() {
         let size = std::fs::metadata(f).unwrap().len();
         assert!(
-            size < 2_000_000 + 2 * 262_144,
+            size < 2_000_000 + 262_144 + 65_536,
             "{} is {size} bytes",
             f.display()
         );

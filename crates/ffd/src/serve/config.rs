@@ -187,6 +187,8 @@ pub struct RecordingSection {
     pub queue_capacity: usize,
     /// MCAP chunk size, bytes.
     pub chunk_bytes: u64,
+    /// zstd level of the chunks, 1..=19 (9: a tenth smaller than 3, a few % of a core).
+    pub zstd_level: u32,
     /// A file reaching this size is finished and the next begun (each replays on its own);
     /// 0 = one file, unbounded.
     pub max_file_mb: u64,
@@ -204,6 +206,7 @@ impl Default for RecordingSection {
             decimation: 10,
             queue_capacity: 65536,
             chunk_bytes: 256 * 1024,
+            zstd_level: 9,
             max_file_mb: 0,
             keep_files: 0,
             min_free_mb: 256,
@@ -335,6 +338,12 @@ impl DaemonConfig {
         }
         if self.recording.queue_capacity < 16 {
             return Err("recording.queue_capacity must be at least 16".into());
+        }
+        if !(1..=19).contains(&self.recording.zstd_level) {
+            return Err(format!(
+                "recording.zstd_level = {} is outside 1..=19",
+                self.recording.zstd_level
+            ));
         }
         if self.recording.max_file_mb > 0
             && self.recording.max_file_mb * 1_000_000 < 4 * self.recording.chunk_bytes

@@ -36,7 +36,7 @@ use ffctl::Controller;
 use ffipc::{BusMaster, ControlServer, HandState, LoopStats, ServiceNames, StatePublisher};
 use ffkin::HandModel;
 
-use crate::record::{RequestRecord, StateSnapshot, TickRecord};
+use crate::record::{FileFormat, RequestRecord, StateSnapshot, TickRecord};
 pub use config::DaemonConfig;
 use control::ControlThread;
 pub use error::DaemonError;
@@ -219,8 +219,11 @@ pub fn run_until(daemon: Daemon, owner: InProcess<'_>) -> Result<ServeReport, Da
             max_file_bytes: r.max_file_mb * 1_000_000,
             keep_files: r.keep_files,
             min_free_bytes: r.min_free_mb * 1_000_000,
-            chunk_bytes: r.chunk_bytes,
-            decimation: r.decimation,
+            format: FileFormat {
+                chunk_bytes: r.chunk_bytes,
+                decimation: r.decimation,
+                zstd_level: r.zstd_level,
+            },
             config_text: daemon.config_text.clone(),
             hand_urdf: daemon.hand_urdf.clone(),
         };

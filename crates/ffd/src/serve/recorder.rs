@@ -11,12 +11,12 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc;
 use std::time::Duration;
 
-use crate::record::{Recording, RequestRecord, StateSnapshot, TickRecord};
+use crate::record::{FileFormat, Recording, RequestRecord, StateSnapshot, TickRecord};
 
 use super::{SharedCounters, wall_ns};
 
-/// Ticks between two looks at the file's size and the free space (about a second at 1 kHz).
-const CHECK_EVERY_TICKS: u64 = 1000;
+/// Ticks between two looks at the file's size and the free space (0.1 s at 1 kHz).
+const CHECK_EVERY_TICKS: u64 = 100;
 
 /// What the files are made of and where they go.
 pub(super) struct FileSettings {
@@ -29,8 +29,7 @@ pub(super) struct FileSettings {
     pub keep_files: usize,
     /// The recorder stops below this much free space in the recording's directory.
     pub min_free_bytes: u64,
-    pub chunk_bytes: u64,
-    pub decimation: u32,
+    pub format: FileFormat,
     pub config_text: String,
     pub hand_urdf: String,
 }
@@ -56,13 +55,7 @@ impl FileSettings {
     }
 
     pub fn create(&self, path: &Path) -> Result<Recording, crate::record::RecordError> {
-        Recording::create(
-            path,
-            self.chunk_bytes,
-            self.decimation,
-            &self.config_text,
-            &self.hand_urdf,
-        )
+        Recording::create(path, &self.format, &self.config_text, &self.hand_urdf)
     }
 }
 
