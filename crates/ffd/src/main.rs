@@ -70,8 +70,10 @@ enum Command {
 
 /// `ffd serve`.
 #[derive(Debug, clap::Args)]
+#[command(after_help = serve::config::LOOKUP_ORDER)]
 struct ServeArgs {
-    /// Configuration (TOML, see config/ffd.toml); without it the built-in defaults.
+    /// Configuration (TOML, every key documented in config/ffd.toml); without it
+    /// $FFHAND_CONFIG, then /etc/ffhand/ffd.toml, then the built-in defaults.
     #[arg(long)]
     config: Option<std::path::PathBuf>,
     /// Service prefix (overrides the configuration's).
@@ -83,8 +85,9 @@ struct ServeArgs {
 }
 
 fn serve_main(args: ServeArgs) -> Result<(), CliError> {
+    let config_path = serve::config::locate_config(args.config.as_deref());
     let mut daemon =
-        serve::Daemon::load(args.config.as_deref()).map_err(|e| CliError::input(e.to_string()))?;
+        serve::Daemon::load(config_path.as_deref()).map_err(|e| CliError::input(e.to_string()))?;
     let mut cfg = daemon.config().clone();
     if let Some(p) = args.prefix {
         cfg.prefix = p;
@@ -93,7 +96,7 @@ fn serve_main(args: ServeArgs) -> Result<(), CliError> {
         cfg.recording.path = r;
     }
     cfg.check().map_err(CliError::input)?;
-    let text = toml_text_of(args.config.as_deref());
+    let text = toml_text_of(config_path.as_deref());
     daemon = serve::Daemon::from_config(cfg, text).map_err(|e| CliError::input(e.to_string()))?;
     eprintln!(
         "ffd: serving under prefix {:?}{}",

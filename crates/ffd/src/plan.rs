@@ -16,8 +16,9 @@ use crate::svg::{Svg, View};
 
 #[derive(Debug, Args)]
 pub struct PlanArgs {
-    /// The object model (TOML), e.g. config/objects/door_mirror.toml.
-    #[arg(long, value_name = "FILE")]
+    /// The part: a name (door_mirror: $FFHAND_OBJECTS/<name>.toml, /etc/ffhand/objects, then
+    /// the parts built into the binary) or a TOML file, e.g. config/objects/door_mirror.toml.
+    #[arg(long, value_name = "NAME|FILE")]
     object: PathBuf,
     /// Print one JSON object instead of the text report.
     #[arg(long)]
@@ -40,8 +41,11 @@ pub struct PlanArgs {
 
 pub fn run(args: PlanArgs) -> Result<(), CliError> {
     let hand = crate::kin::load_hand(args.hand.as_deref())?;
-    let object = ObjectModel::resolve(&args.object.to_string_lossy(), None)
-        .map_err(|e| CliError::input(e.to_string()))?;
+    let object = crate::serve::config::resolve_object(
+        &args.object.to_string_lossy(),
+        std::path::Path::new(crate::serve::config::ETC_OBJECTS),
+    )
+    .map_err(|e| CliError::input(e.to_string()))?;
     let world = match args.object_pose_world {
         Some([x, y, z, qw, qx, qy, qz]) => {
             let q = Quaternion::new(qw, qx, qy, qz);

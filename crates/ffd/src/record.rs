@@ -448,7 +448,7 @@ impl Recording {
             .map_err(mcap_err)?;
         let j = schema(&mut w, "ffhand.JointStates", serde_json::json!({"stamp_ns": {"type": "integer"}, "position": array("number"), "effort": array("number")})).map_err(mcap_err)?;
         let f = schema(&mut w, "ffhand.Forces", serde_json::json!({"stamp_ns": {"type": "integer"}, "fingers": {"type": "array", "items": {"type": "object", "properties": {"estimate": array("number"), "lower": array("number"), "upper": array("number"), "reference": array("number")}}}})).map_err(mcap_err)?;
-        let m = schema(&mut w, "ffhand.Margins", serde_json::json!({"stamp_ns": {"type": "integer"}, "margin": array("number"), "margin_min": {"type": "number"}, "xi": {"type": "number"}})).map_err(mcap_err)?;
+        let m = schema(&mut w, "ffhand.Margins", serde_json::json!({"stamp_ns": {"type": "integer"}, "margin": {"type": "array", "items": {"type": ["number", "null"]}}, "margin_min": {"type": ["number", "null"]}, "xi": {"type": "number"}})).map_err(mcap_err)?;
         let p = schema(&mut w, "ffhand.Phase", serde_json::json!({"stamp_ns": {"type": "integer"}, "phase": {"type": "string"}, "reason": {"type": "string"}, "plan_id": {"type": "integer"}})).map_err(mcap_err)?;
         let pl = schema(&mut w, "ffhand.Plan", serde_json::json!({"plan_id": {"type": "integer"}, "object": {"type": "string"}, "d_min": {"type": "number"}, "xi": {"type": "number"}, "xi_eq": {"type": "number"}})).map_err(mcap_err)?;
         let ch = Channels {

@@ -83,6 +83,18 @@ pub enum FrameError {
         /// The allowed magnitude.
         limit: f64,
     },
+    /// A vector longer than its limit (its norm is checked, not each component).
+    #[error(
+        "{field}: norm {norm} is above {limit} (the vector's length is limited, not each component)"
+    )]
+    NormTooLarge {
+        /// The field.
+        field: &'static str,
+        /// Its norm.
+        norm: f64,
+        /// The largest norm allowed.
+        limit: f64,
+    },
     /// A rotation quaternion that is not a unit quaternion.
     #[error("{field}: quaternion norm {norm} is not 1")]
     NotUnit {
@@ -495,10 +507,9 @@ impl ControlRequest {
                 all_finite("gravity_hand_mps2", &g)?;
                 let norm = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
                 if norm > MAX_GRAVITY_MPS2 {
-                    return Err(FrameError::OutOfRange {
+                    return Err(FrameError::NormTooLarge {
                         field: "gravity_hand_mps2",
-                        index: 0,
-                        value: norm,
+                        norm,
                         limit: MAX_GRAVITY_MPS2,
                     });
                 }

@@ -477,7 +477,17 @@ fn each_request_error_is_reported() {
     r.gravity_hand_mps2 = [0.0, f64::NEG_INFINITY, 0.0];
     assert!(matches!(r.validate(), Err(FrameError::NonFinite { .. })));
     r.gravity_hand_mps2 = [0.0, 500.0, 0.0];
-    assert!(matches!(r.validate(), Err(FrameError::OutOfRange { .. })));
+    assert_eq!(
+        r.validate(),
+        Err(FrameError::NormTooLarge {
+            field: "gravity_hand_mps2",
+            norm: 500.0,
+            limit: 100.0
+        })
+    );
+    // The norm, not each component: (80, 80, 0) is 113 m/s².
+    r.gravity_hand_mps2 = [80.0, 80.0, 0.0];
+    assert!(matches!(r.validate(), Err(FrameError::NormTooLarge { .. })));
     // Every code round-trips through its typed form.
     for code in 1..=request_code::MAX {
         let mut r = request(code);

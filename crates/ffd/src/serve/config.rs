@@ -5,6 +5,64 @@ use std::path::PathBuf;
 
 use serde::Deserialize;
 
+/// Where an installed daemon keeps its configuration.
+pub const ETC_CONFIG: &str = "/etc/ffhand/ffd.toml";
+/// Where an installed daemon keeps a site's own parts (the `objects` default).
+pub const ETC_OBJECTS: &str = "/etc/ffhand/objects";
+/// Names the configuration file when `--config` is not given.
+pub const CONFIG_ENV: &str = "FFHAND_CONFIG";
+/// Names an object library searched before the `objects` key's.
+pub const OBJECTS_ENV: &str = "FFHAND_OBJECTS";
+
+/// How `ffd serve` finds its files, as `--help` prints it.
+pub const LOOKUP_ORDER: &str = "\
+Where ffd serve finds its files (the first that applies):
+  configuration   --config FILE; else $FFHAND_CONFIG; else /etc/ffhand/ffd.toml if it exists;
+                  else the built-in defaults (config/ffd.toml as shipped, every key documented)
+  a part by name  (PLAN door_mirror) $FFHAND_OBJECTS/<name>.toml; else <objects>/<name>.toml
+                  (the `objects` key, default /etc/ffhand/objects); else the parts built into
+                  the binary (door_mirror, bracket, cylinder, with their meshes)
+  the hand        the `hand` key (a URDF file); \"\" (the default): the URDF built into the binary
+Nothing is looked up relative to the working directory unless a key or flag says so.";
+
+/// The configuration file to read: the flag, the environment, `/etc/ffhand`, or none (the
+/// built-in defaults).
+pub fn locate_config(flag: Option<&std::path::Path>) -> Option<PathBuf> {
+    if let Some(p) = flag {
+        return Some(p.to_path_buf());
+    }
+    if let Some(p) = std::env::var_os(CONFIG_ENV).filter(|p| !p.is_empty()) {
+        return Some(PathBuf::from(p));
+    }
+    let etc = PathBuf::from(ETC_CONFIG);
+    etc.is_file().then_some(etc)
+}
+
+/// The object libraries searched for a part's name, in order (the built-in parts come after).
+pub fn object_libraries(objects_key: &std::path::Path) -> Vec<PathBuf> {
+    let mut dirs = Vec::new();
+    if let Some(d) = std::env::var_os(OBJECTS_ENV).filter(|d| !d.is_empty()) {
+        dirs.push(PathBuf::from(d));
+    }
+    if !objects_key.as_os_str().is_empty() {
+        dirs.push(objects_key.to_path_buf());
+    }
+    dirs
+}
+
+/// A part by name (the libraries of [`object_libraries`], then the built-in parts) or by
+/// file path.
+pub fn resolve_object(
+    spec: &str,
+    objects_key: &std::path::Path,
+) -> Result<ffgrasp::ObjectModel, ffgrasp::ObjectError> {
+    let libraries = object_libraries(objects_key);
+    let library = libraries
+        .iter()
+        .find(|d| d.join(format!("{spec}.toml")).is_file());
+    ffgrasp::ObjectModel::resolve(spec, library.map(PathBuf::as_path))
+}
+
 /// `[bus]`.
 #[derive(Clone, Debug, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -267,7 +325,7 @@ impl Default for DaemonConfig {
         Self {
             prefix: ffipc::DEFAULT_PREFIX.into(),
             hand: PathBuf::new(),
-            objects: PathBuf::from("config/objects"),
+            objects: PathBuf::from(ETC_OBJECTS),
             gravity_hand_mps2: [0.0, 9.81, 0.0],
             lease_timeout_s: 30.0,
             bus: BusConfig::default(),

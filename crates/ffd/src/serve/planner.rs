@@ -8,9 +8,7 @@ use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 use ffctl::{GraspTarget, MarginRows, Request};
-use ffgrasp::{
-    Contact, GraspProblem, GraspSettings, GraspSolver, ObjectModel, Planner, PlannerSettings,
-};
+use ffgrasp::{Contact, GraspProblem, GraspSettings, GraspSolver, Planner, PlannerSettings};
 use ffipc::{ControlResponse, HandState, response_status};
 use ffkin::{HandModel, Vec3};
 
@@ -72,19 +70,25 @@ pub(super) fn plan_object(
     pose: Option<ffipc::ObjectPoseHand>,
     full_pose: bool,
 ) -> Result<ExecutablePlan, (u32, String)> {
-    // The library directory first, then the shipped parts (embedded in the binary).
-    let known = objects.join(format!("{name}.toml")).is_file()
-        || ffgrasp::shipped_names().any(|n| n == name);
-    if !known {
+    // $FFHAND_OBJECTS, the `objects` directory, then the shipped parts (in the binary).
+    let libraries = super::config::object_libraries(objects);
+    let in_a_library = libraries
+        .iter()
+        .any(|d| d.join(format!("{name}.toml")).is_file());
+    if !in_a_library && !ffgrasp::shipped_names().any(|n| n == name) {
         return Err((
             response_status::UNKNOWN_OBJECT,
             format!(
-                "no object {name:?} in the library {} nor among the shipped parts",
-                objects.display()
+                "no object {name:?} in {} nor among the built-in parts",
+                libraries
+                    .iter()
+                    .map(|d| d.display().to_string())
+                    .collect::<Vec<_>>()
+                    .join(", ")
             ),
         ));
     }
-    let mut object = ObjectModel::resolve(name, Some(objects))
+    let mut object = super::config::resolve_object(name, objects)
         .map_err(|e| (response_status::INTERNAL, e.to_string()))?;
     if let Some(p) = pose {
         let [w, x, y, z] = p.rotation_wxyz;

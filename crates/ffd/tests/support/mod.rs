@@ -69,6 +69,11 @@ impl Proc {
         ))
     }
 
+    /// A child started elsewhere, killed on drop like the others.
+    pub fn from_child(child: Child) -> Self {
+        Proc(Some(child))
+    }
+
     pub fn pid(&self) -> i32 {
         self.0.as_ref().unwrap().id() as i32
     }
