@@ -372,13 +372,25 @@ pub enum RecordError {
         source: std::io::Error,
     },
     /// Writing the MCAP failed (a full disk, an I/O error).
-    #[error("recording {}: {source}", path.display())]
+    #[error("recording {}: {}", path.display(), with_causes(source))]
     Write {
         /// The file.
         path: PathBuf,
         /// Why.
         source: mcap::McapError,
     },
+}
+
+/// An error and what caused it, "a: b: c" (mcap's own text hides "No space left on device").
+fn with_causes(e: &dyn std::error::Error) -> String {
+    let mut text = e.to_string();
+    let mut cause = e.source();
+    while let Some(c) = cause {
+        text.push_str(": ");
+        text.push_str(&c.to_string());
+        cause = c.source();
+    }
+    text
 }
 
 fn schema(

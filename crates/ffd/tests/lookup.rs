@@ -92,3 +92,42 @@ fn a_site_part_in_ffhand_objects_plans_by_name_from_anywhere() {
     assert!(e.contains(dir.to_str().unwrap()), "{e}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn from_root_with_the_defaults_the_daemon_plans_a_built_in_part_and_ffd_plan_takes_a_name() {
+    let prefix = unique("rootdefaults");
+    let _sim = Proc::spawn_in("/", &["sim", "--lockstep", "--prefix", &prefix]);
+    let _daemon = {
+        let mut c = Command::new(FFD);
+        c.current_dir("/")
+            .env_remove("FFHAND_CONFIG")
+            .env_remove("FFHAND_OBJECTS")
+            .args(["serve", "--prefix", &prefix])
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null());
+        Proc::from_child(c.spawn().unwrap())
+    };
+    drop(connect(&prefix, 4)); // the daemon is up
+    let out = Command::new(FFD)
+        .current_dir("/")
+        .args(["client", "--prefix", &prefix, "plan", "door_mirror"])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{text} {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let j: serde_json::Value = serde_json::from_str(text.trim()).unwrap();
+    assert!(j["plan_id"].as_u64().unwrap() > 0, "{j}");
+    assert!(j["d_min"].as_f64().unwrap() > 13.0, "{j}");
+    let out = Command::new(FFD)
+        .current_dir("/")
+        .args(["plan", "--object", "door_mirror", "--json"])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(j["optimal"]["d_min"].as_f64().unwrap() > 13.0, "{j}");
+}

@@ -165,3 +165,62 @@ fn below_the_free_space_floor_the_recorder_stops_once_and_the_loop_runs_on() {
     assert_eq!(j["identical"], true, "{j}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn a_full_disk_stops_the_recorder_once_and_the_loop_runs_on() {
+    // A 1 MB tmpfs: mounting needs root (CI runs as root; elsewhere this says so and stops).
+    let dir = tempdir("fulldisk");
+    let mounted = std::process::Command::new("mount")
+        .args([
+            "-t",
+            "tmpfs",
+            "-o",
+            "size=1m",
+            "tmpfs",
+            dir.to_str().unwrap(),
+        ])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !mounted {
+        eprintln!("cannot mount a tmpfs here (not root): the full-disk path is not exercised");
+        std::fs::remove_dir_all(&dir).unwrap();
+        return;
+    }
+    struct Unmount(PathBuf);
+    impl Drop for Unmount {
+        fn drop(&mut self) {
+            let _ = std::process::Command::new("umount").arg(&self.0).status();
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
+    let _unmount = Unmount(dir.clone());
+    let conf_dir = tempdir("fulldisk_conf");
+    let base = dir.join("rec.mcap");
+    // No floor: the disk itself runs out.
+    let config = config_with(
+        &conf_dir,
+        &format!("path = {:?}\nmin_free_mb = 0", base.display().to_string()),
+    );
+    let (_prefix, sim, daemon, client) = holding("fulldisk", &config);
+    let before = client.wait_state(Duration::from_secs(5)).unwrap();
+    let later = state_where(
+        &client,
+        Duration::from_secs(120),
+        "10000 more cycles",
+        |s| s.stats.cycles > before.stats.cycles + 10_000,
+    );
+    assert_eq!(later.phase, HOLD, "reason {}", reason(later.reason));
+    assert_eq!(later.stats.stale_frames, 0);
+    assert_eq!(later.stats.sequence_gaps, 0);
+    daemon.signal(libc::SIGTERM);
+    let out = daemon.wait(Duration::from_secs(30));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert_eq!(stderr.matches("recorder stopped").count(), 1, "{stderr}");
+    assert!(stderr.contains("No space left on device"), "{stderr}");
+    drop(sim);
+    // The file holds what fitted, and that replays (up to its torn last chunk).
+    let j = support::replay_json(&base, "the full disk's recording");
+    assert_eq!(j["identical"], true, "{j}");
+    std::fs::remove_dir_all(&conf_dir).unwrap();
+}
