@@ -17,8 +17,8 @@ pub struct ClientArgs {
     /// Service prefix of the daemon.
     #[arg(long, default_value = ffipc::DEFAULT_PREFIX)]
     prefix: String,
-    /// Client id (non-zero); default: one per user, so that the lease carries over between
-    /// commands.
+    /// Client id (non-zero): a label, reported as the lease holder; default: one per user.
+    /// The lease itself belongs to this command's connection and ends with it.
     #[arg(long)]
     client_id: Option<u64>,
     /// Request timeout, s (PLAN waits up to 30 s).

@@ -90,10 +90,18 @@ pub struct ControlServer {
     listener: Listener<Transport>,
 }
 
+/// The client port a request came from, as iceoryx2 identifies it (not a field of the
+/// frame: a client cannot choose it by writing a request). Two ports, even of one process,
+/// are two origins.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct ClientOrigin(u128);
+
 /// A received request with its validation, to be answered once with [`Incoming::respond`].
 pub struct Incoming<Req: Debug + ZeroCopySend + Copy, Resp: Debug + ZeroCopySend + Copy, V> {
     active: ActiveRequest<Transport, Req, (), Resp, ()>,
     service: &'static str,
+    /// The client port it came from.
+    pub origin: ClientOrigin,
     /// The frame as received.
     pub frame: Req,
     /// Its validation.
@@ -135,6 +143,7 @@ where
         let frame = *active;
         Incoming {
             request: validate(&frame),
+            origin: ClientOrigin(active.origin().value()),
             frame,
             active,
             service,
@@ -163,6 +172,23 @@ impl ControlServer {
             server,
             listener,
         })
+    }
+
+    /// True while the client port `origin` is connected to the service (a process that
+    /// exited, or dropped its client, is not).
+    pub fn is_connected(&self, origin: ClientOrigin) -> bool {
+        use iceoryx2::prelude::CallbackProgression;
+        use iceoryx2::service::port_factory::PortFactory;
+        let mut found = false;
+        self._service.dynamic_config().list_clients(|c| {
+            if c.client_id.value() == origin.0 {
+                found = true;
+                CallbackProgression::Stop
+            } else {
+                CallbackProgression::Continue
+            }
+        });
+        found
     }
 
     /// The next request, without waiting.

@@ -20,7 +20,7 @@ pub mod validate;
 
 pub use client::{Client, ClientBuilder, ClientError, PlanRequest};
 pub use codes::{phase, reason};
-pub use control::{ControlIncoming, ControlServer, Incoming, status_name};
+pub use control::{ClientOrigin, ControlIncoming, ControlServer, Incoming, status_name};
 pub use frames::*;
 pub use services::{
     BusDrive, BusMaster, DEFAULT_PREFIX, IpcError, IpcNode, Received, ServiceNames, Signals,

@@ -8,56 +8,78 @@ use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 use ffctl::Request;
-use ffipc::{ControlResponse, ControlServer, HandState, response_status};
+use ffipc::{ClientOrigin, ControlResponse, ControlServer, HandState, response_status};
 
 use super::planner::{ExecutablePlan, PlanDone, PlannerJob};
 use super::rt::RtMessage;
 use super::{DaemonConfig, SharedCounters, wire_map};
 
-/// The control lease: one client commands motion; it expires when its holder is silent.
+/// The control lease. It belongs to the client *port* that took it — iceoryx2's identity
+/// of the connection, which a client cannot write into a request — not to the `client_id`
+/// field, which any client may copy: a request with the holder's id from another port is
+/// refused. A lease ends when its holder gives it back, sends nothing for the timeout, or its
+/// port is gone (the process exited or dropped its client).
 struct Lease {
-    held: Option<(u64, Instant)>,
+    held: Option<Holder>,
     timeout: Duration,
+}
+
+#[derive(Clone, Copy)]
+struct Holder {
+    origin: ClientOrigin,
+    /// The holder's own id, reported to everyone as `lease_holder`.
+    client_id: u64,
+    renewed: Instant,
 }
 
 impl Lease {
     /// The holder's client id, 0 for none.
     fn holder(&self) -> u64 {
-        self.held.map_or(0, |(id, _)| id)
+        self.held.map_or(0, |h| h.client_id)
     }
 
-    /// Drops a lease whose holder sent nothing for the timeout; true if it just expired.
-    fn expire(&mut self) -> bool {
-        let expired = self
+    /// True if the lease is the request's port's.
+    fn held_by(&self, origin: ClientOrigin) -> bool {
+        self.held.is_some_and(|h| h.origin == origin)
+    }
+
+    /// Drops a lease whose holder sent nothing for the timeout or whose port is gone; true
+    /// if it just ended.
+    fn expire(&mut self, connected: impl Fn(ClientOrigin) -> bool) -> bool {
+        let ended = self
             .held
-            .is_some_and(|(_, renewed)| renewed.elapsed() > self.timeout);
-        if expired {
+            .is_some_and(|h| h.renewed.elapsed() > self.timeout || !connected(h.origin));
+        if ended {
             self.held = None;
         }
-        expired
+        ended
     }
 
-    /// Any request of the holder renews it.
-    fn renew(&mut self, client: u64) {
-        if let Some((id, renewed)) = &mut self.held {
-            if *id == client {
-                *renewed = Instant::now();
+    /// Any request of the holder's port renews it.
+    fn renew(&mut self, origin: ClientOrigin) {
+        if let Some(h) = &mut self.held {
+            if h.origin == origin {
+                h.renewed = Instant::now();
             }
         }
     }
 
-    /// Taken if free or already the client's.
-    fn acquire(&mut self, client: u64) -> bool {
-        let free = matches!(self.holder(), 0) || self.holder() == client;
+    /// Taken if free or already this port's.
+    fn acquire(&mut self, origin: ClientOrigin, client_id: u64) -> bool {
+        let free = self.held.is_none() || self.held_by(origin);
         if free {
-            self.held = Some((client, Instant::now()));
+            self.held = Some(Holder {
+                origin,
+                client_id,
+                renewed: Instant::now(),
+            });
         }
         free
     }
 
-    /// Given back by its holder only.
-    fn release(&mut self, client: u64) -> bool {
-        let mine = self.holder() == client && client != 0;
+    /// Given back by its holder's port only.
+    fn release(&mut self, origin: ClientOrigin) -> bool {
+        let mine = self.held_by(origin);
         if mine {
             self.held = None;
         }
@@ -136,7 +158,7 @@ impl ControlThread<'_> {
                 }
             }
             newest(&mut status, &mut latest);
-            if lease.expire() {
+            if lease.expire(|o| server.is_connected(o)) {
                 let _ = to_rt.push(RtMessage::Lease(0));
             }
             let incoming = match server.wait(Duration::from_millis(5)) {
@@ -164,8 +186,8 @@ impl ControlThread<'_> {
                     continue;
                 }
             };
-            lease.renew(v.client_id);
-            if v.request.needs_lease() && holder != v.client_id {
+            lease.renew(incoming.origin);
+            if v.request.needs_lease() && !lease.held_by(incoming.origin) {
                 counters.bad_requests.fetch_add(1, Ordering::Relaxed);
                 let why = if holder == 0 {
                     "acquire the control lease first"
@@ -247,7 +269,7 @@ impl ControlThread<'_> {
                     send(RtMessage::Gravity(gravity_hand_mps2), resp)
                 }
                 R::AcquireLease => {
-                    if lease.acquire(v.client_id) {
+                    if lease.acquire(incoming.origin, v.client_id) {
                         let mut r = send(RtMessage::Lease(v.client_id), resp);
                         r.lease_holder = v.client_id;
                         r
@@ -260,7 +282,7 @@ impl ControlThread<'_> {
                     }
                 }
                 R::ReleaseLease => {
-                    if lease.release(v.client_id) {
+                    if lease.release(incoming.origin) {
                         let mut r = send(RtMessage::Lease(0), resp);
                         r.lease_holder = 0;
                         r
