@@ -79,3 +79,55 @@ fn a_copied_client_id_cannot_release_take_or_use_the_lease() {
         std::thread::sleep(Duration::from_millis(100));
     }
 }
+
+#[test]
+fn sixty_four_clients_connect_at_once_and_the_sixty_fifth_is_told_the_limit() {
+    let prefix = unique("many");
+    let _sim = Proc::spawn_in("/", &["sim", "--lockstep", "--prefix", &prefix]);
+    let config = shipped("config/ffd.toml");
+    let _daemon = Proc::spawn_in(
+        "/",
+        &[
+            "serve",
+            "--config",
+            config.to_str().unwrap(),
+            "--prefix",
+            &prefix,
+        ],
+    );
+    let first = connect(&prefix, 1);
+    let mut clients = vec![first];
+    for id in 2..=ffipc::services::settings::CLIENTS as u64 {
+        let c = ffipc::Client::builder()
+            .prefix(&prefix)
+            .client_id(id)
+            .timeout(Duration::from_secs(10))
+            .connect()
+            .unwrap_or_else(|e| panic!("client {id} of 64: {e}"));
+        clients.push(c);
+    }
+    // Every one of them is served.
+    for c in &clients {
+        c.ping().unwrap();
+        c.wait_state(Duration::from_secs(5)).unwrap();
+    }
+    let e = ffipc::Client::builder()
+        .prefix(&prefix)
+        .client_id(65)
+        .connect()
+        .map(|_| ())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("slots are taken") && e.contains("64 clients"),
+        "the 65th: {e}"
+    );
+    // One leaves, and a newcomer is served.
+    clients.pop();
+    let c = ffipc::Client::builder()
+        .prefix(&prefix)
+        .client_id(66)
+        .connect()
+        .unwrap();
+    c.ping().unwrap();
+}

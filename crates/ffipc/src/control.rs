@@ -32,6 +32,7 @@ pub(crate) fn control_service(
     let builder = node
         .service_builder(&service_name(&name)?)
         .request_response::<ControlRequest, ControlResponse>()
+        .max_nodes(crate::services::settings::MAX_NODES)
         .max_clients(settings::CONTROL_CLIENTS)
         .max_servers(1)
         .max_active_requests_per_client(settings::CONTROL_ACTIVE_PER_CLIENT)

@@ -12,6 +12,13 @@ use iceoryx2::service::builder::request_response::{
     RequestResponseOpenError, RequestResponseOpenOrCreateError,
 };
 
+use iceoryx2::port::listener::ListenerCreateError;
+use iceoryx2::port::notifier::NotifierCreateError;
+use iceoryx2::port::publisher::PublisherCreateError;
+use iceoryx2::port::subscriber::SubscriberCreateError;
+use iceoryx2::service::port_factory::client::ClientCreateError;
+use iceoryx2::service::port_factory::server::ServerCreateError;
+
 use crate::services::IpcError;
 
 /// The three answers a caller acts on.
@@ -22,6 +29,8 @@ pub(crate) enum Opening {
     /// The service exists with other settings or types (another wire version, another
     /// build's limits).
     Incompatible,
+    /// Every node slot of the service is taken (too many processes' nodes at once).
+    Full,
     /// Anything else (permissions, a corrupted or dying service, resources).
     Other,
 }
@@ -53,10 +62,10 @@ impl OpenFailure for PublishSubscribeOpenError {
             | E::InsufficientPermissions
             | E::ServiceInCorruptedState
             | E::HangsInCreation
-            | E::ExceedsMaxNumberOfNodes
             | E::IsMarkedForDestruction
             | E::UnableToCreateServiceTag
             | E::UnableToAcquireTypeDefinition => Opening::Other,
+            E::ExceedsMaxNumberOfNodes => Opening::Full,
         }
     }
 }
@@ -91,9 +100,9 @@ impl OpenFailure for EventOpenError {
             | E::ServiceInCorruptedState
             | E::InternalFailure
             | E::HangsInCreation
-            | E::ExceedsMaxNumberOfNodes
             | E::IsMarkedForDestruction
             | E::UnableToCreateServiceTag => Opening::Other,
+            E::ExceedsMaxNumberOfNodes => Opening::Full,
         }
     }
 }
@@ -127,8 +136,8 @@ impl OpenFailure for RequestResponseOpenError {
             | E::IncompatibleBehaviorForFireAndForgetRequests
             | E::VersionMismatch
             | E::InvalidTypeDefinition => Opening::Incompatible,
+            E::ExceedsMaxNumberOfNodes => Opening::Full,
             E::Interrupt
-            | E::ExceedsMaxNumberOfNodes
             | E::HangsInCreation
             | E::InsufficientPermissions
             | E::InternalFailure
@@ -149,6 +158,87 @@ impl OpenFailure for RequestResponseOpenOrCreateError {
     }
 }
 
+/// An iceoryx2 error on creating a port: is it "every slot taken"?
+pub(crate) trait PortFailure: Debug {
+    fn is_full(&self) -> bool;
+}
+
+macro_rules! port_failure {
+    ($t:ty, $full:ident, [$($other:ident),* $(,)?]) => {
+        impl PortFailure for $t {
+            fn is_full(&self) -> bool {
+                match self {
+                    Self::$full => true,
+                    $(Self::$other)|* => false,
+                }
+            }
+        }
+    };
+}
+
+port_failure!(
+    ClientCreateError,
+    ExceedsMaxSupportedClients,
+    [
+        UnableToCreateDataSegment,
+        FailedToDeployThreadsafetyPolicy,
+        UnableToCreatePortTag,
+        MaxActiveRequestsExceedsMaxSupportedActiveRequestsOfService,
+        UnableToGenerateUniqueClientId,
+    ]
+);
+port_failure!(
+    SubscriberCreateError,
+    ExceedsMaxSupportedSubscribers,
+    [
+        BufferSizeExceedsMaxSupportedBufferSizeOfService,
+        FailedToDeployThreadsafetyPolicy,
+        UnableToCreatePortTag,
+        HistoryRequestExceedsHistorySizeOfService,
+        HistoryRequestExceedsBufferSizeOfSubscriber,
+        UnableToGenerateUniqueSubscriberId,
+    ]
+);
+port_failure!(
+    NotifierCreateError,
+    ExceedsMaxSupportedNotifiers,
+    [
+        FailedToDeployThreadsafetyPolicy,
+        UnableToCreatePortTag,
+        UnableToGenerateUniqueNotifierId,
+    ]
+);
+port_failure!(
+    ListenerCreateError,
+    ExceedsMaxSupportedListeners,
+    [
+        ResourceCreationFailed,
+        FailedToDeployThreadsafetyPolicy,
+        UnableToCreatePortTag,
+        UnableToGenerateUniqueListenerId,
+    ]
+);
+port_failure!(
+    PublisherCreateError,
+    ExceedsMaxSupportedPublishers,
+    [
+        UnableToCreateDataSegment,
+        FailedToDeployThreadsafetyPolicy,
+        UnableToCreatePortTag,
+        UnableToGenerateUniquePublisherId,
+    ]
+);
+port_failure!(
+    ServerCreateError,
+    ExceedsMaxSupportedServers,
+    [
+        UnableToCreateDataSegment,
+        FailedToDeployThreadsafetyPolicy,
+        UnableToCreatePortTag,
+        UnableToGenerateUniqueServerId,
+    ]
+);
+
 /// The [`IpcError`] of failing to open service `name`; `owner` names who should be running
 /// (open only), `None` for open-or-create.
 pub(crate) fn open_error(
@@ -164,6 +254,10 @@ pub(crate) fn open_error(
         Opening::Incompatible => IpcError::Incompatible {
             service: name.to_string(),
             detail: format!("{e:?}"),
+        },
+        Opening::Full => IpcError::Full {
+            service: name.to_string(),
+            port: "node",
         },
         Opening::Other => IpcError::Service {
             service: name.to_string(),

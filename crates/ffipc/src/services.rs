@@ -43,21 +43,30 @@ pub const DEFAULT_PREFIX: &str = "ffhand";
 /// subscriber_buffer, history)`. Buffers overflow safely (the oldest sample goes): every
 /// reader wants the newest data, and sequence numbers tell it what it missed.
 pub mod settings {
+    /// Clients served at once: each may hold a control connection, a state subscription and a
+    /// notifier. The state service has `CLIENTS + 8` subscriber slots (the daemon's own
+    /// monitors, a recorder), the control event `CLIENTS + 8` notifiers, every service
+    /// `MAX_NODES` nodes. The daemon creates the services with these limits; a client beyond
+    /// them gets [`IpcError::Full`](super::IpcError::Full).
+    pub const CLIENTS: usize = 64;
+    /// Nodes (processes' iceoryx2 nodes) per service: the clients, the daemon, the bus, tools.
+    pub const MAX_NODES: usize = CLIENTS + 16;
     /// Bus feedback: one bus; the daemon, a recorder and monitors may read. No history: a
     /// late reader must not act on an old cycle.
     pub const BUS_FEEDBACK: (usize, usize, usize, usize) = (1, 4, 4, 0);
     /// Bus command: one daemon commands; the bus and monitors read.
     pub const BUS_COMMAND: (usize, usize, usize, usize) = (1, 4, 4, 0);
-    /// Hand state: one daemon; up to 16 clients; history 1 so a new client sees the latest.
-    pub const STATE: (usize, usize, usize, usize) = (1, 16, 2, 1);
+    /// Hand state: one daemon; the clients and a few monitors; history 1 so a new client sees
+    /// the latest.
+    pub const STATE: (usize, usize, usize, usize) = (1, CLIENTS + 8, 2, 1);
     /// Simulator truth: one simulator; tests read the latest.
     pub const SIM_TRUTH: (usize, usize, usize, usize) = (1, 8, 2, 1);
-    /// Control: up to 16 clients, one server, 2 requests in flight per client.
-    pub const CONTROL_CLIENTS: usize = 16;
+    /// Control: `CLIENTS` clients, one server.
+    pub const CONTROL_CLIENTS: usize = CLIENTS;
     /// Requests a client may have in flight.
     pub const CONTROL_ACTIVE_PER_CLIENT: usize = 2;
     /// Notifiers per event service (the bus events have one writer; control has one per client).
-    pub const EVENT_NOTIFIERS: usize = 16;
+    pub const EVENT_NOTIFIERS: usize = CLIENTS + 8;
     /// Listeners per event service.
     pub const EVENT_LISTENERS: usize = 4;
 }
@@ -65,6 +74,17 @@ pub mod settings {
 /// What can go wrong with shared memory (never a frame's content: see [`FrameError`]).
 #[derive(Debug, thiserror::Error)]
 pub enum IpcError {
+    /// Every slot of this kind of port is taken: too many clients (or readers) at once.
+    #[error(
+        "service {service}: all its {port} slots are taken (the control and state services serve {} clients at once, ffipc::settings::CLIENTS; docs/security.md)",
+        settings::CLIENTS
+    )]
+    Full {
+        /// Service name.
+        service: String,
+        /// The kind of port.
+        port: &'static str,
+    },
     /// The service prefix is not a valid service name part.
     #[error("invalid service prefix {prefix:?}: {why}")]
     BadPrefix {
@@ -239,11 +259,22 @@ pub(crate) fn service_name(name: &str) -> Result<ServiceName, IpcError> {
     })
 }
 
-pub(crate) fn port_error(name: &str, port: &'static str, e: impl Debug) -> IpcError {
-    IpcError::Port {
-        service: name.to_string(),
-        port,
-        detail: format!("{e:?}"),
+pub(crate) fn port_error(
+    name: &str,
+    port: &'static str,
+    e: impl crate::open_error::PortFailure,
+) -> IpcError {
+    if e.is_full() {
+        IpcError::Full {
+            service: name.to_string(),
+            port,
+        }
+    } else {
+        IpcError::Port {
+            service: name.to_string(),
+            port,
+            detail: format!("{e:?}"),
+        }
     }
 }
 
@@ -263,6 +294,7 @@ pub(crate) fn pubsub<T: Debug + ZeroCopySend + Copy + 'static>(
 ) -> Result<publish_subscribe::PortFactory<Transport, T, ()>, IpcError> {
     node.service_builder(&service_name(name)?)
         .publish_subscribe::<T>()
+        .max_nodes(settings::MAX_NODES)
         .max_publishers(max_publishers)
         .max_subscribers(max_subscribers)
         .subscriber_max_buffer_size(buffer)
@@ -279,6 +311,7 @@ pub(crate) fn event_service(
 ) -> Result<event::PortFactory<Transport>, IpcError> {
     node.service_builder(&service_name(name)?)
         .event()
+        .max_nodes(settings::MAX_NODES)
         .max_notifiers(settings::EVENT_NOTIFIERS)
         .max_listeners(settings::EVENT_LISTENERS)
         .open_or_create()

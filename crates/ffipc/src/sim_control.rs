@@ -28,6 +28,7 @@ fn sim_service(
     let builder = node
         .service_builder(&service_name(&name)?)
         .request_response::<SimRequest, SimResponse>()
+        .max_nodes(crate::services::settings::MAX_NODES)
         .max_clients(8)
         .max_servers(1)
         .max_active_requests_per_client(2)
