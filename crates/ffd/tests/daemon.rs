@@ -170,6 +170,12 @@ fn bad_requests_get_typed_errors_and_the_lease_keeps_a_second_client_out() {
     nan.gravity_hand_mps2[0] = f64::NAN;
     let r = a.send_frame(&nan, Duration::from_secs(5)).unwrap();
     assert_eq!(r.status, response_status::BAD_REQUEST);
+    // A number the code does not use is checked too.
+    let mut unused = ClientRequest::Ping.to_frame(1, 13);
+    unused.gravity_hand_mps2[2] = f64::NAN;
+    let r = a.send_frame(&unused, Duration::from_secs(5)).unwrap();
+    assert_eq!(r.status, response_status::BAD_REQUEST);
+    assert!(r.message().contains("gravity_hand_mps2"), "{}", r.message());
     let mut old = ClientRequest::Ping.to_frame(1, 12);
     old.version = 0;
     let r = a.send_frame(&old, Duration::from_secs(5)).unwrap();
@@ -192,6 +198,14 @@ fn bad_requests_get_typed_errors_and_the_lease_keeps_a_second_client_out() {
         })
     ));
     a.acquire_lease().unwrap();
+    // Not in this phase: REFUSED.
+    assert!(matches!(
+        a.release(),
+        Err(ClientError::Rejected {
+            status: response_status::REFUSED,
+            ..
+        })
+    ));
     assert!(matches!(
         b.acquire_lease(),
         Err(ClientError::Rejected {
@@ -230,10 +244,13 @@ fn bad_requests_get_typed_errors_and_the_lease_keeps_a_second_client_out() {
         s.phase == FAULT
     });
     assert_eq!(s.reason, ffipc::reason::ABORTED);
-    // Counted, and the loop never missed a cycle for them (a lockstep bus has no deadline,
-    // so no frame went stale either).
-    assert!(
-        s.stats.bad_requests >= before.stats.bad_requests + 7,
+    // Every refusal counted once: bad code, NaN, unused NaN, old version, unknown object,
+    // grasp without the lease, release in Idle, b's acquire, b's release, unknown plan, b's
+    // grasp. And the loop never missed a cycle for them (a lockstep bus has no deadline, so no
+    // frame went stale either).
+    assert_eq!(
+        s.stats.bad_requests,
+        before.stats.bad_requests + 11,
         "{:?}",
         s.stats
     );

@@ -458,12 +458,19 @@ pub struct ValidRequest {
 }
 
 impl ControlRequest {
-    /// Checks version, code, client id and the fields the code uses; returns the request.
+    /// Checks version, client id, every number (finite) and the flags whatever the code, then
+    /// the fields the code uses; returns the request.
     pub fn validate(&self) -> Result<ValidRequest, FrameError> {
         version("ControlRequest", self.version)?;
         if self.client_id == 0 {
             return Err(FrameError::Zero { field: "client_id" });
         }
+        // Every number and bit set of the frame, whether this code uses it or not: a NaN or
+        // an unknown flag anywhere is a bad frame.
+        all_finite("position_mm", &self.position_mm)?;
+        all_finite("rotation_wxyz", &self.rotation_wxyz)?;
+        all_finite("gravity_hand_mps2", &self.gravity_hand_mps2)?;
+        bits("flags", self.flags, plan_flags::ALL)?;
         let request = match self.code {
             request_code::PING => ClientRequest::Ping,
             request_code::PLAN => {

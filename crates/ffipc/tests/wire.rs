@@ -369,6 +369,41 @@ fn request(code: u32) -> ControlRequest {
 }
 
 #[test]
+fn a_nan_in_any_number_of_any_request_is_refused_naming_the_field() {
+    for code in 1..=request_code::MAX {
+        for (field, len) in [
+            ("position_mm", 3),
+            ("rotation_wxyz", 4),
+            ("gravity_hand_mps2", 3),
+        ] {
+            for index in 0..len {
+                let mut r = request(code);
+                r.rotation_wxyz = [1.0, 0.0, 0.0, 0.0];
+                let slot = match field {
+                    "position_mm" => &mut r.position_mm[index],
+                    "rotation_wxyz" => &mut r.rotation_wxyz[index],
+                    _ => &mut r.gravity_hand_mps2[index],
+                };
+                *slot = f64::NAN;
+                assert_eq!(
+                    r.validate(),
+                    Err(FrameError::NonFinite { field, index }),
+                    "code {code}, {field}[{index}]"
+                );
+            }
+        }
+        // An unknown flag bit, whatever the code.
+        let mut r = request(code);
+        r.flags = 1 << 7;
+        assert!(
+            matches!(r.validate(), Err(FrameError::UnknownBits { .. })),
+            "code {code}: {:?}",
+            r.validate()
+        );
+    }
+}
+
+#[test]
 fn each_request_error_is_reported() {
     assert!(matches!(
         request(request_code::PING).validate(),

@@ -87,6 +87,22 @@ impl Lease {
     }
 }
 
+/// Answers `incoming`; a refusal — the request was bad or not allowed now (BAD_REQUEST,
+/// LEASE_HELD, UNKNOWN_OBJECT, UNKNOWN_PLAN, REFUSED, BUSY) — is counted in
+/// `LoopStats.bad_requests`, all in this one place. PLAN_FAILED (a well-formed question
+/// whose answer is no grasp) and INTERNAL are not refusals.
+fn answer(incoming: ffipc::ControlIncoming, resp: &ControlResponse, counters: &SharedCounters) {
+    use response_status as s;
+    if matches!(
+        resp.status,
+        s::BAD_REQUEST | s::LEASE_HELD | s::UNKNOWN_OBJECT | s::UNKNOWN_PLAN | s::REFUSED | s::BUSY
+    ) {
+        counters.bad_requests.fetch_add(1, Ordering::Relaxed);
+    }
+    // The client may have gone; that is not the server's error.
+    let _ = incoming.respond(resp);
+}
+
 /// The control thread: the request-response server of docs/wire.md with the lease. PLAN
 /// goes to the planner and is answered when done; motion requests go to the RT ring.
 pub(super) struct ControlThread<'a> {
@@ -149,12 +165,9 @@ impl ControlThread<'_> {
                             plans.insert(plan.plan_id, plan);
                             r
                         }
-                        Err((status, msg)) => {
-                            counters.bad_requests.fetch_add(1, Ordering::Relaxed);
-                            base.with_error(status, &msg)
-                        }
+                        Err((status, msg)) => base.with_error(status, &msg),
                     };
-                    let _ = incoming.respond(&resp);
+                    answer(incoming, &resp, counters);
                 }
             }
             newest(&mut status, &mut latest);
@@ -180,21 +193,23 @@ impl ControlThread<'_> {
             let v = match incoming.request {
                 Ok(v) => v,
                 Err(e) => {
-                    counters.bad_requests.fetch_add(1, Ordering::Relaxed);
-                    let _ = incoming
-                        .respond(&resp.with_error(response_status::BAD_REQUEST, &e.to_string()));
+                    let resp = resp.with_error(response_status::BAD_REQUEST, &e.to_string());
+                    answer(incoming, &resp, counters);
                     continue;
                 }
             };
             lease.renew(incoming.origin);
             if v.request.needs_lease() && !lease.held_by(incoming.origin) {
-                counters.bad_requests.fetch_add(1, Ordering::Relaxed);
                 let why = if holder == 0 {
                     "acquire the control lease first"
                 } else {
                     "another client holds the control lease"
                 };
-                let _ = incoming.respond(&resp.with_error(response_status::LEASE_HELD, why));
+                answer(
+                    incoming,
+                    &resp.with_error(response_status::LEASE_HELD, why),
+                    counters,
+                );
                 continue;
             }
             let phase = latest.phase;
@@ -274,7 +289,6 @@ impl ControlThread<'_> {
                         r.lease_holder = v.client_id;
                         r
                     } else {
-                        counters.bad_requests.fetch_add(1, Ordering::Relaxed);
                         resp.with_error(
                             response_status::LEASE_HELD,
                             "another client holds the control lease",
@@ -294,7 +308,7 @@ impl ControlThread<'_> {
                     }
                 }
             };
-            let _ = incoming.respond(&resp);
+            answer(incoming, &resp, counters);
         }
     }
 }
