@@ -90,6 +90,17 @@ impl Default for BusConfig {
     }
 }
 
+/// Who may send ABORT.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum AbortFrom {
+    /// Any client: ABORT is the emergency stop.
+    #[default]
+    Anyone,
+    /// Only the lease holder.
+    Holder,
+}
+
 /// What the safe state does.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -308,6 +319,9 @@ pub struct DaemonConfig {
     pub gravity_hand_mps2: [f64; 3],
     /// A lease whose holder sends nothing for this long expires, s.
     pub lease_timeout_s: f64,
+    /// Who may ABORT: "anyone" (an emergency stop any client can press) or "holder" (only
+    /// the lease holder). docs/security.md argues the default.
+    pub abort_from: AbortFrom,
     /// `[bus]`.
     pub bus: BusConfig,
     /// `[controller]`.
@@ -328,6 +342,7 @@ impl Default for DaemonConfig {
             objects: PathBuf::from(ETC_OBJECTS),
             gravity_hand_mps2: [0.0, 9.81, 0.0],
             lease_timeout_s: 30.0,
+            abort_from: AbortFrom::Anyone,
             bus: BusConfig::default(),
             controller: ControllerSection::default(),
             planner: PlannerSection::default(),

@@ -10,6 +10,7 @@ use std::time::{Duration, Instant};
 use ffctl::Request;
 use ffipc::{ClientOrigin, ControlResponse, ControlServer, HandState, response_status};
 
+use super::config::AbortFrom;
 use super::planner::{ExecutablePlan, PlanDone, PlannerJob};
 use super::rt::RtMessage;
 use super::{DaemonConfig, SharedCounters, wire_map};
@@ -199,7 +200,10 @@ impl ControlThread<'_> {
                 }
             };
             lease.renew(incoming.origin);
-            if v.request.needs_lease() && !lease.held_by(incoming.origin) {
+            // ABORT from anyone is the emergency stop, unless the site says holder only.
+            let needs_lease = v.request.needs_lease()
+                || (matches!(v.request, R::Abort) && cfg.abort_from == AbortFrom::Holder);
+            if needs_lease && !lease.held_by(incoming.origin) {
                 let why = if holder == 0 {
                     "acquire the control lease first"
                 } else {

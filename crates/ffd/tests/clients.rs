@@ -1,6 +1,8 @@
-//! The control lease belongs to the client port that took it, not to the `client_id` it
-//! wrote: a second process that copies the holder's id cannot release, take or use the
-//! lease; once the holder's port is gone, the lease is free for the next client.
+//! The daemon against many and hostile clients, each limit of docs/security.md with its test:
+//! the control lease belongs to the client port that took it, not to the `client_id` it
+//! wrote (a second process that copies the holder's id cannot release, take or use it; once
+//! the holder's port is gone it is free); 64 clients at once and a clear error for the 65th;
+//! ABORT from the holder only when so configured; PLANs beyond the planner's queue get BUSY.
 
 mod support;
 
@@ -130,4 +132,97 @@ fn sixty_four_clients_connect_at_once_and_the_sixty_fifth_is_told_the_limit() {
         .connect()
         .unwrap();
     c.ping().unwrap();
+}
+
+#[test]
+fn with_abort_from_holder_only_the_lease_holder_may_abort() {
+    let dir = support::tempdir("abortholder");
+    let text = std::fs::read_to_string(shipped("config/ffd.toml")).unwrap();
+    assert!(
+        text.contains("abort_from = \"anyone\""),
+        "the shipped default"
+    );
+    let config = dir.join("ffd.toml");
+    std::fs::write(
+        &config,
+        text.replace("abort_from = \"anyone\"", "abort_from = \"holder\""),
+    )
+    .unwrap();
+    let prefix = unique("abortholder");
+    let _sim = Proc::spawn_in("/", &["sim", "--lockstep", "--prefix", &prefix]);
+    let _daemon = Proc::spawn_in(
+        "/",
+        &[
+            "serve",
+            "--config",
+            config.to_str().unwrap(),
+            "--prefix",
+            &prefix,
+        ],
+    );
+    let holder = connect(&prefix, 1);
+    let other = connect(&prefix, 2);
+    holder.acquire_lease().unwrap();
+    match other.abort() {
+        Err(ffipc::ClientError::Rejected { status, .. }) => {
+            assert_eq!(status, ffipc::response_status::LEASE_HELD)
+        }
+        r => panic!("a non-holder's abort: {r:?}"),
+    }
+    holder.abort().unwrap();
+    let s = support::state_where(&holder, Duration::from_secs(10), "the abort", |s| {
+        s.phase == support::FAULT
+    });
+    assert_eq!(s.reason, ffipc::reason::ABORTED);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn plans_beyond_the_planners_queue_of_four_get_busy_and_are_counted() {
+    let prefix = unique("busy");
+    let _sim = Proc::spawn_in("/", &["sim", "--lockstep", "--prefix", &prefix]);
+    let config = shipped("config/ffd.toml");
+    let _daemon = Proc::spawn_in(
+        "/",
+        &[
+            "serve",
+            "--config",
+            config.to_str().unwrap(),
+            "--prefix",
+            &prefix,
+        ],
+    );
+    let watcher = connect(&prefix, 100);
+    let before = watcher.statistics().unwrap().bad_requests;
+    // Eight clients ask for a plan at the same moment; the planner takes four at a time.
+    let barrier = std::sync::Barrier::new(8);
+    let statuses: Vec<u32> = std::thread::scope(|scope| {
+        let handles: Vec<_> = (0..8u64)
+            .map(|k| {
+                let (prefix, barrier) = (&prefix, &barrier);
+                scope.spawn(move || {
+                    let c = connect(prefix, 10 + k);
+                    barrier.wait();
+                    match c.plan(&ffipc::PlanRequest::named("door_mirror").unwrap()) {
+                        Ok(_) => ffipc::response_status::OK,
+                        Err(ffipc::ClientError::Rejected { status, .. }) => status,
+                        Err(e) => panic!("client {k}: {e}"),
+                    }
+                })
+            })
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    let busy = statuses
+        .iter()
+        .filter(|s| **s == ffipc::response_status::BUSY)
+        .count();
+    let ok = statuses
+        .iter()
+        .filter(|s| **s == ffipc::response_status::OK)
+        .count();
+    assert_eq!(busy + ok, 8, "{statuses:?}");
+    assert!(busy >= 1 && ok >= 4, "{statuses:?}");
+    let after = watcher.statistics().unwrap().bad_requests;
+    assert_eq!(after - before, busy as u64, "each BUSY counted once");
 }
