@@ -371,3 +371,45 @@ fn kind_name(k: FacetKind) -> &'static str {
         FacetKind::Limit => "limit",
     }
 }
+
+#[cfg(test)]
+mod fuzz {
+    use super::*;
+    use crate::fuzz_mutate as mutate;
+    use proptest::prelude::*;
+
+    /// A valid problem in the three limit forms (a finger's joints, a Jacobian with its
+    /// limits, a cap).
+    const SEED: &str = r#"{"mass_kg": 2.32, "gravity": [0.0, 9.81, 0.0], "com": [10.0, 340.0, 63.0], "mu": 2.86, "edges": 8,
+ "contacts": [
+  {"point": [143.378, 310.081, 106.680], "normal": [-1.0, 0.0, 0.0], "limit": {"finger": 0, "q": [0.0, 0.3, 0.4, -0.2, -20.0]}},
+  {"point": [-35.0, 340.0, 63.0], "normal": [1.0, 0.0, 0.0], "limit": {"jacobian": [[1.0, 0.0, 3.0, 0.5], [0.0, 1.0, 0.0, 0.2], [3.0, 0.0, 1.0, 0.1]], "tau_max": [2800.0, 11200.0, 5600.0, 40.0]}},
+  {"point": [-30.0, 330.0, 30.0], "normal": [0.7, 0.0, 0.7], "limit": {"jacobian": [[1.0, 2.0, 3.0, 0.5], [0.0, 1.0, 0.0, 0.2], [3.0, 0.0, 1.0, 0.1]], "tau_max": [2800.0, 11200.0, 5600.0, 40.0]}},
+  {"point": [50.0, 330.0, 30.0], "normal": [-0.7, 0.0, 0.7], "limit": {"fmax": 50.0}}
+ ]}"#;
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(mutate::cases(300)))]
+
+        /// `ffd forces` input, mutated: not JSON, refused with a message, or parsed; never a
+        /// panic.
+        #[test]
+        fn a_mutated_forces_problem_is_parsed_or_refused_with_a_message(edits in mutate::edits()) {
+            let text = mutate::apply(SEED.as_bytes(), &edits);
+            let Ok(doc) = serde_json::from_slice::<Value>(&text) else {
+                return Ok(());
+            };
+            let mut hand = || Ok(HandModel::default_hand());
+            if let Err(e) = parse_problem(&doc, &mut hand) {
+                prop_assert!(!e.message.is_empty());
+            }
+        }
+    }
+
+    #[test]
+    fn the_seed_is_a_valid_problem() {
+        let doc: Value = serde_json::from_str(SEED).unwrap();
+        let mut hand = || Ok(HandModel::default_hand());
+        parse_problem(&doc, &mut hand).unwrap_or_else(|e| panic!("{}", e.message));
+    }
+}

@@ -25,6 +25,11 @@ mod replay;
 mod serve;
 mod svg;
 
+/// The fuzz campaigns' mutations (shared with the workspace's, by path).
+#[cfg(test)]
+#[path = "../../../tests/fuzz/mutate.rs"]
+mod fuzz_mutate;
+
 /// The ffhand daemon and command-line tool: kinematics and grasp forces of the four-fingered
 /// hand.
 #[derive(Debug, Parser)]

@@ -464,6 +464,34 @@ impl DaemonConfig {
 }
 
 #[cfg(test)]
+mod fuzz {
+    use super::*;
+    use crate::fuzz_mutate as mutate;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(mutate::cases(300)))]
+
+        /// A mutated `config/ffd.toml`: parsed, checked and turned into the controller's
+        /// configuration, or refused with a message naming the file; never a panic.
+        #[test]
+        fn a_mutated_daemon_configuration_is_taken_or_refused_by_name(edits in mutate::edits()) {
+            let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../config/ffd.toml");
+            let text = std::fs::read(path).unwrap();
+            let text = String::from_utf8_lossy(&mutate::apply(&text, &edits)).into_owned();
+            match DaemonConfig::parse(&text, "fuzzed.toml") {
+                Ok(c) => {
+                    if let Err(e) = c.controller_config() {
+                        prop_assert!(!e.is_empty());
+                    }
+                }
+                Err(e) => prop_assert!(!e.is_empty()),
+            }
+        }
+    }
+}
+
+#[cfg(test)]
 mod tests {
     use super::*;
 
