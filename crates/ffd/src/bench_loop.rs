@@ -4,7 +4,9 @@
 //! starts afresh and runs for `--seconds`. It reports, by the daemon's own monotonic clock,
 //! the period error between the receipts of consecutive feedback frames and the latency from
 //! a frame's receipt to its command's publish: percentiles, a histogram, deadline misses —
-//! optionally on SCHED_FIFO and with competing CPU load.
+//! optionally on SCHED_FIFO, with competing CPU load, and with client load: `--subscribers`
+//! clients reading every state and `--flooders` clients sending PINGs back to back, whose
+//! round trips are measured too.
 
 use std::process::{Child, Command, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -13,6 +15,7 @@ use std::time::{Duration, Instant};
 use clap::Args;
 use ffipc::{Client, PlanRequest};
 
+use crate::serve::timing::Histogram;
 use crate::serve::{self, Daemon, DaemonConfig, InProcess, ServeReport};
 use crate::{CliError, print_json};
 
@@ -32,6 +35,13 @@ pub struct BenchLoopArgs {
     /// Busy threads competing for the CPUs while measuring.
     #[arg(long, default_value_t = 0)]
     load: usize,
+    /// Clients that subscribe to the state and read every frame while measuring.
+    #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u64).range(0..=48))]
+    subscribers: u64,
+    /// Clients that send PING requests back to back while measuring (their round trips
+    /// are reported).
+    #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u64).range(0..=16))]
+    flooders: u64,
     /// Print one JSON object.
     #[arg(long)]
     json: bool,
@@ -114,21 +124,67 @@ pub fn run(args: BenchLoopArgs) -> Result<(), CliError> {
         (report, drive)
     });
     drop(sim);
-    drive?;
+    let clients = drive?;
     let report = report
         .and_then(|r| r.map_err(|e| e.to_string()))
         .map_err(CliError::domain)?;
-    print_report(&args, &report)
+    print_report(&args, &report, &clients)
+}
+
+/// What the client load saw.
+#[derive(Default)]
+struct ClientLoad {
+    /// PING round trips of the flooders.
+    round_trip: Histogram,
+    /// Requests that failed (timeouts, errors).
+    failed_requests: u64,
+    /// States the subscribers read.
+    states_read: u64,
+}
+
+/// Starts the subscribers and flooders; each runs until `stop` and hands back what it saw.
+fn client_load<'s>(
+    prefix: &'s str,
+    args: &BenchLoopArgs,
+    stop: &'s AtomicBool,
+    scope: &'s std::thread::Scope<'s, '_>,
+) -> Result<Vec<std::thread::ScopedJoinHandle<'s, ClientLoad>>, CliError> {
+    let mut handles = Vec::new();
+    for k in 0..args.subscribers + args.flooders {
+        let flooder = k >= args.subscribers;
+        let client = Client::builder()
+            .prefix(prefix)
+            .client_id(1000 + k)
+            .timeout(Duration::from_secs(1))
+            .connect()
+            .map_err(|e| CliError::domain(format!("bench-loop: load client {k}: {e}")))?;
+        handles.push(scope.spawn(move || {
+            let mut seen = ClientLoad::default();
+            while !stop.load(Ordering::Relaxed) {
+                if flooder {
+                    let t = Instant::now();
+                    match client.ping() {
+                        Ok(_) => seen.round_trip.record(t.elapsed().as_nanos() as u64),
+                        Err(_) => seen.failed_requests += 1,
+                    }
+                } else if client.wait_state(Duration::from_millis(100)).is_ok() {
+                    seen.states_read += 1;
+                }
+            }
+            seen
+        }));
+    }
+    Ok(handles)
 }
 
 /// Plans, grasps, waits for Hold, restarts the timing, adds the load and waits `--seconds`.
 fn hold_and_measure<'s>(
-    prefix: &str,
+    prefix: &'s str,
     args: &BenchLoopArgs,
     restart: &AtomicBool,
     load_stop: &'s AtomicBool,
     scope: &'s std::thread::Scope<'s, '_>,
-) -> Result<(), CliError> {
+) -> Result<ClientLoad, CliError> {
     let fail = |e: String| CliError::domain(format!("bench-loop: {e}"));
     let client = Client::builder()
         .prefix(prefix)
@@ -161,6 +217,7 @@ fn hold_and_measure<'s>(
             return Err(fail("no Hold within 60 s".into()));
         }
     }
+    let load_clients = client_load(prefix, args, load_stop, scope)?;
     restart.store(true, Ordering::Release);
     for _ in 0..args.load {
         scope.spawn(move || {
@@ -174,6 +231,16 @@ fn hold_and_measure<'s>(
     let s = client
         .wait_state(Duration::from_secs(5))
         .map_err(|e| fail(e.to_string()))?;
+    load_stop.store(true, Ordering::Release);
+    let mut clients = ClientLoad::default();
+    for h in load_clients {
+        let seen = h
+            .join()
+            .map_err(|_| fail("a load client panicked".into()))?;
+        clients.round_trip.merge(&seen.round_trip);
+        clients.failed_requests += seen.failed_requests;
+        clients.states_read += seen.states_read;
+    }
     if s.phase != ffipc::phase::HOLD {
         return Err(fail(format!(
             "the grasp did not hold through the measurement: {} ({}); silent-bus ticks {}, sequence gaps {}, deadline misses {}, largest period error {:.1} ms",
@@ -185,10 +252,10 @@ fn hold_and_measure<'s>(
             s.stats.max_jitter_ns as f64 * 1e-6
         )));
     }
-    Ok(())
+    Ok(clients)
 }
 
-fn print_report(args: &BenchLoopArgs, r: &ServeReport) -> Result<(), CliError> {
+fn print_report(args: &BenchLoopArgs, r: &ServeReport, c: &ClientLoad) -> Result<(), CliError> {
     let edges: Vec<u64> = EDGES_US.iter().map(|e| e * 1000).collect();
     let deadline_ns = ((0.0005f64).min(0.5 / args.rate) * 1e9) as u64;
     let j = serde_json::json!({
@@ -208,6 +275,15 @@ fn print_report(args: &BenchLoopArgs, r: &ServeReport) -> Result<(), CliError> {
         },
         "silent_bus_ticks": r.stats.stale_frames,
         "sequence_gaps": r.stats.sequence_gaps,
+        "deadline_misses": r.stats.deadline_misses,
+        "clients": {
+            "subscribers": args.subscribers,
+            "flooders": args.flooders,
+            "states_read": c.states_read,
+            "requests": c.round_trip.count(),
+            "failed_requests": c.failed_requests,
+            "round_trip": c.round_trip.summary_json(),
+        },
     });
     if args.json {
         return print_json(&j);
@@ -249,5 +325,20 @@ fn print_report(args: &BenchLoopArgs, r: &ServeReport) -> Result<(), CliError> {
         r.stats.stale_frames,
         r.stats.sequence_gaps
     );
+    if args.subscribers + args.flooders > 0 {
+        let h = &c.round_trip;
+        println!(
+            "  clients: {} subscribers read {} states; {} flooders: {} pings, {} failed, round trip p50 {:.1} µs, p99 {:.1} µs, p99.9 {:.1} µs, max {:.1} µs",
+            args.subscribers,
+            c.states_read,
+            args.flooders,
+            h.count(),
+            c.failed_requests,
+            h.percentile_ns(0.5) as f64 * 1e-3,
+            h.percentile_ns(0.99) as f64 * 1e-3,
+            h.percentile_ns(0.999) as f64 * 1e-3,
+            h.max_ns() as f64 * 1e-3
+        );
+    }
     Ok(())
 }

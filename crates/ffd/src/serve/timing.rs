@@ -52,6 +52,16 @@ impl Histogram {
         self.sum_ns += u128::from(ns);
     }
 
+    /// Adds every sample of `other`.
+    pub fn merge(&mut self, other: &Histogram) {
+        for (a, b) in self.counts.iter_mut().zip(other.counts.iter()) {
+            *a += b;
+        }
+        self.count += other.count;
+        self.max_ns = self.max_ns.max(other.max_ns);
+        self.sum_ns += other.sum_ns;
+    }
+
     /// Samples recorded.
     pub fn count(&self) -> u64 {
         self.count
