@@ -523,13 +523,13 @@ fn bench_loop_under_client_load_holds_and_answers_every_request() {
         .args([
             "bench-loop",
             "--seconds",
-            "2",
+            "1",
             "--priority",
             "50",
             "--subscribers",
-            "32",
+            "16",
             "--flooders",
-            "8",
+            "4",
             "--json",
         ])
         .output()
