@@ -9,7 +9,7 @@ mod support;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use support::{FFD, Proc, connect, shipped, unique};
+use support::{FFD, connect, shipped, unique};
 
 /// `ffd client --prefix P --client-id ID ARGS…` in another process.
 fn other_process(prefix: &str, id: u64, args: &[&str]) -> (bool, String) {
@@ -32,18 +32,8 @@ fn other_process(prefix: &str, id: u64, args: &[&str]) -> (bool, String) {
 #[test]
 fn a_copied_client_id_cannot_release_take_or_use_the_lease() {
     let prefix = unique("lease");
-    let _sim = Proc::spawn_in("/", &["sim", "--lockstep", "--prefix", &prefix]);
-    let config = shipped("config/ffd.toml");
-    let _daemon = Proc::spawn_in(
-        "/",
-        &[
-            "serve",
-            "--config",
-            config.to_str().unwrap(),
-            "--prefix",
-            &prefix,
-        ],
-    );
+    let _sim = support::lockstep_sim(&prefix);
+    let _daemon = support::serve_config(&prefix, &shipped("config/ffd.toml"));
     let holder = connect(&prefix, 77);
     assert_eq!(holder.acquire_lease().unwrap().lease_holder, 77);
     // Another process, the holder's id: every lease operation and motion is refused.
@@ -85,18 +75,8 @@ fn a_copied_client_id_cannot_release_take_or_use_the_lease() {
 #[test]
 fn sixty_four_clients_connect_at_once_and_the_sixty_fifth_is_told_the_limit() {
     let prefix = unique("many");
-    let _sim = Proc::spawn_in("/", &["sim", "--lockstep", "--prefix", &prefix]);
-    let config = shipped("config/ffd.toml");
-    let _daemon = Proc::spawn_in(
-        "/",
-        &[
-            "serve",
-            "--config",
-            config.to_str().unwrap(),
-            "--prefix",
-            &prefix,
-        ],
-    );
+    let _sim = support::lockstep_sim(&prefix);
+    let _daemon = support::serve_config(&prefix, &shipped("config/ffd.toml"));
     let first = connect(&prefix, 1);
     let mut clients = vec![first];
     for id in 2..=ffipc::services::settings::CLIENTS as u64 {
@@ -149,17 +129,8 @@ fn with_abort_from_holder_only_the_lease_holder_may_abort() {
     )
     .unwrap();
     let prefix = unique("abortholder");
-    let _sim = Proc::spawn_in("/", &["sim", "--lockstep", "--prefix", &prefix]);
-    let _daemon = Proc::spawn_in(
-        "/",
-        &[
-            "serve",
-            "--config",
-            config.to_str().unwrap(),
-            "--prefix",
-            &prefix,
-        ],
-    );
+    let _sim = support::lockstep_sim(&prefix);
+    let _daemon = support::serve_config(&prefix, &config);
     let holder = connect(&prefix, 1);
     let other = connect(&prefix, 2);
     holder.acquire_lease().unwrap();
@@ -180,18 +151,8 @@ fn with_abort_from_holder_only_the_lease_holder_may_abort() {
 #[test]
 fn plans_beyond_the_planners_queue_of_four_get_busy_and_are_counted() {
     let prefix = unique("busy");
-    let _sim = Proc::spawn_in("/", &["sim", "--lockstep", "--prefix", &prefix]);
-    let config = shipped("config/ffd.toml");
-    let _daemon = Proc::spawn_in(
-        "/",
-        &[
-            "serve",
-            "--config",
-            config.to_str().unwrap(),
-            "--prefix",
-            &prefix,
-        ],
-    );
+    let _sim = support::lockstep_sim(&prefix);
+    let _daemon = support::serve_config(&prefix, &shipped("config/ffd.toml"));
     let watcher = connect(&prefix, 100);
     let before = watcher.statistics().unwrap().bad_requests;
     // Eight clients ask for a plan at the same moment; the planner takes four at a time.

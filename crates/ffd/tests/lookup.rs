@@ -61,7 +61,7 @@ fn a_site_part_in_ffhand_objects_plans_by_name_from_anywhere() {
     )
     .unwrap();
     let prefix = unique("envobj");
-    let _sim = Proc::spawn_in("/", &["sim", "--lockstep", "--prefix", &prefix]);
+    let _sim = support::lockstep_sim(&prefix);
     let _daemon = {
         let mut c = Command::new(FFD);
         c.current_dir("/")
@@ -96,7 +96,7 @@ fn a_site_part_in_ffhand_objects_plans_by_name_from_anywhere() {
 #[test]
 fn from_root_with_the_defaults_the_daemon_plans_a_built_in_part_and_ffd_plan_takes_a_name() {
     let prefix = unique("rootdefaults");
-    let _sim = Proc::spawn_in("/", &["sim", "--lockstep", "--prefix", &prefix]);
+    let _sim = support::lockstep_sim(&prefix);
     let _daemon = {
         let mut c = Command::new(FFD);
         c.current_dir("/")
@@ -108,26 +108,15 @@ fn from_root_with_the_defaults_the_daemon_plans_a_built_in_part_and_ffd_plan_tak
         Proc::from_child(c.spawn().unwrap())
     };
     drop(connect(&prefix, 4)); // the daemon is up
-    let out = Command::new(FFD)
-        .current_dir("/")
-        .args(["client", "--prefix", &prefix, "plan", "door_mirror"])
-        .output()
-        .unwrap();
-    let text = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{text} {}",
-        String::from_utf8_lossy(&out.stderr)
+    let j = support::success_json(
+        &support::ffd_from_root(&["client", "--prefix", &prefix, "plan", "door_mirror"]),
+        "ffd client plan door_mirror",
     );
-    let j: serde_json::Value = serde_json::from_str(text.trim()).unwrap();
     assert!(j["plan_id"].as_u64().unwrap() > 0, "{j}");
     assert!(j["d_min"].as_f64().unwrap() > 13.0, "{j}");
-    let out = Command::new(FFD)
-        .current_dir("/")
-        .args(["plan", "--object", "door_mirror", "--json"])
-        .output()
-        .unwrap();
-    assert!(out.status.success());
-    let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let j = support::success_json(
+        &support::ffd_from_root(&["plan", "--object", "door_mirror", "--json"]),
+        "ffd plan --object door_mirror",
+    );
     assert!(j["optimal"]["d_min"].as_f64().unwrap() > 13.0, "{j}");
 }

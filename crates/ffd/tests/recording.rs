@@ -9,8 +9,7 @@ mod support;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use ffipc::PlanRequest;
-use support::{FAULT, HOLD, Proc, connect, reason, shipped, state_where, tempdir, unique};
+use support::{HOLD, Proc, connect, reason, shipped, state_where, tempdir, unique};
 
 /// The shipped configuration with the `[recording]` keys of `recording` (TOML lines) instead
 /// of its own.
@@ -41,27 +40,10 @@ fn mcaps(dir: &Path) -> Vec<PathBuf> {
 /// Simulator (lockstep) and daemon on `config`, the door mirror grasped and held.
 fn holding(tag: &str, config: &Path) -> (String, Proc, Proc, ffipc::Client) {
     let prefix = unique(tag);
-    let sim = Proc::spawn_in("/", &["sim", "--lockstep", "--prefix", &prefix]);
-    let daemon = Proc::spawn_in(
-        "/",
-        &[
-            "serve",
-            "--config",
-            config.to_str().unwrap(),
-            "--prefix",
-            &prefix,
-        ],
-    );
+    let sim = support::lockstep_sim(&prefix);
+    let daemon = support::serve_config(&prefix, config);
     let client = connect(&prefix, 5);
-    client.acquire_lease().unwrap();
-    let plan = client
-        .plan(&PlanRequest::named("door_mirror").unwrap())
-        .unwrap();
-    client.grasp(plan.plan_id).unwrap();
-    let s = state_where(&client, Duration::from_secs(120), "Hold", |s| {
-        s.phase == HOLD || s.phase == FAULT
-    });
-    assert_eq!(s.phase, HOLD, "reason {}", reason(s.reason));
+    support::grasp_to_hold(&client);
     (prefix, sim, daemon, client)
 }
 

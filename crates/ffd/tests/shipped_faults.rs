@@ -131,15 +131,7 @@ fn holding(tag: &str, recording: Option<&std::path::Path>) -> Holding {
     let daemon = support::serve_shipped(&prefix, recording);
     let ports = sim_ports(&prefix);
     let client = support::connect(&prefix, 11);
-    client.acquire_lease().unwrap();
-    let plan = client
-        .plan(&PlanRequest::named("door_mirror").unwrap())
-        .unwrap();
-    client.grasp(plan.plan_id).unwrap();
-    let s = state_where(&client, Duration::from_secs(60), "Hold", |s| {
-        s.phase == HOLD || s.phase == FAULT
-    });
-    assert_eq!(s.phase, HOLD, "reason {}", reason(s.reason));
+    support::grasp_to_hold(&client);
     Holding {
         prefix,
         sim: Some(sim),
@@ -476,18 +468,10 @@ fn a_fault_campaign_of_random_kills_leaves_a_defined_state_and_replayable_record
 #[test]
 fn bench_loop_prints_the_percentiles_of_a_held_grasp() {
     let _one = serial();
-    let out = std::process::Command::new(support::FFD)
-        .current_dir("/")
-        .args(["bench-loop", "--seconds", "1", "--json"])
-        .output()
-        .unwrap();
-    let text = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{text} {}",
-        String::from_utf8_lossy(&out.stderr)
+    let j = support::success_json(
+        &support::ffd_from_root(&["bench-loop", "--seconds", "1", "--json"]),
+        "bench-loop",
     );
-    let j: serde_json::Value = serde_json::from_str(text.trim()).unwrap();
     for h in ["latency", "period_error"] {
         let s = &j[h];
         // About 1000 frames in a second of Hold at 1 kHz; ordered percentiles.
@@ -521,22 +505,18 @@ fn bench_loop_under_client_load_holds_and_answers_every_request() {
     // (drive fault or stale feedback, with the lost frames reported) and is retried, at most
     // twice. Any other failure fails at once.
     let run = || {
-        std::process::Command::new(support::FFD)
-            .current_dir("/")
-            .args([
-                "bench-loop",
-                "--seconds",
-                "1",
-                "--priority",
-                "50",
-                "--subscribers",
-                "16",
-                "--flooders",
-                "4",
-                "--json",
-            ])
-            .output()
-            .unwrap()
+        support::ffd_from_root(&[
+            "bench-loop",
+            "--seconds",
+            "1",
+            "--priority",
+            "50",
+            "--subscribers",
+            "16",
+            "--flooders",
+            "4",
+            "--json",
+        ])
     };
     let stalled = |err: &str| {
         let gaps = err
@@ -556,13 +536,7 @@ fn bench_loop_under_client_load_holds_and_answers_every_request() {
         eprintln!("the loop met a stall of the machine and faulted safely ({err}); again");
         out = run();
     }
-    let text = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{text} {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let j: serde_json::Value = serde_json::from_str(text.trim()).unwrap();
+    let j = support::success_json(&out, "bench-loop under client load");
     let c = &j["clients"];
     assert_eq!(c["subscribers"], 16, "{j:#}");
     assert_eq!(c["failed_requests"], 0, "{j:#}");

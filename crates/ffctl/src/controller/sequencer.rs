@@ -68,6 +68,15 @@ impl Controller {
         }
     }
 
+    /// Finger i's planned inward contact normal, hand frame (zero without a grasp). By
+    /// reference: the target holds the polyhedra (kilobytes), not to be copied per tick.
+    fn planned_normal(&self, i: usize) -> Vec3 {
+        self.state
+            .target
+            .as_ref()
+            .map_or(Vec3::zeros(), |t| t.normals_hand[i])
+    }
+
     pub(super) fn start_grasp(&mut self, target: GraspTarget, fb: &Feedback) {
         let theta = self.config.theta_bar;
         let standoff = self.config.standoff_mm;
@@ -281,11 +290,7 @@ impl Controller {
                 for i in 0..4 {
                     let fs = &self.state.fingers[i];
                     let f_ref = fs.ramp_from + (self.state.planned[i] - fs.ramp_from) * ramp;
-                    let n = self
-                        .state
-                        .target
-                        .as_ref()
-                        .map_or(Vec3::zeros(), |t| t.normals_hand[i]);
+                    let n = self.planned_normal(i);
                     self.force_control(i, f_ref, n, dt);
                     let err = (self.state.fingers[i].force_filtered - f_ref).norm();
                     converged &= err <= cfg.converged_fraction * f_ref.norm() + 0.05;
@@ -305,11 +310,7 @@ impl Controller {
                 if t < cfg.force_ramp_s {
                     for i in 0..4 {
                         let f_ref = self.state.fingers[i].ramp_from * (1.0 - ramp);
-                        let n = self
-                            .state
-                            .target
-                            .as_ref()
-                            .map_or(Vec3::zeros(), |t| t.normals_hand[i]);
+                        let n = self.planned_normal(i);
                         self.force_control(i, f_ref, n, dt);
                     }
                     // Where the opening move starts, once the forces are down.

@@ -42,6 +42,47 @@ pub fn ffd(args: &[&str]) -> Output {
     Command::new(FFD).args(args).output().unwrap()
 }
 
+/// `ffd ARGS` run to its end from `/` (nothing found relative to the repository).
+pub fn ffd_from_root(args: &[&str]) -> Output {
+    Command::new(FFD)
+        .current_dir("/")
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+/// `ffd sim --lockstep` on `prefix`, from `/`.
+pub fn lockstep_sim(prefix: &str) -> Proc {
+    Proc::spawn_in("/", &["sim", "--lockstep", "--prefix", prefix])
+}
+
+/// `ffd serve --config CONFIG` on `prefix`, from `/`.
+pub fn serve_config(prefix: &str, config: &Path) -> Proc {
+    Proc::spawn_in(
+        "/",
+        &[
+            "serve",
+            "--config",
+            config.to_str().unwrap(),
+            "--prefix",
+            prefix,
+        ],
+    )
+}
+
+/// With the lease: the door mirror planned, grasped and held (panics on a fault).
+pub fn grasp_to_hold(client: &Client) {
+    client.acquire_lease().unwrap();
+    let plan = client
+        .plan(&ffipc::PlanRequest::named("door_mirror").unwrap())
+        .unwrap();
+    client.grasp(plan.plan_id).unwrap();
+    let s = state_where(client, Duration::from_secs(120), "Hold", |s| {
+        s.phase == HOLD || s.phase == FAULT
+    });
+    assert_eq!(s.phase, HOLD, "reason {}", reason(s.reason));
+}
+
 /// The name of a reason code, as the daemon's tools print it.
 pub fn reason(code: u32) -> String {
     ffipc::reason::name(code).to_string()
@@ -158,14 +199,23 @@ pub fn state_where(
     }
 }
 
-/// `ffd replay --json FILE`: it must succeed; its JSON (`identical`, `ticks`, `truncated`).
-pub fn replay_json(recording: &Path, what: &str) -> serde_json::Value {
-    let out = ffd(&["replay", "--json", recording.to_str().unwrap()]);
+/// The JSON a successful `ffd` run printed last on stdout (panics, with stdout and stderr,
+/// if it failed).
+pub fn success_json(out: &Output, what: &str) -> serde_json::Value {
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(
         out.status.success(),
         "{what}: {text} {}",
         String::from_utf8_lossy(&out.stderr)
     );
-    serde_json::from_str(text.trim()).unwrap()
+    let last = text.lines().last().unwrap_or("");
+    serde_json::from_str(last).unwrap_or_else(|e| panic!("{what}: not JSON ({e}): {text}"))
+}
+
+/// `ffd replay --json FILE`: it must succeed; its JSON (`identical`, `ticks`, `truncated`).
+pub fn replay_json(recording: &Path, what: &str) -> serde_json::Value {
+    success_json(
+        &ffd(&["replay", "--json", recording.to_str().unwrap()]),
+        what,
+    )
 }
