@@ -126,20 +126,61 @@ struct Holding {
 }
 
 fn holding(tag: &str, recording: Option<&std::path::Path>) -> Holding {
-    let prefix = unique(tag);
-    let sim = Proc::spawn_in("/", &["sim", "--prefix", &prefix]);
-    let daemon = support::serve_shipped(&prefix, recording);
-    let ports = sim_ports(&prefix);
-    let client = support::connect(&prefix, 11);
-    support::grasp_to_hold(&client);
-    Holding {
-        prefix,
-        sim: Some(sim),
-        daemon: Some(daemon),
-        client,
-        ports,
+    again_after_stalls(|| {
+        let prefix = unique(tag);
+        let sim = Proc::spawn_in("/", &["sim", "--prefix", &prefix]);
+        let daemon = support::serve_shipped(&prefix, recording);
+        let ports = sim_ports(&prefix);
+        let client = support::connect(&prefix, 11);
+        let s = support::grasp_to(&client, HOLD);
+        Holding {
+            prefix,
+            sim: Some(sim),
+            daemon: Some(daemon),
+            client,
+            ports,
+        }
+        .reached(s, HOLD)
+    })
+}
+
+/// A set-up on the real-time bus, run again (at most twice, on a new prefix; the failed
+/// one's processes are killed as it is dropped) when a stall of the machine faulted it
+/// before the fault under test (`support::stall_fault`). Any other outcome than the phase
+/// the set-up wanted fails the test at once.
+fn again_after_stalls<T>(mut set_up: impl FnMut() -> Result<T, ffipc::HandState>) -> T {
+    for _ in 0..2 {
+        match set_up() {
+            Ok(t) => return t,
+            Err(s) => eprintln!(
+                "the set-up met a stall of the machine and faulted safely ({}, {:?}); again",
+                reason(s.reason),
+                s.stats
+            ),
+        }
+    }
+    set_up().unwrap_or_else(|s| panic!("three set-ups met stalls; the last: {:?}", s.stats))
+}
+
+/// What a set-up hands on: the value when `s` is in `want`, the state when a stall faulted
+/// it; it panics on any other phase.
+trait Reached: Sized {
+    fn reached(self, s: ffipc::HandState, want: u32) -> Result<Self, ffipc::HandState> {
+        if s.phase == want {
+            Ok(self)
+        } else if support::stall_fault(&s) {
+            Err(s)
+        } else {
+            panic!(
+                "phase {} (wanted {want}), reason {}",
+                s.phase,
+                reason(s.reason)
+            )
+        }
     }
 }
+
+impl<T> Reached for T {}
 
 /// The first state in Fault after `t0`, and when it arrived.
 fn fault_after(c: &Client, t0: Instant) -> (ffipc::HandState, Duration) {
@@ -234,28 +275,33 @@ fn a_killed_daemon_leaves_the_drives_bounded_and_a_restarted_one_starts_in_fault
     let _one = serial();
     let shipped = shipped_numbers();
     let mut h = holding("kill_ffd", None);
+    // Loaded once, before the clock starts: a poll must be much shorter than the watchdog
+    // it times (a load of the model takes milliseconds).
+    let hand = ffkin::HandModel::default_hand();
     let t0 = Instant::now();
     h.daemon.take().unwrap().kill();
     // The drives' command watchdog (config/ffsim.toml) bounds every torque.
-    let bounded = loop {
-        let truth = h.ports.truth_for(Duration::from_millis(10));
-        if truth.last().is_some_and(|t| {
-            (0..ffipc::AXES).all(|a| {
-                ffipc::axis_joint(a).is_none_or(|(i, j)| {
-                    j == 1
-                        || t.applied_effort[a].abs()
-                            <= ffkin::HandModel::default_hand().finger(i).tau_max()[j - 2]
-                                * shipped.safe_effort_fraction
-                                * 1.001
-                })
+    let within_bound = |t: &SimTruth| {
+        (0..ffipc::AXES).all(|a| {
+            ffipc::axis_joint(a).is_none_or(|(i, j)| {
+                j == 1
+                    || t.applied_effort[a].abs()
+                        <= hand.finger(i).tau_max()[j - 2] * shipped.safe_effort_fraction * 1.001
             })
-        }) {
-            break t0.elapsed();
+        })
+    };
+    let mut bad = 0;
+    let bounded = loop {
+        if let Ok(Some(t)) = h.ports.truth.latest(&mut bad) {
+            if within_bound(&t) {
+                break t0.elapsed();
+            }
         }
         assert!(
             t0.elapsed() < Duration::from_secs(5),
             "the drives never bounded"
         );
+        std::thread::sleep(Duration::from_millis(1));
     };
     assert!(
         bounded <= shipped.drive_watchdog + Duration::from_millis(50),
@@ -291,29 +337,26 @@ fn sigterm_in_every_phase_reaches_the_bounded_safe_state_and_exits_cleanly() {
     let dir = tempdir("term");
     // Idle, Preshape, Approach, Squeeze, Hold, Release: the daemon is stopped in each.
     for phase in 0..=5u32 {
-        let prefix = unique(&format!("term{phase}"));
         let rec = dir.join(format!("{phase}.mcap"));
-        let _sim = Proc::spawn_in("/", &["sim", "--prefix", &prefix]);
-        let daemon = support::serve_shipped(&prefix, Some(&rec));
-        let ports = sim_ports(&prefix);
-        let c = support::connect(&prefix, 13);
-        c.acquire_lease().unwrap();
-        state_where(&c, Duration::from_secs(30), "a state", |s| {
-            s.stats.cycles > 0
-        });
-        if phase > 0 {
-            let plan = c.plan(&PlanRequest::named("door_mirror").unwrap()).unwrap();
-            c.grasp(plan.plan_id).unwrap();
-            let want = if phase == 5 { HOLD } else { phase };
-            let s = state_where(&c, Duration::from_secs(60), "the phase", |s| {
-                s.phase >= want || s.phase == FAULT
+        let (_sim, daemon, ports, _c) = again_after_stalls(|| {
+            let prefix = unique(&format!("term{phase}"));
+            let sim = Proc::spawn_in("/", &["sim", "--prefix", &prefix]);
+            let daemon = support::serve_shipped(&prefix, Some(&rec));
+            let ports = sim_ports(&prefix);
+            let c = support::connect(&prefix, 13);
+            c.acquire_lease().unwrap();
+            let mut s = state_where(&c, Duration::from_secs(30), "a state", |s| {
+                s.stats.cycles > 0
             });
-            assert_eq!(s.phase, want, "reason {}", reason(s.reason));
-            if phase == 5 {
-                c.release().unwrap();
-                state_where(&c, Duration::from_secs(10), "release", |s| s.phase == 5);
+            if phase > 0 {
+                s = support::grasp_to(&c, if phase == 5 { HOLD } else { phase });
+                if phase == 5 && s.phase == HOLD {
+                    c.release().unwrap();
+                    s = state_where(&c, Duration::from_secs(10), "release", |s| s.phase >= 5);
+                }
             }
-        }
+            (sim, daemon, ports, c).reached(s, phase)
+        });
         daemon.signal(libc::SIGTERM);
         let out = daemon.wait(Duration::from_secs(30));
         let err = String::from_utf8_lossy(&out.stderr);

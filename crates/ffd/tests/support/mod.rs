@@ -72,15 +72,31 @@ pub fn serve_config(prefix: &str, config: &Path) -> Proc {
 
 /// With the lease: the door mirror planned, grasped and held (panics on a fault).
 pub fn grasp_to_hold(client: &Client) {
+    let s = grasp_to(client, HOLD);
+    assert_eq!(s.phase, HOLD, "reason {}", reason(s.reason));
+}
+
+/// With the lease: the door mirror planned and grasped until the sequencer reaches `phase`
+/// or faults; the state it stopped at.
+pub fn grasp_to(client: &Client, phase: u32) -> ffipc::HandState {
     client.acquire_lease().unwrap();
     let plan = client
         .plan(&ffipc::PlanRequest::named("door_mirror").unwrap())
         .unwrap();
     client.grasp(plan.plan_id).unwrap();
-    let s = state_where(client, Duration::from_secs(120), "Hold", |s| {
-        s.phase == HOLD || s.phase == FAULT
-    });
-    assert_eq!(s.phase, HOLD, "reason {}", reason(s.reason));
+    state_where(client, Duration::from_secs(120), "the phase", |s| {
+        s.phase >= phase || s.phase == FAULT
+    })
+}
+
+/// The fault a stall of this shared 2-core machine causes, not the fault a test is about:
+/// stale feedback (nothing from the bus for the shipped 0.1 s), or the drives' command
+/// watchdog after the daemon lost at least half that timeout's frames. The safe state is the
+/// right answer to a stall; a test whose set-up met one starts again.
+pub fn stall_fault(s: &ffipc::HandState) -> bool {
+    let why = reason(s.reason);
+    s.phase == FAULT
+        && (why == "stale feedback" || (why == "drive fault" && s.stats.sequence_gaps >= 50))
 }
 
 /// The name of a reason code, as the daemon's tools print it.
