@@ -148,7 +148,7 @@ fn holding(tag: &str, recording: Option<&std::path::Path>) -> Holding {
 /// one's processes are killed as it is dropped) when a stall of the machine faulted it
 /// before the fault under test (`support::stall_fault`). Any other outcome than the phase
 /// the set-up wanted fails the test at once.
-fn again_after_stalls<T>(mut set_up: impl FnMut() -> Result<T, ffipc::HandState>) -> T {
+fn again_after_stalls<T>(mut set_up: impl FnMut() -> Result<T, Box<ffipc::HandState>>) -> T {
     for _ in 0..2 {
         match set_up() {
             Ok(t) => return t,
@@ -165,11 +165,11 @@ fn again_after_stalls<T>(mut set_up: impl FnMut() -> Result<T, ffipc::HandState>
 /// What a set-up hands on: the value when `s` is in `want`, the state when a stall faulted
 /// it; it panics on any other phase.
 trait Reached: Sized {
-    fn reached(self, s: ffipc::HandState, want: u32) -> Result<Self, ffipc::HandState> {
+    fn reached(self, s: ffipc::HandState, want: u32) -> Result<Self, Box<ffipc::HandState>> {
         if s.phase == want {
             Ok(self)
         } else if support::stall_fault(&s) {
-            Err(s)
+            Err(Box::new(s))
         } else {
             panic!(
                 "phase {} (wanted {want}), reason {}",
