@@ -19,7 +19,7 @@ import time
 
 import iceoryx2 as iox2
 
-WIRE_VERSION = 2
+WIRE_VERSION = 3
 AXES = 18
 FINGERS = 4
 NAME_LEN = 64
@@ -81,13 +81,21 @@ class ControlRequest(_Frame):
                 ("position_mm", Vec3), ("rotation_wxyz", f64 * 4), ("gravity_hand_mps2", Vec3)]
 
 
+class Refusals(_Frame):
+    # by_status[k]: refusals answered with status k (1 BAD_REQUEST, 2 LEASE_HELD,
+    # 3 UNKNOWN_OBJECT, 4 UNKNOWN_PLAN, 6 REFUSED, 7 BUSY); docs/wire.md.
+    _fields_ = [("by_status", u64 * 9), ("by_controller", u64), ("last_code", u32),
+                ("last_status", u32), ("last_client_id", u64)]
+
+
 class ControlResponse(_Frame):
     _fields_ = [("version", u32), ("code", u32), ("status", u32), ("phase", u32),
                 ("request_id", u64), ("lease_holder", u64), ("plan_id", u32), ("reason", u32),
                 ("d_min", f64), ("xi", f64), ("xi_eq", f64), ("q_s_mm", f64 * 2),
                 ("object_position_mm", Vec3), ("object_rotation_wxyz", f64 * 4),
                 ("contacts_hand_mm", Forces), ("normals_hand", Forces), ("forces_hand", Forces),
-                ("stats", LoopStats), ("message", ctypes.c_uint8 * MESSAGE_LEN)]
+                ("stats", LoopStats), ("message", ctypes.c_uint8 * MESSAGE_LEN),
+                ("refusals", Refusals)]
 
     def text(self):
         raw = bytes(self.message)
@@ -129,26 +137,17 @@ class Client:
         self._next = 1
         self.node = iox2.NodeBuilder.new().create(iox2.ServiceType.Ipc)
         name = iox2.ServiceName.new(prefix + "/control")
-        # The daemon creates the services; a client only opens them, asking no more than
-        # the daemon's settings (docs/wire.md, Services).
+        # The daemon creates the services, sized by its [ipc] configuration; a client
+        # opens them asking nothing but their payload types (docs/wire.md, Services).
         self._control = (self.node.service_builder(name)
                          .request_response(ControlRequest, ControlResponse)
-                         .max_active_requests_per_client(2)
-                         .max_response_buffer_size(2)
-                         .max_clients(64)
-                         .max_servers(1)
                          .open())
         self._client = self._control.client_builder().create()
-        self._event = self.node.service_builder(name).event().max_notifiers(72).max_listeners(4).open()
+        self._event = self.node.service_builder(name).event().open()
         self._notifier = self._event.notifier_builder().create()
         state = iox2.ServiceName.new(prefix + "/state")
         self._state_service = (self.node.service_builder(state)
                                .publish_subscribe(HandState)
-                               .max_publishers(1)
-                               .max_subscribers(72)
-                               .subscriber_max_buffer_size(2)
-                               .history_size(1)
-                               .enable_safe_overflow(True)
                                .open())
         self._subscriber = self._state_service.subscriber_builder().create()
 

@@ -83,6 +83,10 @@ def main():
             raise AssertionError("an unknown object was planned")
         except ff.Rejected as e:
             assert e.status == 3 and "no_such_part" in e.message, e
+        # Each refusal is counted once, by kind, with the last one named (docs/wire.md).
+        r = c.ping().refusals
+        assert r.by_status[3] == 1 and sum(r.by_status) == 1, list(r.by_status)
+        assert (r.last_code, r.last_status, r.last_client_id) == (2, 3, c.client_id), r
         c.grasp(plan.plan_id)
         s = wait_for(lambda: (lambda s: s if s.phase >= 2 and s.phase != 6 else None)(c.state()), 60, "the approach")
         assert s.plan_id == plan.plan_id

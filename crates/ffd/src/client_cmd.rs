@@ -122,6 +122,21 @@ pub fn state_json(s: &HandState) -> serde_json::Value {
     })
 }
 
+/// The control server's refusals by kind (docs/wire.md, `Refusals`) as JSON.
+pub fn refusals_json(r: &ffipc::Refusals) -> serde_json::Value {
+    use ffipc::response_status as s;
+    let last = (r.last_code != 0).then(|| {
+        serde_json::json!({"request": ffipc::request_code::name(r.last_code),
+                           "status": ffipc::status_name(r.last_status), "client_id": r.last_client_id})
+    });
+    serde_json::json!({
+        "total": r.total(), "bad_request": r.by_status[s::BAD_REQUEST as usize],
+        "lease_held": r.by_status[s::LEASE_HELD as usize], "unknown_object": r.by_status[s::UNKNOWN_OBJECT as usize],
+        "unknown_plan": r.by_status[s::UNKNOWN_PLAN as usize], "refused": r.by_status[s::REFUSED as usize],
+        "busy": r.by_status[s::BUSY as usize], "by_controller": r.by_controller, "last": last,
+    })
+}
+
 /// Takes the lease unless this client has it (a lease held by another is an error).
 fn ensure_lease(c: &Client) -> Result<(), CliError> {
     c.acquire_lease().map(|_| ()).map_err(err)
@@ -144,6 +159,7 @@ pub fn run(args: ClientArgs) -> Result<(), CliError> {
             let state = client.wait_state(Duration::from_secs(1)).map_err(err)?;
             let mut j = state_json(&state);
             j["lease_holder"] = serde_json::json!(ping.lease_holder);
+            j["refusals"] = refusals_json(&ping.refusals);
             print_json(&j)
         }
         ClientCommand::Plan {

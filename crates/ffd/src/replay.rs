@@ -215,9 +215,14 @@ fn replay_file(path: &Path) -> Result<FileReplay, CliError> {
             }
             "/bus/command" => {
                 let recorded = BusCommand::from_bytes(&msg.data).map_err(|e| bad(e.to_string()))?;
-                let Some(replayed) = pending.take() else {
+                let Some(mut replayed) = pending.take() else {
                     return Err(bad("a command without its inputs".into()));
                 };
+                // A recording of an older wire version with the same bus frames: this build
+                // writes its own version into the header, the rest must match bit for bit.
+                if (ffipc::BUS_LAYOUT_SINCE..ffipc::WIRE_VERSION).contains(&recorded.version) {
+                    replayed.version = recorded.version;
+                }
                 if replayed.as_bytes() != recorded.as_bytes() && divergence.is_none() {
                     let axis = replayed
                         .axes

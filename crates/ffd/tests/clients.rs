@@ -72,20 +72,29 @@ fn a_copied_client_id_cannot_release_take_or_use_the_lease() {
     }
 }
 
-#[test]
-fn sixty_four_clients_connect_at_once_and_the_sixty_fifth_is_told_the_limit() {
-    let prefix = unique("many");
+/// `[ipc] max_clients` of a configuration file.
+fn max_clients(config: &std::path::Path) -> usize {
+    let v: toml::Value = toml::from_str(&std::fs::read_to_string(config).unwrap()).unwrap();
+    v["ipc"]["max_clients"].as_integer().unwrap() as usize
+}
+
+/// With the daemon on `config`: exactly `[ipc] max_clients` clients connect and are served
+/// at once; one more is told the limit (the number and the key); when one leaves, a
+/// newcomer is served.
+fn the_client_limit_holds(tag: &str, config: &std::path::Path) {
+    let limit = max_clients(config);
+    let prefix = unique(tag);
     let _sim = support::lockstep_sim(&prefix);
-    let _daemon = support::serve_config(&prefix, &shipped("config/ffd.toml"));
+    let _daemon = support::serve_config(&prefix, config);
     let first = connect(&prefix, 1);
     let mut clients = vec![first];
-    for id in 2..=ffipc::services::settings::CLIENTS as u64 {
+    for id in 2..=limit as u64 {
         let c = ffipc::Client::builder()
             .prefix(&prefix)
             .client_id(id)
             .timeout(Duration::from_secs(10))
             .connect()
-            .unwrap_or_else(|e| panic!("client {id} of 64: {e}"));
+            .unwrap_or_else(|e| panic!("client {id} of {limit}: {e}"));
         clients.push(c);
     }
     // Every one of them is served.
@@ -95,23 +104,62 @@ fn sixty_four_clients_connect_at_once_and_the_sixty_fifth_is_told_the_limit() {
     }
     let e = ffipc::Client::builder()
         .prefix(&prefix)
-        .client_id(65)
+        .client_id(limit as u64 + 1)
         .connect()
         .map(|_| ())
         .unwrap_err()
         .to_string();
     assert!(
-        e.contains("slots are taken") && e.contains("64 clients"),
-        "the 65th: {e}"
+        e.contains(&format!("all its {limit} client slots are taken"))
+            && e.contains("[ipc] max_clients"),
+        "client {}: {e}",
+        limit + 1
     );
     // One leaves, and a newcomer is served.
     clients.pop();
     let c = ffipc::Client::builder()
         .prefix(&prefix)
-        .client_id(66)
+        .client_id(limit as u64 + 2)
         .connect()
         .unwrap();
     c.ping().unwrap();
+}
+
+#[test]
+fn sixty_four_clients_connect_at_once_and_the_sixty_fifth_is_told_the_limit() {
+    let shipped = shipped("config/ffd.toml");
+    assert_eq!(max_clients(&shipped), 64, "the shipped limit");
+    the_client_limit_holds("many", &shipped);
+    assert_eq!(ffipc::Limits::default().clients, 64, "the built-in default");
+}
+
+#[test]
+fn a_site_sets_the_client_limit_and_requests_in_flight_in_its_configuration() {
+    let dir = support::tempdir("limits");
+    let text = std::fs::read_to_string(shipped("config/ffd.toml")).unwrap();
+    let config = dir.join("ffd.toml");
+    std::fs::write(
+        &config,
+        text.replace("max_clients = 64 ", "max_clients = 5 ")
+            .replace("requests_in_flight = 2 ", "requests_in_flight = 1 "),
+    )
+    .unwrap();
+    assert_eq!(max_clients(&config), 5);
+    the_client_limit_holds("fewer", &config);
+    // The service as the daemon made it: what a client sees of the site's limits.
+    let prefix = unique("inflight");
+    let _sim = support::lockstep_sim(&prefix);
+    let _daemon = support::serve_config(&prefix, &config);
+    let c = connect(&prefix, 1);
+    assert_eq!(
+        c.limits(),
+        ffipc::Limits {
+            clients: 5,
+            requests_in_flight: 1
+        }
+    );
+    c.ping().unwrap();
+    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]

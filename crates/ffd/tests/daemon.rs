@@ -255,6 +255,23 @@ fn bad_requests_get_typed_errors_and_the_lease_keeps_a_second_client_out() {
         s.stats
     );
     assert_eq!((s.stats.stale_frames, s.stats.bad_frames), (0, 0));
+    // By kind, in every response: 4 bad requests, 4 LEASE_HELD (a's grasp, b's acquire,
+    // release and grasp), 1 unknown object, 1 unknown plan, 1 REFUSED; the last was b's
+    // grasp. The daemon started with none.
+    let r = a.ping().unwrap().refusals;
+    let mut want = [0u64; 9];
+    want[response_status::BAD_REQUEST as usize] = 4;
+    want[response_status::LEASE_HELD as usize] = 4;
+    want[response_status::UNKNOWN_OBJECT as usize] = 1;
+    want[response_status::UNKNOWN_PLAN as usize] = 1;
+    want[response_status::REFUSED as usize] = 1;
+    assert_eq!(r.by_status, want, "{r:?}");
+    assert_eq!(before.stats.bad_requests, 0);
+    assert_eq!(r.total(), s.stats.bad_requests, "{r:?}");
+    assert_eq!(
+        (r.last_code, r.last_status, r.last_client_id),
+        (ffipc::request_code::GRASP, response_status::LEASE_HELD, 2)
+    );
     a.reset_fault().unwrap();
     state_where(&a, Duration::from_secs(30), "idle again", |s| {
         s.phase == IDLE

@@ -31,8 +31,8 @@ use iceoryx2::service::port_factory::event;
 use crate::control::{ControlService, control_service, status_name};
 use crate::frames::*;
 use crate::services::{
-    DEFAULT_PREFIX, IpcError, ServiceNames, Signals, StateSubscriber, Transport, event_service,
-    node, port_error, transfer_error,
+    DEFAULT_PREFIX, IpcError, Open, ServiceNames, Signals, StateSubscriber, Transport,
+    event_service, node, port_error, transfer_error,
 };
 use crate::validate::{ClientRequest, FrameError, ObjectName, ObjectPoseHand};
 
@@ -165,15 +165,27 @@ impl ClientBuilder {
         };
         let (node, _) = node(&format!("ffhand-client-{client_id:016x}"), Signals::Leave)?;
         let service = control_service(&node, &names, false)?;
-        let port = service
-            .client_builder()
-            .create()
-            .map_err(|e| port_error(&names.control(), "client", e))?;
-        let event = event_service(&node, &names.control())?;
-        let notifier = event
-            .notifier_builder()
-            .create()
-            .map_err(|e| port_error(&names.control(), "notifier", e))?;
+        let port = service.client_builder().create().map_err(|e| {
+            port_error(
+                &names.control(),
+                "client",
+                service.static_config().max_clients(),
+                e,
+            )
+        })?;
+        let event = event_service(
+            &node,
+            &names.control(),
+            Open::Existing("daemon (ffd serve)"),
+        )?;
+        let notifier = event.notifier_builder().create().map_err(|e| {
+            port_error(
+                &names.control(),
+                "notifier",
+                event.static_config().max_notifiers(),
+                e,
+            )
+        })?;
         let state = StateSubscriber::new(&node, &names)?;
         Ok(Client {
             names,
@@ -186,7 +198,7 @@ impl ClientBuilder {
             notifier,
             state,
             _event: event,
-            _service: service,
+            service,
             _node: node,
         })
     }
@@ -212,7 +224,7 @@ pub struct Client {
     notifier: Notifier<Transport>,
     state: StateSubscriber,
     _event: event::PortFactory<Transport>,
-    _service: ControlService,
+    service: ControlService,
     _node: Node<Transport>,
 }
 
@@ -282,6 +294,17 @@ impl Client {
     /// The service names this client uses.
     pub fn names(&self) -> &ServiceNames {
         &self.names
+    }
+
+    /// The limits the daemon created its control service with (its `[ipc]` configuration),
+    /// as the service reports them.
+    pub fn limits(&self) -> crate::Limits {
+        use iceoryx2::service::port_factory::PortFactory;
+        let c = self.service.static_config();
+        crate::Limits {
+            clients: c.max_clients(),
+            requests_in_flight: c.max_active_requests_per_client(),
+        }
     }
 
     /// Sends a raw request frame and waits for its response (validated, any status). For

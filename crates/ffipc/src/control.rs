@@ -13,7 +13,7 @@ use iceoryx2::service::port_factory::{event, request_response};
 
 use crate::frames::*;
 use crate::services::{
-    IpcError, ServiceNames, Transport, event_service, port_error, service_name, settings,
+    IpcError, Open, ServiceNames, Transport, event_service, port_error, service_name,
     transfer_error, wait_for,
 };
 use crate::validate::{FrameError, ValidRequest};
@@ -31,17 +31,19 @@ pub(crate) fn control_service(
     let name = names.control();
     let builder = node
         .service_builder(&service_name(&name)?)
-        .request_response::<ControlRequest, ControlResponse>()
-        .max_nodes(crate::services::settings::MAX_NODES)
-        .max_clients(settings::CONTROL_CLIENTS)
-        .max_servers(1)
-        .max_active_requests_per_client(settings::CONTROL_ACTIVE_PER_CLIENT)
-        .max_response_buffer_size(2);
+        .request_response::<ControlRequest, ControlResponse>();
     if create {
+        let limits = names.limits();
         builder
+            .max_nodes(limits.nodes())
+            .max_clients(limits.clients)
+            .max_servers(1)
+            .max_active_requests_per_client(limits.requests_in_flight)
+            .max_response_buffer_size(limits.requests_in_flight)
             .open_or_create()
             .map_err(|e| crate::open_error::open_error(&name, &e, Some("daemon")))
     } else {
+        // A client asks nothing of the service but its types: the daemon sized it.
         builder
             .open()
             .map_err(|e| crate::open_error::open_error(&name, &e, Some("daemon (ffd serve)")))
@@ -160,12 +162,17 @@ impl ControlServer {
         let server = service
             .server_builder()
             .create()
-            .map_err(|e| port_error(&name, "server", e))?;
-        let event = event_service(node, &name)?;
+            .map_err(|e| port_error(&name, "server", service.static_config().max_servers(), e))?;
+        let limits = names.limits();
+        let event = event_service(
+            node,
+            &name,
+            Open::OrCreate(limits.notifiers(), limits.nodes()),
+        )?;
         let listener = event
             .listener_builder()
             .create()
-            .map_err(|e| port_error(&name, "listener", e))?;
+            .map_err(|e| port_error(&name, "listener", event.static_config().max_listeners(), e))?;
         Ok(Self {
             name,
             _service: service,

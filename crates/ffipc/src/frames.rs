@@ -12,7 +12,11 @@
 use iceoryx2::prelude::ZeroCopySend;
 
 /// The wire version; every frame carries it and a receiver refuses any other.
-pub const WIRE_VERSION: u32 = 2;
+pub const WIRE_VERSION: u32 = 3;
+/// The first wire version with today's bus frames (`BusFeedback`, `BusCommand`): version 3
+/// changed `ControlResponse` only, so a recording from this version on replays; its commands
+/// are compared with their version field taken as recorded.
+pub const BUS_LAYOUT_SINCE: u32 = 2;
 /// Number of bus axes: fingers 0 and 1 have q1..q5, fingers 2 and 3 q2..q5.
 pub const AXES: usize = 18;
 /// Number of fingers.
@@ -250,7 +254,8 @@ pub mod request_code {
     pub const GRASP: u32 = 3;
     /// Release the held part. Needs the lease.
     pub const RELEASE: u32 = 4;
-    /// Stop into the safe state. Anyone may abort.
+    /// Stop into the safe state. Anyone may abort, unless the daemon's `abort_from` is
+    /// "holder" (docs/security.md).
     pub const ABORT: u32 = 5;
     /// The hand's orientation as the gravity vector in Σh. Needs the lease.
     pub const SET_ORIENTATION: u32 = 6;
@@ -264,6 +269,24 @@ pub mod request_code {
     pub const RESET_FAULT: u32 = 10;
     /// The largest code.
     pub const MAX: u32 = RESET_FAULT;
+
+    /// The name of a request code as docs/wire.md spells it ("unknown" outside 1..=MAX).
+    pub fn name(code: u32) -> &'static str {
+        const NAMES: [&str; MAX as usize + 1] = [
+            "none",
+            "PING",
+            "PLAN",
+            "GRASP",
+            "RELEASE",
+            "ABORT",
+            "SET_ORIENTATION",
+            "ACQUIRE_LEASE",
+            "RELEASE_LEASE",
+            "GET_STATISTICS",
+            "RESET_FAULT",
+        ];
+        NAMES.get(code as usize).copied().unwrap_or("unknown")
+    }
 }
 
 /// Bits of [`ControlRequest::flags`] (PLAN).
@@ -388,6 +411,58 @@ pub struct ControlResponse {
     pub stats: LoopStats,
     /// Human-readable detail (errors), UTF-8, NUL padded.
     pub message: [u8; MESSAGE_LEN],
+    /// The control server's refusals so far, this response's included.
+    pub refusals: Refusals,
+}
+
+/// The refusals of client requests by kind (in every [`ControlResponse`]): their sum is
+/// [`LoopStats::bad_requests`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ZeroCopySend)]
+#[type_name("ffhand::Refusals")]
+#[repr(C)]
+pub struct Refusals {
+    /// Refusals by the answer's [`response_status`], indexed by the code: BAD_REQUEST (1),
+    /// LEASE_HELD (2), UNKNOWN_OBJECT (3), UNKNOWN_PLAN (4), REFUSED (6), BUSY (7). The
+    /// entries of OK (0), PLAN_FAILED (5) and INTERNAL (8) stay 0: they are not refusals.
+    pub by_status: [u64; 9],
+    /// Requests the controller refused after the server had passed them (its phase changed
+    /// in between; answered OK, the refusal shows in the state).
+    pub by_controller: u64,
+    /// The last refused request's code ([`request_code`]), 0 none yet.
+    pub last_code: u32,
+    /// Its answer's status.
+    pub last_status: u32,
+    /// Its `client_id` label.
+    pub last_client_id: u64,
+}
+
+impl Refusals {
+    /// True for the statuses that are refusals (the request was bad or not allowed now).
+    pub fn is_refusal(status: u32) -> bool {
+        use response_status as s;
+        matches!(
+            status,
+            s::BAD_REQUEST
+                | s::LEASE_HELD
+                | s::UNKNOWN_OBJECT
+                | s::UNKNOWN_PLAN
+                | s::REFUSED
+                | s::BUSY
+        )
+    }
+
+    /// Counts a refusal of request `code` from `client_id` with `status`.
+    pub fn count(&mut self, code: u32, status: u32, client_id: u64) {
+        self.by_status[status as usize] += 1;
+        self.last_code = code;
+        self.last_status = status;
+        self.last_client_id = client_id;
+    }
+
+    /// All refusals: the server's and the controller's.
+    pub fn total(&self) -> u64 {
+        self.by_status.iter().sum::<u64>() + self.by_controller
+    }
 }
 
 impl Default for ControlResponse {
@@ -412,6 +487,7 @@ impl Default for ControlResponse {
             forces_hand: [[0.0; 3]; FINGERS],
             stats: LoopStats::default(),
             message: [0; MESSAGE_LEN],
+            refusals: Refusals::default(),
         }
     }
 }

@@ -23,8 +23,8 @@ pub use codes::{phase, reason};
 pub use control::{ClientOrigin, ControlIncoming, ControlServer, Incoming, status_name};
 pub use frames::*;
 pub use services::{
-    BusDrive, BusMaster, DEFAULT_PREFIX, IpcError, IpcNode, Received, ServiceNames, Signals,
-    StatePublisher, StateSubscriber, Transport, TruthPublisher, TruthSubscriber, node,
+    BusDrive, BusMaster, DEFAULT_PREFIX, IpcError, IpcNode, Limits, Received, ServiceNames,
+    Signals, StatePublisher, StateSubscriber, Transport, TruthPublisher, TruthSubscriber, node,
     termination_requested,
 };
 pub use sim_control::{SimControl, SimControlServer, SimIncoming};

@@ -258,6 +258,7 @@ pub(crate) fn open_error(
         Opening::Full => IpcError::Full {
             service: name.to_string(),
             port: "node",
+            slots: None,
         },
         Opening::Other => IpcError::Service {
             service: name.to_string(),

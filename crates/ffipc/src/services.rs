@@ -41,34 +41,88 @@ pub const DEFAULT_PREFIX: &str = "ffhand";
 
 /// Settings of the publish-subscribe services: `(max_publishers, max_subscribers,
 /// subscriber_buffer, history)`. Buffers overflow safely (the oldest sample goes): every
-/// reader wants the newest data, and sequence numbers tell it what it missed.
+/// reader wants the newest data, and sequence numbers tell it what it missed. The services
+/// the clients use (state, control) are sized by [`Limits`] instead.
 pub mod settings {
-    /// Clients served at once: each may hold a control connection, a state subscription and a
-    /// notifier. The state service has `CLIENTS + 8` subscriber slots (the daemon's own
-    /// monitors, a recorder), the control event `CLIENTS + 8` notifiers, every service
-    /// `MAX_NODES` nodes. The daemon creates the services with these limits; a client beyond
-    /// them gets [`IpcError::Full`](super::IpcError::Full).
-    pub const CLIENTS: usize = 64;
-    /// Nodes (processes' iceoryx2 nodes) per service: the clients, the daemon, the bus, tools.
-    pub const MAX_NODES: usize = CLIENTS + 16;
+    /// Nodes per bus and simulator service: the bus, the daemon, monitors and tools (the
+    /// clients never open these).
+    pub const BUS_NODES: usize = 16;
     /// Bus feedback: one bus; the daemon, a recorder and monitors may read. No history: a
     /// late reader must not act on an old cycle.
     pub const BUS_FEEDBACK: (usize, usize, usize, usize) = (1, 4, 4, 0);
     /// Bus command: one daemon commands; the bus and monitors read.
     pub const BUS_COMMAND: (usize, usize, usize, usize) = (1, 4, 4, 0);
-    /// Hand state: one daemon; the clients and a few monitors; history 1 so a new client sees
-    /// the latest.
-    pub const STATE: (usize, usize, usize, usize) = (1, CLIENTS + 8, 2, 1);
+    /// Hand state, all but the subscribers ([`super::Limits::state_subscribers`]): one
+    /// daemon, a buffer of 2, history 1 so that a new client sees the latest.
+    pub const STATE_PUBLISHERS_BUFFER_HISTORY: (usize, usize, usize) = (1, 2, 1);
     /// Simulator truth: one simulator; tests read the latest.
     pub const SIM_TRUTH: (usize, usize, usize, usize) = (1, 8, 2, 1);
-    /// Control: `CLIENTS` clients, one server.
-    pub const CONTROL_CLIENTS: usize = CLIENTS;
-    /// Requests a client may have in flight.
-    pub const CONTROL_ACTIVE_PER_CLIENT: usize = 2;
-    /// Notifiers per event service (the bus events have one writer; control has one per client).
-    pub const EVENT_NOTIFIERS: usize = CLIENTS + 8;
     /// Listeners per event service.
     pub const EVENT_LISTENERS: usize = 4;
+}
+
+/// How many clients the daemon's services serve at once (`[ipc]` of `ffd.toml`). The
+/// daemon creates the state and control services with these limits; a client opens them
+/// asking for nothing more than their payload types, so one build serves any site's limits.
+/// A client beyond a limit gets [`IpcError::Full`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Limits {
+    /// Clients at once: each may hold a control connection, a state subscription and a
+    /// notifier (`[ipc] max_clients`).
+    pub clients: usize,
+    /// Requests one client may have in flight (`[ipc] requests_in_flight`).
+    pub requests_in_flight: usize,
+}
+
+impl Default for Limits {
+    fn default() -> Self {
+        Self {
+            clients: 64,
+            requests_in_flight: 2,
+        }
+    }
+}
+
+impl Limits {
+    /// The largest `clients` accepted (iceoryx2 sizes every slot up front).
+    pub const MAX_CLIENTS: usize = 1024;
+    /// The largest `requests_in_flight` accepted.
+    pub const MAX_REQUESTS_IN_FLIGHT: usize = 16;
+
+    /// Checks the ranges: 1..=[`Self::MAX_CLIENTS`] clients, 1..=[`Self::MAX_REQUESTS_IN_FLIGHT`]
+    /// requests in flight; the error names the key.
+    pub fn validate(&self) -> Result<(), String> {
+        if !(1..=Self::MAX_CLIENTS).contains(&self.clients) {
+            return Err(format!(
+                "ipc.max_clients = {} is outside 1..={}",
+                self.clients,
+                Self::MAX_CLIENTS
+            ));
+        }
+        if !(1..=Self::MAX_REQUESTS_IN_FLIGHT).contains(&self.requests_in_flight) {
+            return Err(format!(
+                "ipc.requests_in_flight = {} is outside 1..={}",
+                self.requests_in_flight,
+                Self::MAX_REQUESTS_IN_FLIGHT
+            ));
+        }
+        Ok(())
+    }
+
+    /// Nodes per client service: the clients, the daemon, the bus and tools.
+    pub fn nodes(&self) -> usize {
+        self.clients + 16
+    }
+
+    /// State subscribers: the clients and a few monitors.
+    pub fn state_subscribers(&self) -> usize {
+        self.clients + 8
+    }
+
+    /// Notifiers of the control event: one per client and a few tools.
+    pub fn notifiers(&self) -> usize {
+        self.clients + 8
+    }
 }
 
 /// What can go wrong with shared memory (never a frame's content: see [`FrameError`]).
@@ -76,14 +130,16 @@ pub mod settings {
 pub enum IpcError {
     /// Every slot of this kind of port is taken: too many clients (or readers) at once.
     #[error(
-        "service {service}: all its {port} slots are taken (the control and state services serve {} clients at once, ffipc::settings::CLIENTS; docs/security.md)",
-        settings::CLIENTS
+        "service {service}: all its {} slots are taken (the state and control services are sized by the daemon's `[ipc] max_clients`: see ffd.toml and docs/security.md)",
+        slots_text(.port, *.slots)
     )]
     Full {
         /// Service name.
         service: String,
         /// The kind of port.
         port: &'static str,
+        /// How many there are, when the service says.
+        slots: Option<usize>,
     },
     /// The service prefix is not a valid service name part.
     #[error("invalid service prefix {prefix:?}: {why}")]
@@ -153,6 +209,7 @@ pub enum IpcError {
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct ServiceNames {
     prefix: String,
+    limits: Limits,
 }
 
 impl ServiceNames {
@@ -175,7 +232,20 @@ impl ServiceNames {
         }
         Ok(Self {
             prefix: prefix.to_string(),
+            limits: Limits::default(),
         })
+    }
+
+    /// The same names, with the limits their services are created with (the daemon's
+    /// `[ipc]`; a client's limits are never asked of a service, see [`Limits`]).
+    pub fn with_limits(mut self, limits: Limits) -> Self {
+        self.limits = limits;
+        self
+    }
+
+    /// The limits the services are created with.
+    pub fn limits(&self) -> Limits {
+        self.limits
     }
 
     /// The prefix.
@@ -259,15 +329,26 @@ pub(crate) fn service_name(name: &str) -> Result<ServiceName, IpcError> {
     })
 }
 
+/// "64 client" or "node".
+fn slots_text(port: &str, slots: Option<usize>) -> String {
+    match slots {
+        Some(n) => format!("{n} {port}"),
+        None => port.to_string(),
+    }
+}
+
+/// A port that could not be created on `name`, which has `slots` ports of its kind.
 pub(crate) fn port_error(
     name: &str,
     port: &'static str,
+    slots: usize,
     e: impl crate::open_error::PortFailure,
 ) -> IpcError {
     if e.is_full() {
         IpcError::Full {
             service: name.to_string(),
             port,
+            slots: Some(slots),
         }
     } else {
         IpcError::Port {
@@ -286,36 +367,60 @@ pub(crate) fn transfer_error(name: &str, what: &'static str, e: impl Debug) -> I
     }
 }
 
-/// Opens (or creates) a publish-subscribe service with the given settings.
+/// How a port comes to its service.
+#[derive(Clone, Copy, Debug)]
+pub(crate) enum Open<S> {
+    /// Open it, or create it, with these settings and `nodes` nodes, and require them of
+    /// one that exists (the processes that make the services: daemon, bus, simulator).
+    OrCreate(S, usize),
+    /// Open the one that exists, asking nothing of it but its payload type (a client: the
+    /// daemon's configuration sizes the service). `owner` is named if it does not exist.
+    Existing(&'static str),
+}
+
+/// A publish-subscribe service.
 pub(crate) fn pubsub<T: Debug + ZeroCopySend + Copy + 'static>(
     node: &Node<Transport>,
     name: &str,
-    (max_publishers, max_subscribers, buffer, history): (usize, usize, usize, usize),
+    open: Open<(usize, usize, usize, usize)>,
 ) -> Result<publish_subscribe::PortFactory<Transport, T, ()>, IpcError> {
-    node.service_builder(&service_name(name)?)
-        .publish_subscribe::<T>()
-        .max_nodes(settings::MAX_NODES)
-        .max_publishers(max_publishers)
-        .max_subscribers(max_subscribers)
-        .subscriber_max_buffer_size(buffer)
-        .history_size(history)
-        .enable_safe_overflow(true)
-        .open_or_create()
-        .map_err(|e| open_error(name, &e, None))
+    let builder = node
+        .service_builder(&service_name(name)?)
+        .publish_subscribe::<T>();
+    match open {
+        Open::OrCreate((max_publishers, max_subscribers, buffer, history), nodes) => builder
+            .max_nodes(nodes)
+            .max_publishers(max_publishers)
+            .max_subscribers(max_subscribers)
+            .subscriber_max_buffer_size(buffer)
+            .history_size(history)
+            .enable_safe_overflow(true)
+            .open_or_create()
+            .map_err(|e| open_error(name, &e, None)),
+        Open::Existing(owner) => builder
+            .open()
+            .map_err(|e| open_error(name, &e, Some(owner))),
+    }
 }
 
-/// Opens (or creates) an event service.
+/// An event service: `notifiers` notifiers when it is created.
 pub(crate) fn event_service(
     node: &Node<Transport>,
     name: &str,
+    open: Open<usize>,
 ) -> Result<event::PortFactory<Transport>, IpcError> {
-    node.service_builder(&service_name(name)?)
-        .event()
-        .max_nodes(settings::MAX_NODES)
-        .max_notifiers(settings::EVENT_NOTIFIERS)
-        .max_listeners(settings::EVENT_LISTENERS)
-        .open_or_create()
-        .map_err(|e| open_error(name, &e, None))
+    let builder = node.service_builder(&service_name(name)?).event();
+    match open {
+        Open::OrCreate(notifiers, nodes) => builder
+            .max_nodes(nodes)
+            .max_notifiers(notifiers)
+            .max_listeners(settings::EVENT_LISTENERS)
+            .open_or_create()
+            .map_err(|e| open_error(name, &e, None)),
+        Open::Existing(owner) => builder
+            .open()
+            .map_err(|e| open_error(name, &e, Some(owner))),
+    }
 }
 
 /// One side's end of a publish-subscribe service plus its event: a publisher that notifies.
@@ -331,20 +436,23 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Writer<T> {
     fn new(
         node: &Node<Transport>,
         name: String,
-        settings: (usize, usize, usize, usize),
-        with_event: bool,
+        open: Open<(usize, usize, usize, usize)>,
+        event: Option<Open<usize>>,
     ) -> Result<Self, IpcError> {
-        let service = pubsub::<T>(node, &name, settings)?;
-        let publisher = service
-            .publisher_builder()
-            .create()
-            .map_err(|e| port_error(&name, "publisher", e))?;
-        let (event, notifier) = if with_event {
-            let event = event_service(node, &name)?;
-            let notifier = event
-                .notifier_builder()
-                .create()
-                .map_err(|e| port_error(&name, "notifier", e))?;
+        let service = pubsub::<T>(node, &name, open)?;
+        let publisher = service.publisher_builder().create().map_err(|e| {
+            port_error(
+                &name,
+                "publisher",
+                service.static_config().max_publishers(),
+                e,
+            )
+        })?;
+        let (event, notifier) = if let Some(open) = event {
+            let event = event_service(node, &name, open)?;
+            let notifier = event.notifier_builder().create().map_err(|e| {
+                port_error(&name, "notifier", event.static_config().max_notifiers(), e)
+            })?;
             (Some(event), Some(notifier))
         } else {
             (None, None)
@@ -394,21 +502,24 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Reader<T> {
     fn new(
         node: &Node<Transport>,
         name: String,
-        settings: (usize, usize, usize, usize),
-        with_event: bool,
+        open: Open<(usize, usize, usize, usize)>,
+        event: Option<Open<usize>>,
         validate: fn(&T) -> Result<(), FrameError>,
     ) -> Result<Self, IpcError> {
-        let service = pubsub::<T>(node, &name, settings)?;
-        let subscriber = service
-            .subscriber_builder()
-            .create()
-            .map_err(|e| port_error(&name, "subscriber", e))?;
-        let (event, listener) = if with_event {
-            let event = event_service(node, &name)?;
-            let listener = event
-                .listener_builder()
-                .create()
-                .map_err(|e| port_error(&name, "listener", e))?;
+        let service = pubsub::<T>(node, &name, open)?;
+        let subscriber = service.subscriber_builder().create().map_err(|e| {
+            port_error(
+                &name,
+                "subscriber",
+                service.static_config().max_subscribers(),
+                e,
+            )
+        })?;
+        let (event, listener) = if let Some(open) = event {
+            let event = event_service(node, &name, open)?;
+            let listener = event.listener_builder().create().map_err(|e| {
+                port_error(&name, "listener", event.static_config().max_listeners(), e)
+            })?;
             (Some(event), Some(listener))
         } else {
             (None, None)
@@ -496,6 +607,16 @@ fn wait_error(name: &str, e: iceoryx2::port::listener::ListenerWaitError) -> Ipc
     }
 }
 
+/// A bus or simulator service's settings (opened or created by either side).
+fn bus(settings: (usize, usize, usize, usize)) -> Open<(usize, usize, usize, usize)> {
+    Open::OrCreate(settings, settings::BUS_NODES)
+}
+
+/// A bus service's event: one notifier per side and a monitor or two.
+fn bus_event() -> Open<usize> {
+    Open::OrCreate(4, settings::BUS_NODES)
+}
+
 /// The drives' side of the bus (a simulator or a bus driver): publishes feedback, reads
 /// commands.
 pub struct BusDrive {
@@ -507,12 +628,17 @@ impl BusDrive {
     /// Opens both bus services; fails if another drive already publishes feedback.
     pub fn new(node: &Node<Transport>, names: &ServiceNames) -> Result<Self, IpcError> {
         Ok(Self {
-            feedback: Writer::new(node, names.bus_feedback(), settings::BUS_FEEDBACK, true)?,
+            feedback: Writer::new(
+                node,
+                names.bus_feedback(),
+                bus(settings::BUS_FEEDBACK),
+                Some(bus_event()),
+            )?,
             command: Reader::new(
                 node,
                 names.bus_command(),
-                settings::BUS_COMMAND,
-                true,
+                bus(settings::BUS_COMMAND),
+                Some(bus_event()),
                 BusCommand::validate,
             )?,
         })
@@ -550,11 +676,16 @@ impl BusMaster {
             feedback: Reader::new(
                 node,
                 names.bus_feedback(),
-                settings::BUS_FEEDBACK,
-                true,
+                bus(settings::BUS_FEEDBACK),
+                Some(bus_event()),
                 BusFeedback::validate,
             )?,
-            command: Writer::new(node, names.bus_command(), settings::BUS_COMMAND, true)?,
+            command: Writer::new(
+                node,
+                names.bus_command(),
+                bus(settings::BUS_COMMAND),
+                Some(bus_event()),
+            )?,
         })
     }
 
@@ -583,11 +714,14 @@ pub struct StatePublisher(Writer<HandState>);
 impl StatePublisher {
     /// Opens `<prefix>/state`; fails if another daemon publishes it.
     pub fn new(node: &Node<Transport>, names: &ServiceNames) -> Result<Self, IpcError> {
+        let limits = names.limits();
+        let (publishers, buffer, history) = settings::STATE_PUBLISHERS_BUFFER_HISTORY;
+        let state = (publishers, limits.state_subscribers(), buffer, history);
         Ok(Self(Writer::new(
             node,
             names.state(),
-            settings::STATE,
-            false,
+            Open::OrCreate(state, limits.nodes()),
+            None,
         )?))
     }
 
@@ -606,8 +740,8 @@ impl StateSubscriber {
         Ok(Self(Reader::new(
             node,
             names.state(),
-            settings::STATE,
-            false,
+            Open::Existing("daemon (ffd serve)"),
+            None,
             HandState::validate,
         )?))
     }
@@ -627,8 +761,8 @@ impl TruthPublisher {
         Ok(Self(Writer::new(
             node,
             names.sim_truth(),
-            settings::SIM_TRUTH,
-            false,
+            bus(settings::SIM_TRUTH),
+            None,
         )?))
     }
 
@@ -647,8 +781,8 @@ impl TruthSubscriber {
         Ok(Self(Reader::new(
             node,
             names.sim_truth(),
-            settings::SIM_TRUTH,
-            false,
+            bus(settings::SIM_TRUTH),
+            None,
             SimTruth::validate,
         )?))
     }

@@ -28,7 +28,7 @@ fn sim_service(
     let builder = node
         .service_builder(&service_name(&name)?)
         .request_response::<SimRequest, SimResponse>()
-        .max_nodes(crate::services::settings::MAX_NODES)
+        .max_nodes(crate::services::settings::BUS_NODES)
         .max_clients(8)
         .max_servers(1)
         .max_active_requests_per_client(2)
@@ -61,7 +61,7 @@ impl SimControlServer {
         let server = service
             .server_builder()
             .create()
-            .map_err(|e| port_error(&name, "server", e))?;
+            .map_err(|e| port_error(&name, "server", service.static_config().max_servers(), e))?;
         Ok(Self {
             _service: service,
             server,
@@ -94,7 +94,7 @@ impl SimControl {
         let port = service
             .client_builder()
             .create()
-            .map_err(|e| port_error(&name, "client", e))?;
+            .map_err(|e| port_error(&name, "client", service.static_config().max_clients(), e))?;
         Ok(Self {
             name,
             _service: service,

@@ -579,6 +579,23 @@ impl ControlResponse {
                 max: MESSAGE_LEN,
             });
         }
+        // `last_code` is the refused request's code as received (any number: an unknown code
+        // is a refusal too); its status is a refusal's, or 0 before the first.
+        let r = &self.refusals;
+        if r.last_status != 0 && !Refusals::is_refusal(r.last_status) {
+            return Err(FrameError::UnknownCode {
+                field: "refusals.last_status",
+                value: r.last_status,
+            });
+        }
+        if let Some(status) = (0..r.by_status.len() as u32)
+            .find(|&s| !Refusals::is_refusal(s) && r.by_status[s as usize] != 0)
+        {
+            return Err(FrameError::UnknownCode {
+                field: "refusals.by_status",
+                value: status,
+            });
+        }
         Ok(())
     }
 

@@ -151,7 +151,19 @@ fn layouts() -> Vec<Layout> {
                 normals_hand,
                 forces_hand,
                 stats,
-                message
+                message,
+                refusals
+            }),
+        ),
+        (
+            "Refusals",
+            size_of::<Refusals>(),
+            fields!(Refusals {
+                by_status,
+                by_controller,
+                last_code,
+                last_status,
+                last_client_id
             }),
         ),
         (
@@ -559,6 +571,39 @@ fn responses_states_and_truth_are_checked_too() {
         .with_error(response_status::UNKNOWN_OBJECT, "no such object: ß");
     assert_eq!(r.validate(), Ok(()));
     assert_eq!(r.message(), "no such object: ß");
+    // The refusals: counted by a refusal status only, the last one named consistently.
+    let mut r = ControlResponse::answering(&request(request_code::PING));
+    r.refusals
+        .count(request_code::PLAN, response_status::UNKNOWN_OBJECT, 7);
+    r.refusals.by_controller = 2;
+    assert_eq!(r.validate(), Ok(()));
+    assert_eq!(r.refusals.total(), 3);
+    for (edit, field) in [
+        (
+            (|f: &mut Refusals| f.by_status[response_status::PLAN_FAILED as usize] = 1)
+                as fn(&mut Refusals),
+            "refusals.by_status",
+        ),
+        (
+            |f| f.last_status = response_status::INTERNAL,
+            "refusals.last_status",
+        ),
+        (|f| f.last_status = 99, "refusals.last_status"),
+    ] {
+        let mut bad = r;
+        edit(&mut bad.refusals);
+        assert!(
+            matches!(bad.validate(), Err(FrameError::UnknownCode { field: f, .. }) if f == field),
+            "{field}: {:?}",
+            bad.validate()
+        );
+    }
+    assert!(
+        (0..=response_status::MAX)
+            .filter(|&s| Refusals::is_refusal(s))
+            .eq([1, 2, 3, 4, 6, 7]),
+        "the refusal statuses of docs/wire.md"
+    );
     let mut s = HandState {
         version: WIRE_VERSION,
         margin: [f64::INFINITY; 4],

@@ -305,6 +305,36 @@ impl Default for RtSection {
     }
 }
 
+/// `[ipc]`: how many clients the state and control services serve ([`ffipc::Limits`]).
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct IpcSection {
+    /// Clients at once (each: a control connection, a state subscription, a notifier).
+    pub max_clients: usize,
+    /// Requests one client may have unanswered.
+    pub requests_in_flight: usize,
+}
+
+impl Default for IpcSection {
+    fn default() -> Self {
+        let l = ffipc::Limits::default();
+        Self {
+            max_clients: l.clients,
+            requests_in_flight: l.requests_in_flight,
+        }
+    }
+}
+
+impl IpcSection {
+    /// The limits the daemon creates its services with.
+    pub fn limits(&self) -> ffipc::Limits {
+        ffipc::Limits {
+            clients: self.max_clients,
+            requests_in_flight: self.requests_in_flight,
+        }
+    }
+}
+
 /// The daemon's configuration.
 #[derive(Clone, Debug, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -332,6 +362,8 @@ pub struct DaemonConfig {
     pub recording: RecordingSection,
     /// `[rt]`.
     pub rt: RtSection,
+    /// `[ipc]`.
+    pub ipc: IpcSection,
 }
 
 impl Default for DaemonConfig {
@@ -348,6 +380,7 @@ impl Default for DaemonConfig {
             planner: PlannerSection::default(),
             recording: RecordingSection::default(),
             rt: RtSection::default(),
+            ipc: IpcSection::default(),
         }
     }
 }
@@ -436,6 +469,7 @@ impl DaemonConfig {
             return Err("gravity_hand_mps2 must be finite".into());
         }
         ffipc::ServiceNames::new(&self.prefix).map_err(|e| format!("prefix: {e}"))?;
+        self.ipc.limits().validate()?;
         self.controller_config().map(|_| ())
     }
 
@@ -531,6 +565,9 @@ mod tests {
             ("[controller]\nsafe_state = \"explode\"", "safe_state"),
             ("[recording]\ndecimation = 0", "recording.decimation"),
             ("prefix = \"a//b\"", "prefix"),
+            ("[ipc]\nmax_clients = 0", "ipc.max_clients"),
+            ("[ipc]\nmax_clients = 5000", "ipc.max_clients"),
+            ("[ipc]\nrequests_in_flight = 0", "ipc.requests_in_flight"),
             ("[controller]\nsafe_effort_fraction = 7.0", "controller"),
             ("[bus]\ntimeout_s = 0.0015", "bus.timeout_s"),
             ("[bus]\ntimeout_s = 5.0", "bus.timeout_s"),

@@ -88,20 +88,31 @@ impl Lease {
     }
 }
 
-/// Answers `incoming`; a refusal — the request was bad or not allowed now (BAD_REQUEST,
-/// LEASE_HELD, UNKNOWN_OBJECT, UNKNOWN_PLAN, REFUSED, BUSY) — is counted in
-/// `LoopStats.bad_requests`, all in this one place. PLAN_FAILED (a well-formed question
-/// whose answer is no grasp) and INTERNAL are not refusals.
-fn answer(incoming: ffipc::ControlIncoming, resp: &ControlResponse, counters: &SharedCounters) {
-    use response_status as s;
-    if matches!(
-        resp.status,
-        s::BAD_REQUEST | s::LEASE_HELD | s::UNKNOWN_OBJECT | s::UNKNOWN_PLAN | s::REFUSED | s::BUSY
-    ) {
-        counters.bad_requests.fetch_add(1, Ordering::Relaxed);
+/// Answers requests, and counts each refusal once, here and nowhere else: a refusal — the
+/// request was bad or not allowed now (BAD_REQUEST, LEASE_HELD, UNKNOWN_OBJECT, UNKNOWN_PLAN,
+/// REFUSED, BUSY) — goes into `LoopStats.bad_requests` and into the per-kind
+/// [`ffipc::Refusals`] every response carries. PLAN_FAILED (a well-formed question whose
+/// answer is no grasp) and INTERNAL are not refusals.
+struct Answers<'a> {
+    counters: &'a SharedCounters,
+    refusals: ffipc::Refusals,
+}
+
+impl Answers<'_> {
+    fn answer(&mut self, incoming: ffipc::ControlIncoming, resp: &ControlResponse) {
+        if ffipc::Refusals::is_refusal(resp.status) {
+            self.counters.bad_requests.fetch_add(1, Ordering::Relaxed);
+            self.refusals
+                .count(incoming.frame.code, resp.status, incoming.frame.client_id);
+        }
+        self.refusals.by_controller = self.counters.controller_refused.load(Ordering::Relaxed);
+        let resp = ControlResponse {
+            refusals: self.refusals,
+            ..*resp
+        };
+        // The client may have gone; that is not the server's error.
+        let _ = incoming.respond(&resp);
     }
-    // The client may have gone; that is not the server's error.
-    let _ = incoming.respond(resp);
 }
 
 /// The control thread: the request-response server of docs/wire.md with the lease. PLAN
@@ -139,6 +150,10 @@ impl ControlThread<'_> {
             counters,
             cfg,
         } = self;
+        let mut answers = Answers {
+            counters,
+            refusals: ffipc::Refusals::default(),
+        };
         let mut latest = HandState::default();
         let mut lease = Lease {
             held: None,
@@ -168,7 +183,7 @@ impl ControlThread<'_> {
                         }
                         Err((status, msg)) => base.with_error(status, &msg),
                     };
-                    answer(incoming, &resp, counters);
+                    answers.answer(incoming, &resp);
                 }
             }
             newest(&mut status, &mut latest);
@@ -195,7 +210,7 @@ impl ControlThread<'_> {
                 Ok(v) => v,
                 Err(e) => {
                     let resp = resp.with_error(response_status::BAD_REQUEST, &e.to_string());
-                    answer(incoming, &resp, counters);
+                    answers.answer(incoming, &resp);
                     continue;
                 }
             };
@@ -209,11 +224,7 @@ impl ControlThread<'_> {
                 } else {
                     "another client holds the control lease"
                 };
-                answer(
-                    incoming,
-                    &resp.with_error(response_status::LEASE_HELD, why),
-                    counters,
-                );
+                answers.answer(incoming, &resp.with_error(response_status::LEASE_HELD, why));
                 continue;
             }
             let phase = latest.phase;
@@ -312,7 +323,7 @@ impl ControlThread<'_> {
                     }
                 }
             };
-            answer(incoming, &resp, counters);
+            answers.answer(incoming, &resp);
         }
     }
 }

@@ -49,8 +49,10 @@ pub use timing::LoopTiming;
 /// Counters other threads add to the RT thread's statistics.
 #[derive(Debug, Default)]
 pub struct SharedCounters {
-    /// Bad or refused client requests.
+    /// Client requests the control server refused.
     pub bad_requests: AtomicU64,
+    /// Requests the controller refused after the server passed them (the RT thread's count).
+    pub controller_refused: AtomicU64,
     /// RT cycles run (the watchdog's heartbeat).
     pub cycles: AtomicU64,
     /// Phase of the last cycle.
@@ -189,7 +191,7 @@ pub fn run(daemon: Daemon) -> Result<ServeReport, DaemonError> {
 /// `ffd bench-loop` runs it).
 pub fn run_until(daemon: Daemon, owner: InProcess<'_>) -> Result<ServeReport, DaemonError> {
     let cfg = daemon.config.clone();
-    let names = ServiceNames::new(&cfg.prefix)?;
+    let names = ServiceNames::new(&cfg.prefix)?.with_limits(cfg.ipc.limits());
     let (node, cleaned) = ffipc::node("ffd", ffipc::Signals::Handle)?;
     if cleaned > 0 {
         eprintln!("ffd: removed the shared memory of {cleaned} dead process(es)");

@@ -264,6 +264,9 @@ impl Rt {
         self.stats.sequence_gaps = status.counters.sequence_gaps;
         self.stats.bad_requests =
             self.counters.bad_requests.load(Ordering::Relaxed) + status.counters.requests_refused;
+        self.counters
+            .controller_refused
+            .store(status.counters.requests_refused, Ordering::Relaxed);
         let state = wire_map::hand_state(
             frame,
             &status,
