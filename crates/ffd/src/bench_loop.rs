@@ -38,6 +38,11 @@ pub struct BenchLoopArgs {
     /// Clients that subscribe to the state and read every frame while measuring.
     #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u64).range(0..=48))]
     subscribers: u64,
+    /// 0: each subscriber waits for every state (polling each millisecond, as
+    /// `Client::wait_state` does); P > 0: it reads the newest state every P ms instead
+    /// (a dashboard's way), to tell the pollers' wake-ups from the publish's fan-out.
+    #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u64).range(0..=1000))]
+    subscriber_period_ms: u64,
     /// Clients that send PING requests back to back while measuring (their round trips
     /// are reported).
     #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u64).range(0..=16))]
@@ -158,6 +163,7 @@ fn client_load<'s>(
             .timeout(Duration::from_secs(1))
             .connect()
             .map_err(|e| CliError::domain(format!("bench-loop: load client {k}: {e}")))?;
+        let period = Duration::from_millis(args.subscriber_period_ms);
         handles.push(scope.spawn(move || {
             let mut seen = ClientLoad::default();
             while !stop.load(Ordering::Relaxed) {
@@ -167,8 +173,15 @@ fn client_load<'s>(
                         Ok(_) => seen.round_trip.record(t.elapsed().as_nanos() as u64),
                         Err(_) => seen.failed_requests += 1,
                     }
-                } else if client.wait_state(Duration::from_millis(100)).is_ok() {
-                    seen.states_read += 1;
+                } else if period.is_zero() {
+                    if client.wait_state(Duration::from_millis(100)).is_ok() {
+                        seen.states_read += 1;
+                    }
+                } else {
+                    if let Ok(Some(_)) = client.state() {
+                        seen.states_read += 1;
+                    }
+                    std::thread::sleep(period);
                 }
             }
             seen
@@ -278,6 +291,7 @@ fn print_report(args: &BenchLoopArgs, r: &ServeReport, c: &ClientLoad) -> Result
         "deadline_misses": r.stats.deadline_misses,
         "clients": {
             "subscribers": args.subscribers,
+            "subscriber_period_ms": args.subscriber_period_ms,
             "flooders": args.flooders,
             "states_read": c.states_read,
             "requests": c.round_trip.count(),

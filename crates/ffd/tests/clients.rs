@@ -235,3 +235,44 @@ fn plans_beyond_the_planners_queue_of_four_get_busy_and_are_counted() {
     let after = watcher.statistics().unwrap().bad_requests;
     assert_eq!(after - before, busy as u64, "each BUSY counted once");
 }
+
+#[test]
+fn a_process_of_another_user_cannot_open_the_daemons_services() {
+    use std::os::unix::fs::PermissionsExt;
+    use std::os::unix::process::CommandExt;
+    // Starting a process as another user needs root; CI runs as root, so the model of
+    // docs/security.md is checked there. Elsewhere the test says why it did nothing.
+    // SAFETY: geteuid(2) cannot fail.
+    if unsafe { libc::geteuid() } != 0 {
+        eprintln!("not root: no process of another user can be started; not checked here");
+        return;
+    }
+    let prefix = unique("otheruser");
+    let _sim = support::lockstep_sim(&prefix);
+    let _daemon = support::serve_config(&prefix, &shipped("config/ffd.toml"));
+    let own = connect(&prefix, 1);
+    own.ping().unwrap();
+    // The same binary, where user `nobody` may run it.
+    let dir = support::tempdir("otheruser");
+    let ffd = dir.join("ffd");
+    std::fs::copy(FFD, &ffd).unwrap();
+    for p in [&dir, &ffd] {
+        std::fs::set_permissions(p, std::fs::Permissions::from_mode(0o755)).unwrap();
+    }
+    let out = Command::new(&ffd)
+        .uid(65534)
+        .gid(65534)
+        .current_dir("/")
+        .args(["client", "--prefix", &prefix, "status"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "nobody opened the services: {err}");
+    assert!(
+        err.contains("only the daemon's user may open its services"),
+        "{err}"
+    );
+    // The daemon goes on serving its own user.
+    own.ping().unwrap();
+    std::fs::remove_dir_all(&dir).unwrap();
+}

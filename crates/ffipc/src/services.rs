@@ -305,7 +305,7 @@ pub fn node(name: &str, signals: Signals) -> Result<(Node<Transport>, u64), IpcE
         .name(&node_name)
         .signal_handling_mode(mode)
         .create::<Transport>()
-        .map_err(|e| IpcError::Node(format!("{e:?}")))?;
+        .map_err(|e| IpcError::Node(format!("{e:?}{}", other_users_directory())))?;
     if signals == Signals::Handle {
         // iceoryx2 installs its handlers on the first query: do it now, so that a SIGTERM
         // that arrives before the first loop turn is caught, not fatal.
@@ -315,6 +315,25 @@ pub fn node(name: &str, signals: Signals) -> Result<(Node<Transport>, u64), IpcE
     // a skipped node would keep a single writer's place (max_publishers 1) taken.
     let cleaned = node.blocking_cleanup_dead_nodes(Duration::from_millis(500));
     Ok((node, cleaned.cleanups))
+}
+
+/// iceoryx2's directory of nodes and event sockets (its default configuration).
+const ICEORYX2_DIR: &str = "/tmp/iceoryx2";
+
+/// Why a node may not be created, when the reason is the permission model of
+/// docs/security.md: iceoryx2's directory belongs to another user (the daemon's), and this
+/// process runs as someone else. Empty otherwise.
+fn other_users_directory() -> String {
+    use std::os::unix::fs::MetadataExt;
+    // SAFETY: geteuid(2) cannot fail.
+    let me = unsafe { libc::geteuid() };
+    match std::fs::metadata(ICEORYX2_DIR) {
+        Ok(m) if m.uid() != me && me != 0 => format!(
+            " — {ICEORYX2_DIR} belongs to uid {} and this process runs as uid {me}: only the daemon's user may open its services (docs/security.md)",
+            m.uid()
+        ),
+        _ => String::new(),
+    }
 }
 
 /// True (and no error) if a SIGINT or SIGTERM has arrived (iceoryx2's signal handling).
