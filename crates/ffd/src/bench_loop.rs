@@ -164,28 +164,39 @@ fn client_load<'s>(
             .connect()
             .map_err(|e| CliError::domain(format!("bench-loop: load client {k}: {e}")))?;
         let period = Duration::from_millis(args.subscriber_period_ms);
-        handles.push(scope.spawn(move || {
-            let mut seen = ClientLoad::default();
-            while !stop.load(Ordering::Relaxed) {
-                if flooder {
-                    let t = Instant::now();
-                    match client.ping() {
-                        Ok(_) => seen.round_trip.record(t.elapsed().as_nanos() as u64),
-                        Err(_) => seen.failed_requests += 1,
+        // Named, so that a profile (perf) tells the load from the daemon's threads.
+        let name = if flooder {
+            "bench-flooder"
+        } else {
+            "bench-reader"
+        };
+        let spawned =
+            std::thread::Builder::new()
+                .name(name.into())
+                .spawn_scoped(scope, move || {
+                    let mut seen = ClientLoad::default();
+                    while !stop.load(Ordering::Relaxed) {
+                        if flooder {
+                            let t = Instant::now();
+                            match client.ping() {
+                                Ok(_) => seen.round_trip.record(t.elapsed().as_nanos() as u64),
+                                Err(_) => seen.failed_requests += 1,
+                            }
+                        } else if period.is_zero() {
+                            if client.wait_state(Duration::from_millis(100)).is_ok() {
+                                seen.states_read += 1;
+                            }
+                        } else {
+                            if let Ok(Some(_)) = client.state() {
+                                seen.states_read += 1;
+                            }
+                            std::thread::sleep(period);
+                        }
                     }
-                } else if period.is_zero() {
-                    if client.wait_state(Duration::from_millis(100)).is_ok() {
-                        seen.states_read += 1;
-                    }
-                } else {
-                    if let Ok(Some(_)) = client.state() {
-                        seen.states_read += 1;
-                    }
-                    std::thread::sleep(period);
-                }
-            }
-            seen
-        }));
+                    seen
+                });
+        handles
+            .push(spawned.map_err(|e| CliError::domain(format!("bench-loop: load thread: {e}")))?);
     }
     Ok(handles)
 }
