@@ -12,8 +12,9 @@
 //! Every received frame is validated before it is handed out; a frame that fails is counted by
 //! the caller and dropped.
 //!
-//! One file, a little over 600 lines: the settings with which each side opens a service must
-//! agree (iceoryx2 refuses a mismatch), so both sides' ports are written here together.
+//! One file, over 700 lines: the processes that make a service (daemon, bus, simulator) open
+//! it with settings that must agree (iceoryx2 refuses a mismatch), and a client opens it asking
+//! for nothing but its payload type (`Open`), so both sides' ports are written here together.
 
 use core::fmt::Debug;
 use core::time::Duration;
