@@ -38,9 +38,13 @@ pub struct Gains {
 impl Default for Gains {
     fn default() -> Self {
         Self {
-            kp: Vec4::new(50000.0, 50000.0, 50000.0, 20.0),
-            kv: Vec4::new(220.0, 1000.0, 450.0, 0.45),
-            ki: Vec4::new(250000.0, 250000.0, 250000.0, 100.0),
+            // The joint PID keeps delay margin for a host that is late now and then: with every
+            // second command lost (the drives keep the one before) or 4–8-cycle stalls, the
+            // grasp still holds (ffd's `late_commands` test). Twice these gains did not: every
+            // third command late was a squeeze timeout or a tracking error.
+            kp: Vec4::new(30000.0, 30000.0, 30000.0, 12.0),
+            kv: Vec4::new(110.0, 500.0, 225.0, 0.225),
+            ki: Vec4::new(150000.0, 150000.0, 150000.0, 60.0),
             integral_limit_fraction: 0.3,
             kfp: 0.02,
             kfi: 3.0,
@@ -49,6 +53,37 @@ impl Default for Gains {
             force_filter_s: 0.02,
             force_deadband_n: 0.2,
             tangential_integral_fraction: 0.3,
+        }
+    }
+}
+
+impl Gains {
+    /// The revision of the built-in joint PID gains (K_p, K_v, K_i), which `config/ffd.toml`
+    /// does not set: a recording names the revision it ran under, so that `ffd replay` runs a
+    /// recording of an older binary with that binary's gains, bit for bit.
+    pub const JOINT_PID_REVISION: u32 = 2;
+
+    /// These gains with the joint PID gains of built-in revision `revision` (1: up to this
+    /// change, twice as stiff and with too little delay margin; 2: today's); `None` for a
+    /// revision this binary does not know.
+    pub fn with_joint_pid_revision(self, revision: u32) -> Option<Self> {
+        match revision {
+            1 => Some(Self {
+                kp: Vec4::new(50000.0, 50000.0, 50000.0, 20.0),
+                kv: Vec4::new(220.0, 1000.0, 450.0, 0.45),
+                ki: Vec4::new(250000.0, 250000.0, 250000.0, 100.0),
+                ..self
+            }),
+            Self::JOINT_PID_REVISION => {
+                let d = Self::default();
+                Some(Self {
+                    kp: d.kp,
+                    kv: d.kv,
+                    ki: d.ki,
+                    ..self
+                })
+            }
+            _ => None,
         }
     }
 }
@@ -289,5 +324,39 @@ impl ControllerConfig {
             }
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn joint_pid_revisions_change_only_the_joint_pid_gains() {
+        let mut mine = Gains::default();
+        mine.kfp = 0.05;
+        let today = mine
+            .with_joint_pid_revision(Gains::JOINT_PID_REVISION)
+            .unwrap();
+        assert_eq!(today, mine);
+        let first = mine.with_joint_pid_revision(1).unwrap();
+        assert_eq!(first.kp, Vec4::new(50000.0, 50000.0, 50000.0, 20.0));
+        assert_eq!(first.kv, Vec4::new(220.0, 1000.0, 450.0, 0.45));
+        assert_eq!(first.ki, Vec4::new(250000.0, 250000.0, 250000.0, 100.0));
+        assert_eq!(
+            Gains {
+                kp: mine.kp,
+                kv: mine.kv,
+                ki: mine.ki,
+                ..first
+            },
+            mine,
+            "the force loop's gains stay the configured ones"
+        );
+        assert_eq!(mine.with_joint_pid_revision(0), None);
+        assert_eq!(
+            mine.with_joint_pid_revision(Gains::JOINT_PID_REVISION + 1),
+            None
+        );
     }
 }

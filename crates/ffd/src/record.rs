@@ -15,8 +15,9 @@
 //! | `/hand/phase` | `json` | phase changes with reason |
 //! | `/hand/plan` | `json` | plans made |
 //!
-//! The metadata record `ffd` holds the daemon's configuration and the hand URDF, so that
-//! `ffd replay` builds the same controller. The raw channels are what replay uses; the JSON
+//! The metadata record `ffd` holds the daemon's configuration, the hand URDF and the revision
+//! of the built-in joint PID gains (`joint_pid_revision`; absent in older files: revision 1),
+//! so that `ffd replay` builds the same controller. The raw channels are what replay uses; the JSON
 //! ones are for people (Foxglove opens them).
 
 use std::collections::BTreeMap;
@@ -28,6 +29,10 @@ use ffctl::{GraspTarget, MAX_MARGIN_ROWS, MarginRows, Request};
 use ffipc::{BusCommand, BusFeedback, Frame, HandState};
 use ffkin::FingerJoints;
 use ffkin::Vec3;
+
+/// The metadata key naming the revision of the built-in joint PID gains
+/// ([`ffctl::Gains::JOINT_PID_REVISION`]) a recording ran under.
+pub const JOINT_PID_REVISION_KEY: &str = "joint_pid_revision";
 
 /// One tick as the RT thread hands it over.
 #[derive(Clone, Copy, Debug)]
@@ -496,6 +501,10 @@ impl Recording {
         meta.insert("config".to_string(), config_text.to_string());
         meta.insert("hand_urdf".to_string(), hand_urdf.to_string());
         meta.insert("wire_version".to_string(), ffipc::WIRE_VERSION.to_string());
+        meta.insert(
+            JOINT_PID_REVISION_KEY.to_string(),
+            ffctl::Gains::JOINT_PID_REVISION.to_string(),
+        );
         w.write_metadata(&mcap::records::Metadata {
             name: "ffd".into(),
             metadata: meta,

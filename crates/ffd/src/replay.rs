@@ -118,6 +118,8 @@ fn replay_file(path: &Path) -> Result<FileReplay, CliError> {
     // The configuration and the hand the daemon ran with.
     let mut config_text = None;
     let mut hand_urdf = None;
+    // Recordings from before the key ran under revision 1.
+    let mut joint_pid_revision = "1".to_string();
     // The metadata record comes right after the channels, before any chunk; a file whose
     // daemon was killed (no summary, no end magic) has it too.
     let options = enumset::enum_set!(mcap::read::Options::IgnoreEndMagic);
@@ -128,6 +130,9 @@ fn replay_file(path: &Path) -> Result<FileReplay, CliError> {
             Ok(mcap::records::Record::Metadata(m)) if m.name == "ffd" => {
                 config_text = m.metadata.get("config").cloned();
                 hand_urdf = m.metadata.get("hand_urdf").cloned();
+                if let Some(r) = m.metadata.get(crate::record::JOINT_PID_REVISION_KEY) {
+                    joint_pid_revision = r.clone();
+                }
                 break;
             }
             Ok(_) => {}
@@ -144,8 +149,20 @@ fn replay_file(path: &Path) -> Result<FileReplay, CliError> {
     };
     let hand = ffkin::HandModel::from_urdf_str(&hand_urdf)
         .map_err(|e| bad(format!("recorded hand: {e}")))?;
-    let mut controller = ffctl::Controller::new(&hand, config.controller_config().map_err(bad)?)
-        .map_err(|e| bad(e.to_string()))?;
+    let mut controller_config = config.controller_config().map_err(bad)?;
+    let revision = joint_pid_revision;
+    controller_config.gains = revision
+        .parse()
+        .ok()
+        .and_then(|r| controller_config.gains.with_joint_pid_revision(r))
+        .ok_or_else(|| {
+            bad(format!(
+                "recorded with joint PID gains of revision {revision:?}; this binary knows 1..={}",
+                ffctl::Gains::JOINT_PID_REVISION
+            ))
+        })?;
+    let mut controller =
+        ffctl::Controller::new(&hand, controller_config).map_err(|e| bad(e.to_string()))?;
     let mut initial = controller.snapshot();
     let mut start_state = None;
 

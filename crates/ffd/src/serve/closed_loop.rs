@@ -1,13 +1,14 @@
 //! The controller against the simulator in one process, tick for tick (no shared memory):
-//! the daemon's mapping, the planner's target and ffsim's physics. A diagnostic, not yet a
-//! gate: it prints finger 1's estimate, reference, true force, fingertip offset and joints
-//! every second and fails on a fault. Today the grasp reaches Hold, but the tangential
-//! forces chatter and the part slips (see the issue notes), so it is ignored by default:
-//! `cargo test --release -p ffd closed_loop -- --ignored --nocapture` (PAD=5,3 shrinks the
-//! simulated pad).
+//! the daemon's mapping (`wire_map::step`), the planner's target and ffsim's physics.
+//!
+//! The grasp on the simulator when the loop does not keep time: a command that arrives after
+//! the bus's next cycle began is lost (the drives keep the previous one, as the real-time bus
+//! does), and a stalled daemon answers no frame for a few cycles, then the newest. A
+//! general-purpose host does both now and then; the joint PID's gains keep enough delay margin
+//! for it (with the gains of before, every third command late was a squeeze timeout).
 
 #[cfg(test)]
-mod tests {
+mod late_commands {
     use ffctl::{Controller, ControllerConfig, Inputs, Phase, Request};
     use ffgrasp::ObjectModel;
     use ffkin::{HandModel, Vec3};
@@ -15,87 +16,160 @@ mod tests {
 
     use crate::serve::wire_map;
 
-    fn root(p: &str) -> std::path::PathBuf {
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("../..")
-            .join(p)
+    /// How the loop misses its time: on average every `late_every`-th command is one cycle
+    /// late, every `stall_every`-th cycle begins a stall of `stall_cycles` (0: never).
+    #[derive(Clone, Copy, Debug)]
+    struct Timing {
+        late_every: u64,
+        stall_every: u64,
+        stall_cycles: u64,
     }
 
-    #[test]
-    #[ignore = "diagnostic: the closed loop on the simulator does not hold the part within the demo's checks yet"]
-    fn grasp_converges_on_the_simulator() {
+    /// What the run saw: the cycle Hold began, the largest relative error of the true contact
+    /// forces (the simulator's) against their references over the last second, and how far
+    /// the pads slipped on the part over the last three seconds (mm, the most of the four).
+    #[derive(Debug)]
+    struct Outcome {
+        hold_at: Option<u64>,
+        fault: Option<ffctl::Reason>,
+        true_force_error: f64,
+        slip_mm: f64,
+    }
+
+    fn grasp(timing: Timing) -> Outcome {
+        const CYCLES: u64 = 9000;
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
         let hand = HandModel::default_hand();
         let plan = super::super::planner::plan_object(
             &hand,
-            &root("config/objects"),
+            &root.join("config/objects"),
             1,
             "door_mirror",
             None,
             false,
         )
         .unwrap();
-        let object = ObjectModel::load(root("config/objects/door_mirror.toml")).unwrap();
-        let mut config = SimConfig::default();
-        if let Ok(h) = std::env::var("PAD") {
-            let v: Vec<f64> = h.split(',').map(|x| x.parse().unwrap()).collect();
-            config.contact.pad_half_size_mm = [v[0], v[1]];
-        }
-        let mut sim = Simulator::new(&config, hand.clone(), &object, Scenario::builtin()).unwrap();
+        let object = ObjectModel::load(root.join("config/objects/door_mirror.toml")).unwrap();
+        // The scenario's arm motion does not start (nobody asks): the hand holds still.
+        let mut sim = Simulator::new(
+            &SimConfig::default(),
+            hand.clone(),
+            &object,
+            Scenario::builtin(),
+        )
+        .unwrap();
         let mut ctl = Controller::new(&hand, ControllerConfig::default()).unwrap();
-        let g = Vec3::new(0.0, 9.81, 0.0);
+        let gravity_hand = Vec3::new(0.0, 9.81, 0.0);
         let mut request = Request::Grasp(plan.target);
-        for n in 0..20000u64 {
-            let fb = sim.feedback();
-            let command = wire_map::step(
-                &mut ctl,
-                &fb,
-                &Inputs {
-                    request,
-                    gravity_hand: g,
-                    bus_silent: false,
-                },
-                n + 1,
-            );
+        // xorshift64: the same pattern of misses every run.
+        let mut rng = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut one_in = |n: u64| {
+            rng ^= rng << 13;
+            rng ^= rng >> 7;
+            rng ^= rng << 17;
+            n > 0 && rng % n == 0
+        };
+        let (mut stall_left, mut sequence) = (0, 0);
+        let mut outcome = Outcome {
+            hold_at: None,
+            fault: None,
+            true_force_error: 0.0,
+            slip_mm: 0.0,
+        };
+        let mut slip_from = [0.0; 4];
+        for n in 0..CYCLES {
+            if stall_left == 0 && one_in(timing.stall_every) {
+                stall_left = timing.stall_cycles;
+            }
+            if stall_left > 0 {
+                stall_left -= 1;
+                sim.command_missed();
+                sim.advance();
+                continue;
+            }
+            sequence += 1;
+            let inputs = Inputs {
+                request,
+                gravity_hand,
+                bus_silent: false,
+            };
+            let command = wire_map::step(&mut ctl, &sim.feedback(), &inputs, sequence);
             request = Request::None;
-            sim.apply(&command);
+            if one_in(timing.late_every) {
+                // The next frame's command overwrites it before the drives apply it.
+                sim.command_missed();
+            } else {
+                sim.apply(&command);
+            }
             sim.advance();
-            let st = ctl.snapshot();
-            if n % 500 == 0 {
-                let t = sim.truth();
-                let errs: Vec<String> = (0..4)
-                    .map(|i| {
-                        let f = &st.fingers[i];
-                        let r = st.status.force_ref[i];
-                        let tr = Vec3::from(t.contact_force_hand[i]);
-                        format!(
-                            "f{i} |r| {:4.1} est-r {:4.1} true-r {:4.1} q5 {:6.1}",
-                            r.norm(),
-                            (f.force_filtered - r).norm(),
-                            (tr - r).norm(),
-                            fb.axes[ffipc::axis_index(i, 5).unwrap()].position
-                        )
-                    })
-                    .collect();
-                eprintln!(
-                    "{n:6} {:?} {} slip {:.2?}",
-                    st.status.phase,
-                    errs.join(" | "),
-                    t.slip_mm
-                );
-                let f0 = &st.fingers[0];
-                eprintln!(
-                    "       f0 est {:.1?} ref {:.1?} true {:.1?} off {:.2?} qref {:.3?} q {:.3?}",
-                    f0.force_filtered.as_slice(),
-                    st.status.force_ref[0].as_slice(),
-                    t.contact_force_hand[0],
-                    f0.offset.as_slice(),
-                    f0.q_ref.to_array(),
-                    &fb.axes[0..5].iter().map(|a| a.position).collect::<Vec<_>>()
-                );
+            let status = ctl.status();
+            match status.phase {
+                Phase::Fault => {
+                    outcome.fault = Some(status.reason);
+                    return outcome;
+                }
+                Phase::Hold if outcome.hold_at.is_none() => outcome.hold_at = Some(n),
+                _ => {}
             }
-            if st.status.phase == Phase::Fault {
-                panic!("fault {:?}", st.status.reason);
+            if n + 3000 == CYCLES {
+                slip_from = sim.truth().slip_mm;
             }
+            if n + 1000 >= CYCLES {
+                let truth = sim.truth();
+                for i in 0..4 {
+                    let r = status.force_ref[i];
+                    let e = (Vec3::from(truth.contact_force_hand[i]) - r).norm() / r.norm();
+                    outcome.true_force_error = outcome.true_force_error.max(e);
+                }
+            }
+        }
+        let slip = sim.truth().slip_mm;
+        outcome.slip_mm = (0..4).map(|i| slip[i] - slip_from[i]).fold(0.0, f64::max);
+        outcome
+    }
+
+    const ON_TIME: Timing = Timing {
+        late_every: 0,
+        stall_every: 0,
+        stall_cycles: 0,
+    };
+
+    #[test]
+    fn the_grasp_holds_when_commands_come_late_or_the_loop_stalls() {
+        let on_time = grasp(ON_TIME);
+        let on_time_hold = on_time.hold_at.expect("the grasp on time holds");
+        for timing in [
+            ON_TIME,
+            Timing {
+                late_every: 2,
+                stall_every: 0,
+                stall_cycles: 0,
+            },
+            Timing {
+                late_every: 0,
+                stall_every: 30,
+                stall_cycles: 4,
+            },
+            Timing {
+                late_every: 0,
+                stall_every: 100,
+                stall_cycles: 8,
+            },
+        ] {
+            let o = grasp(timing);
+            assert_eq!(o.fault, None, "{timing:?}: {o:?}");
+            let hold_at = o
+                .hold_at
+                .unwrap_or_else(|| panic!("{timing:?}: never held"));
+            // Within half a second of the grasp on time (the squeeze timeout is 3 s).
+            assert!(hold_at <= on_time_hold + 500, "{timing:?}: {o:?}");
+            // The true forces: the estimate's own bias (eq. 48's friction interval) is the
+            // on-time error; a late loop adds at most a tenth of the reference.
+            assert!(
+                o.true_force_error <= on_time.true_force_error + 0.1,
+                "{timing:?}: {o:?}"
+            );
+            assert!(o.slip_mm < 0.5, "{timing:?}: {o:?}");
         }
     }
 }
