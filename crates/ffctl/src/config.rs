@@ -333,8 +333,10 @@ mod tests {
 
     #[test]
     fn joint_pid_revisions_change_only_the_joint_pid_gains() {
-        let mut mine = Gains::default();
-        mine.kfp = 0.05;
+        let mine = Gains {
+            kfp: 0.05,
+            ..Gains::default()
+        };
         let today = mine
             .with_joint_pid_revision(Gains::JOINT_PID_REVISION)
             .unwrap();
