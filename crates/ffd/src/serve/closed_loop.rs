@@ -36,8 +36,8 @@ mod late_commands {
         slip_mm: f64,
     }
 
-    fn grasp(timing: Timing) -> Outcome {
-        const CYCLES: u64 = 9000;
+    /// The simulator holding the door mirror, a controller, and the GRASP of its plan.
+    fn set_up() -> (Simulator, Controller, Request) {
         let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
         let hand = HandModel::default_hand();
         let plan = super::super::planner::plan_object(
@@ -51,16 +51,22 @@ mod late_commands {
         .unwrap();
         let object = ObjectModel::load(root.join("config/objects/door_mirror.toml")).unwrap();
         // The scenario's arm motion does not start (nobody asks): the hand holds still.
-        let mut sim = Simulator::new(
+        let sim = Simulator::new(
             &SimConfig::default(),
             hand.clone(),
             &object,
             Scenario::builtin(),
         )
         .unwrap();
-        let mut ctl = Controller::new(&hand, ControllerConfig::default()).unwrap();
-        let gravity_hand = Vec3::new(0.0, 9.81, 0.0);
-        let mut request = Request::Grasp(plan.target);
+        let ctl = Controller::new(&hand, ControllerConfig::default()).unwrap();
+        (sim, ctl, Request::Grasp(plan.target))
+    }
+
+    const GRAVITY_HAND: Vec3 = Vec3::new(0.0, 9.81, 0.0);
+
+    fn grasp(timing: Timing) -> Outcome {
+        const CYCLES: u64 = 9000;
+        let (mut sim, mut ctl, mut request) = set_up();
         // xorshift64: the same pattern of misses every run.
         let mut rng = 0x9e37_79b9_7f4a_7c15_u64;
         let mut one_in = |n: u64| {
@@ -90,7 +96,7 @@ mod late_commands {
             sequence += 1;
             let inputs = Inputs {
                 request,
-                gravity_hand,
+                gravity_hand: GRAVITY_HAND,
                 bus_silent: false,
             };
             let command = wire_map::step(&mut ctl, &sim.feedback(), &inputs, sequence);
@@ -171,5 +177,80 @@ mod late_commands {
             );
             assert!(o.slip_mm < 0.5, "{timing:?}: {o:?}");
         }
+    }
+
+    /// A minute of Hold on time: the grasp should stay where Squeeze put it. It does not: the
+    /// force loop's tangential integral walks the fingertips along the surface on the
+    /// estimate's tangential bias (finger 0's offset 5 → 25 mm in 35 s) until the pads slip
+    /// and the force leaves its polyhedron after 50 s (BENCHMARKS.md, "Sixty seconds").
+    #[test]
+    #[ignore = "known defect: a Hold collapses after 50 s (BENCHMARKS.md, \"Sixty seconds\")"]
+    fn a_minute_of_hold_stays_put() {
+        let (mut sim, mut ctl, mut request) = set_up();
+        // From a second into Hold: the cycle, the slip then, and each second's mean margin.
+        let mut held: Option<(u64, [f64; 4])> = None;
+        let mut second_means: Vec<f64> = Vec::new();
+        let (mut sum, mut least_margin, mut furthest_mm) = (0.0, f64::INFINITY, 0.0_f64);
+        for n in 0..75_000u64 {
+            let inputs = Inputs {
+                request,
+                gravity_hand: GRAVITY_HAND,
+                bus_silent: false,
+            };
+            let command = wire_map::step(&mut ctl, &sim.feedback(), &inputs, n + 1);
+            request = Request::None;
+            sim.apply(&command);
+            sim.advance();
+            let state = ctl.snapshot();
+            let status = &state.status;
+            assert_ne!(
+                status.phase,
+                Phase::Fault,
+                "{:?} after {n} cycles",
+                status.reason
+            );
+            match held {
+                None if status.phase == Phase::Hold => held = Some((n + 1000, [0.0; 4])),
+                Some((from, ref mut slip)) if n == from => *slip = sim.truth().slip_mm,
+                Some((from, _)) if n > from => {
+                    least_margin = least_margin.min(status.margin_min);
+                    sum += status.margin_min;
+                    if (n - from) % 1000 == 0 {
+                        second_means.push(sum / 1000.0);
+                        sum = 0.0;
+                    }
+                    for f in &state.fingers {
+                        furthest_mm = furthest_mm.max(f.offset.norm());
+                    }
+                }
+                _ => {}
+            }
+        }
+        let (from, slip_from) = held.expect("the grasp holds");
+        assert!(from < 15_000, "Hold began late: {from}");
+        let slip = sim.truth().slip_mm;
+        for i in 0..4 {
+            assert!(
+                slip[i] - slip_from[i] < 0.5,
+                "finger {i} slipped {} mm in Hold",
+                slip[i] - slip_from[i]
+            );
+        }
+        // Every force inside its polyhedron all the time, and each second's mean margin within
+        // a tenth of the first second's.
+        assert!(least_margin > 0.0, "least margin {least_margin} N");
+        let first = second_means[0];
+        let worst = second_means.iter().copied().fold(f64::INFINITY, f64::min);
+        eprintln!(
+            "margins: first {first}, worst second {worst}, least {least_margin}, furthest {furthest_mm}"
+        );
+        assert!(
+            worst > 0.9 * first,
+            "the mean margin fell from {first} to {worst} N"
+        );
+        assert!(
+            furthest_mm < 10.0,
+            "a fingertip reference walked {furthest_mm} mm"
+        );
     }
 }
