@@ -17,8 +17,8 @@
 //!
 //! The metadata record `ffd` holds the daemon's configuration, the hand URDF and the revision
 //! of the built-in joint PID gains (`joint_pid_revision`; absent in older files: revision 1),
-//! so that `ffd replay` builds the same controller. The raw channels are what replay uses; the JSON
-//! ones are for people (Foxglove opens them).
+//! so that `ffd replay` builds the same controller. The raw channels are what replay uses;
+//! the JSON ones are for people (Foxglove opens them).
 
 use std::collections::BTreeMap;
 use std::fs::File;

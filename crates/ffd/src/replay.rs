@@ -150,14 +150,13 @@ fn replay_file(path: &Path) -> Result<FileReplay, CliError> {
     let hand = ffkin::HandModel::from_urdf_str(&hand_urdf)
         .map_err(|e| bad(format!("recorded hand: {e}")))?;
     let mut controller_config = config.controller_config().map_err(bad)?;
-    let revision = joint_pid_revision;
-    controller_config.gains = revision
+    controller_config.gains = joint_pid_revision
         .parse()
         .ok()
         .and_then(|r| controller_config.gains.with_joint_pid_revision(r))
         .ok_or_else(|| {
             bad(format!(
-                "recorded with joint PID gains of revision {revision:?}; this binary knows 1..={}",
+                "recorded with joint PID gains of revision {joint_pid_revision:?}; this binary knows 1..={}",
                 ffctl::Gains::JOINT_PID_REVISION
             ))
         })?;

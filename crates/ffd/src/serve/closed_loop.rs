@@ -62,7 +62,8 @@ mod late_commands {
         (sim, ctl, Request::Grasp(plan.target))
     }
 
-    const GRAVITY_HAND: Vec3 = Vec3::new(0.0, 9.81, 0.0);
+    /// Gravity in Σh, m/s² (the hand upright).
+    const GRAVITY_HAND_MPS2: Vec3 = Vec3::new(0.0, 9.81, 0.0);
 
     fn grasp(timing: Timing) -> Outcome {
         const CYCLES: u64 = 9000;
@@ -96,7 +97,7 @@ mod late_commands {
             sequence += 1;
             let inputs = Inputs {
                 request,
-                gravity_hand: GRAVITY_HAND,
+                gravity_hand: GRAVITY_HAND_MPS2,
                 bus_silent: false,
             };
             let command = wire_map::step(&mut ctl, &sim.feedback(), &inputs, sequence);
@@ -143,9 +144,10 @@ mod late_commands {
     #[test]
     fn the_grasp_holds_when_commands_come_late_or_the_loop_stalls() {
         let on_time = grasp(ON_TIME);
+        assert_eq!(on_time.fault, None, "on time: {on_time:?}");
+        assert!(on_time.slip_mm < 0.5, "on time: {on_time:?}");
         let on_time_hold = on_time.hold_at.expect("the grasp on time holds");
         for timing in [
-            ON_TIME,
             Timing {
                 late_every: 2,
                 stall_every: 0,
@@ -180,9 +182,10 @@ mod late_commands {
     }
 
     /// A minute of Hold on time: the grasp should stay where Squeeze put it. It does not: the
-    /// force loop's tangential integral walks the fingertips along the surface on the
-    /// estimate's tangential bias (finger 0's offset 5 → 25 mm in 35 s) until the pads slip
-    /// and the force leaves its polyhedron after 50 s (BENCHMARKS.md, "Sixty seconds").
+    /// summed estimates miss the summed references (a net wrench no static grasp gives), each
+    /// finger's force integral chases its share, and together they turn the part in the hand
+    /// (1.7° → 11.8° in 35 s, finger 0's offset 5 → 25 mm) until the pads slip and a force
+    /// leaves its polyhedron after 50 s (BENCHMARKS.md, "Sixty seconds").
     #[test]
     #[ignore = "known defect: a Hold collapses after 50 s (BENCHMARKS.md, \"Sixty seconds\")"]
     fn a_minute_of_hold_stays_put() {
@@ -194,7 +197,7 @@ mod late_commands {
         for n in 0..75_000u64 {
             let inputs = Inputs {
                 request,
-                gravity_hand: GRAVITY_HAND,
+                gravity_hand: GRAVITY_HAND_MPS2,
                 bus_silent: false,
             };
             let command = wire_map::step(&mut ctl, &sim.feedback(), &inputs, n + 1);
@@ -241,9 +244,6 @@ mod late_commands {
         assert!(least_margin > 0.0, "least margin {least_margin} N");
         let first = second_means[0];
         let worst = second_means.iter().copied().fold(f64::INFINITY, f64::min);
-        eprintln!(
-            "margins: first {first}, worst second {worst}, least {least_margin}, furthest {furthest_mm}"
-        );
         assert!(
             worst > 0.9 * first,
             "the mean margin fell from {first} to {worst} N"
