@@ -63,18 +63,53 @@
      housings and the spacing is this named parameter.)
   Base frames of fingers 0 and 1 are parallel to Sigma_h; fingers 2 and 3 are rotated 180 deg
   about Y_h. Fingers point along +Y_h; q_i1 moves fingers 0 and 1 along +Z_h.
+
+  GEOMETRY (for viewers and other simulators; ffkin's closed forms ignore it). Every link has a
+  <visual> and a <collision> primitive with the link dimensions of section 2.1: the palm, the
+  ball-screw rail and slider of fingers 0 and 1 (the housing of fingers 2 and 3), the knuckle
+  of q2/q3 (a cylinder), the proximal link from q3 to q4 (Y34, X34) and the distal link from
+  q4 to the pad (X45 = 220 mm). The distal box stays 6 mm behind the pad plane and ends at
+  150 mm, short of the pad at its most retracted (q5 = -54 mm puts the pad's back edge at
+  156 mm): the pad slides out of it on the rack of q5, so that a finger tilted by up to theta_bar
+  against a part (eq. 2) touches it with the pad alone.
+  The urethane pad is the box <collision name="finger<i>_pad_box"> of finger<i>_pad: 20 x 12 mm along X5, Y5
+  and 5 mm thick, its outer face the plane Z5 = 0 of the 5th frame (the contact point and
+  normal of eq. (1)-(2)). It is the one source of the pad's size: ffkin reads it
+  (`Finger::pad`) and checks that the face lies on Z5 = 0, and ffsim samples the pad over it.
+  The rack of q5 is drawn (visual) but collides with nothing.
 -->
 <robot name="ffhand_four_fingered_hand">
+  <material name="link"><color rgba="0.62 0.64 0.68 1"/></material>
+  <material name="urethane"><color rgba="0.95 0.55 0.1 1"/></material>
   <link name="hand">
     <inertial>
       <origin xyz="0 0.03 0.035" rpy="0 0 0"/>
       <mass value="2.0"/>
       <inertia ixx="0.006" ixy="0" ixz="0" iyy="0.008" iyz="0" izz="0.006"/>
     </inertial>
+    <visual>
+      <origin xyz="0 -0.015 0.085" rpy="0 0 0"/>
+      <geometry><box size="0.24 0.03 0.23"/></geometry>
+      <material name="link"/>
+    </visual>
+    <collision name="palm">
+      <origin xyz="0 -0.015 0.085" rpy="0 0 0"/>
+      <geometry><box size="0.24 0.03 0.23"/></geometry>
+    </collision>
   </link>
 
   <!-- ===================== finger 0 (standard type) ===================== -->
-  <link name="finger0_base"/>
+  <link name="finger0_base">
+    <visual>
+      <origin xyz="0 0.01 0.055" rpy="0 0 0"/>
+      <geometry><box size="0.03 0.02 0.15"/></geometry>
+      <material name="link"/>
+    </visual>
+    <collision name="finger0_rail">
+      <origin xyz="0 0.01 0.055" rpy="0 0 0"/>
+      <geometry><box size="0.03 0.02 0.15"/></geometry>
+    </collision>
+  </link>
   <joint name="finger0_mount" type="fixed">
     <!-- reconstructed layout: x = +base_half_spacing_x, z = base_z_front -->
     <origin xyz="0.088 0 0.075" rpy="0 0 0"/>
@@ -87,6 +122,15 @@
       <mass value="0.15"/>
       <inertia ixx="4e-05" ixy="0" ixz="0" iyy="4e-05" iyz="0" izz="4e-05"/>
     </inertial>
+    <visual>
+      <origin xyz="0 0.036 0" rpy="0 0 0"/>
+      <geometry><box size="0.03 0.044 0.03"/></geometry>
+      <material name="link"/>
+    </visual>
+    <collision name="finger0_slider">
+      <origin xyz="0 0.036 0" rpy="0 0 0"/>
+      <geometry><box size="0.03 0.044 0.03"/></geometry>
+    </collision>
   </link>
   <joint name="finger0_q1" type="prismatic">
     <!-- ball screw, 1 mm pitch: 2*pi*1.4 N*m / 1 mm = 8796 N -->
@@ -102,6 +146,15 @@
       <mass value="0.12"/>
       <inertia ixx="3.2e-05" ixy="0" ixz="0" iyy="3.2e-05" iyz="0" izz="3.2e-05"/>
     </inertial>
+    <visual>
+      <origin xyz="0 0 0" rpy="1.5707963267948966 0 0"/>
+      <geometry><cylinder radius="0.015" length="0.03"/></geometry>
+      <material name="link"/>
+    </visual>
+    <collision name="finger0_knuckle">
+      <origin xyz="0 0 0" rpy="1.5707963267948966 0 0"/>
+      <geometry><cylinder radius="0.015" length="0.03"/></geometry>
+    </collision>
   </link>
   <joint name="finger0_q2" type="revolute">
     <!-- Z12 = 62 mm; gear 1:2, 1.4 N*m * 2 = 2.8 N*m -->
@@ -118,6 +171,15 @@
       <mass value="0.408"/>
       <inertia ixx="0.000159" ixy="0" ixz="0" iyy="6.1e-05" iyz="0" izz="0.000159"/>
     </inertial>
+    <visual>
+      <origin xyz="0.012 0.03075 0" rpy="0 0 0"/>
+      <geometry><box size="0.044 0.0815 0.03"/></geometry>
+      <material name="link"/>
+    </visual>
+    <collision name="finger0_proximal">
+      <origin xyz="0.012 0.03075 0" rpy="0 0 0"/>
+      <geometry><box size="0.044 0.0815 0.03"/></geometry>
+    </collision>
   </link>
   <joint name="finger0_q3" type="revolute">
     <!-- gear 1:4, two motors: 1.4 N*m * 4 * 2 = 11.2 N*m; limits implied by |q3+q4| <= pi/2 and q4 -->
@@ -134,6 +196,15 @@
       <mass value="0.073"/>
       <inertia ixx="1.2e-05" ixy="0" ixz="0" iyy="4.9e-06" iyz="0" izz="1.2e-05"/>
     </inertial>
+    <visual>
+      <origin xyz="-0.003 0.0675 0.004" rpy="0 0 0"/>
+      <geometry><box size="0.03 0.165 0.032"/></geometry>
+      <material name="link"/>
+    </visual>
+    <collision name="finger0_distal">
+      <origin xyz="-0.003 0.0675 0.004" rpy="0 0 0"/>
+      <geometry><box size="0.03 0.165 0.032"/></geometry>
+    </collision>
   </link>
   <joint name="finger0_q4" type="revolute">
     <!-- (Y34, X34) = (+24, 61.5) mm; gear 1:4, 1.4 N*m * 4 = 5.6 N*m -->
@@ -150,6 +221,20 @@
       <mass value="0.081"/>
       <inertia ixx="3.4e-06" ixy="0" ixz="0" iyy="0.00042" iyz="0" izz="0.00042"/>
     </inertial>
+    <visual>
+      <origin xyz="0 0 -0.0025" rpy="0 0 0"/>
+      <geometry><box size="0.02 0.012 0.005"/></geometry>
+      <material name="urethane"/>
+    </visual>
+    <collision name="finger0_pad_box">
+      <origin xyz="0 0 -0.0025" rpy="0 0 0"/>
+      <geometry><box size="0.02 0.012 0.005"/></geometry>
+    </collision>
+    <visual>
+      <origin xyz="-0.085 0 -0.008" rpy="0 0 0"/>
+      <geometry><box size="0.15 0.008 0.006"/></geometry>
+      <material name="link"/>
+    </visual>
   </link>
   <joint name="finger0_q5" type="prismatic">
     <!-- (Y45, X45, -Z45) = (-24, 220, +13.9) mm; Z5 = -X of link 4 (fingers 0 and 2).
@@ -162,7 +247,17 @@
   </joint>
 
   <!-- ===================== finger 1 (mirrored type) ===================== -->
-  <link name="finger1_base"/>
+  <link name="finger1_base">
+    <visual>
+      <origin xyz="0 0.01 0.055" rpy="0 0 0"/>
+      <geometry><box size="0.03 0.02 0.15"/></geometry>
+      <material name="link"/>
+    </visual>
+    <collision name="finger1_rail">
+      <origin xyz="0 0.01 0.055" rpy="0 0 0"/>
+      <geometry><box size="0.03 0.02 0.15"/></geometry>
+    </collision>
+  </link>
   <joint name="finger1_mount" type="fixed">
     <!-- reconstructed layout: x = -base_half_spacing_x, z = base_z_front -->
     <origin xyz="-0.088 0 0.075" rpy="0 0 0"/>
@@ -175,6 +270,15 @@
       <mass value="0.15"/>
       <inertia ixx="4e-05" ixy="0" ixz="0" iyy="4e-05" iyz="0" izz="4e-05"/>
     </inertial>
+    <visual>
+      <origin xyz="0 0.036 0" rpy="0 0 0"/>
+      <geometry><box size="0.03 0.044 0.03"/></geometry>
+      <material name="link"/>
+    </visual>
+    <collision name="finger1_slider">
+      <origin xyz="0 0.036 0" rpy="0 0 0"/>
+      <geometry><box size="0.03 0.044 0.03"/></geometry>
+    </collision>
   </link>
   <joint name="finger1_q1" type="prismatic">
     <!-- ball screw, 1 mm pitch: 2*pi*1.4 N*m / 1 mm = 8796 N -->
@@ -190,6 +294,15 @@
       <mass value="0.12"/>
       <inertia ixx="3.2e-05" ixy="0" ixz="0" iyy="3.2e-05" iyz="0" izz="3.2e-05"/>
     </inertial>
+    <visual>
+      <origin xyz="0 0 0" rpy="1.5707963267948966 0 0"/>
+      <geometry><cylinder radius="0.015" length="0.03"/></geometry>
+      <material name="link"/>
+    </visual>
+    <collision name="finger1_knuckle">
+      <origin xyz="0 0 0" rpy="1.5707963267948966 0 0"/>
+      <geometry><cylinder radius="0.015" length="0.03"/></geometry>
+    </collision>
   </link>
   <joint name="finger1_q2" type="revolute">
     <!-- Z12 = 62 mm; gear 1:2, 1.4 N*m * 2 = 2.8 N*m -->
@@ -206,6 +319,15 @@
       <mass value="0.408"/>
       <inertia ixx="0.000159" ixy="0" ixz="0" iyy="6.1e-05" iyz="0" izz="0.000159"/>
     </inertial>
+    <visual>
+      <origin xyz="-0.012 0.03075 0" rpy="0 0 0"/>
+      <geometry><box size="0.044 0.0815 0.03"/></geometry>
+      <material name="link"/>
+    </visual>
+    <collision name="finger1_proximal">
+      <origin xyz="-0.012 0.03075 0" rpy="0 0 0"/>
+      <geometry><box size="0.044 0.0815 0.03"/></geometry>
+    </collision>
   </link>
   <joint name="finger1_q3" type="revolute">
     <!-- gear 1:4, two motors: 1.4 N*m * 4 * 2 = 11.2 N*m; limits implied by |q3+q4| <= pi/2 and q4 -->
@@ -222,6 +344,15 @@
       <mass value="0.073"/>
       <inertia ixx="1.2e-05" ixy="0" ixz="0" iyy="4.9e-06" iyz="0" izz="1.2e-05"/>
     </inertial>
+    <visual>
+      <origin xyz="0.003 0.0675 0.004" rpy="0 0 0"/>
+      <geometry><box size="0.03 0.165 0.032"/></geometry>
+      <material name="link"/>
+    </visual>
+    <collision name="finger1_distal">
+      <origin xyz="0.003 0.0675 0.004" rpy="0 0 0"/>
+      <geometry><box size="0.03 0.165 0.032"/></geometry>
+    </collision>
   </link>
   <joint name="finger1_q4" type="revolute">
     <!-- (Y34, X34) = (-24, 61.5) mm; gear 1:4, 1.4 N*m * 4 = 5.6 N*m -->
@@ -238,6 +369,20 @@
       <mass value="0.081"/>
       <inertia ixx="3.4e-06" ixy="0" ixz="0" iyy="0.00042" iyz="0" izz="0.00042"/>
     </inertial>
+    <visual>
+      <origin xyz="0 0 -0.0025" rpy="0 0 0"/>
+      <geometry><box size="0.02 0.012 0.005"/></geometry>
+      <material name="urethane"/>
+    </visual>
+    <collision name="finger1_pad_box">
+      <origin xyz="0 0 -0.0025" rpy="0 0 0"/>
+      <geometry><box size="0.02 0.012 0.005"/></geometry>
+    </collision>
+    <visual>
+      <origin xyz="-0.085 0 -0.008" rpy="0 0 0"/>
+      <geometry><box size="0.15 0.008 0.006"/></geometry>
+      <material name="link"/>
+    </visual>
   </link>
   <joint name="finger1_q5" type="prismatic">
     <!-- (Y45, X45, -Z45) = (+24, 220, +13.9) mm; Z5 = +X of link 4 (fingers 1 and 3, mirrored).
@@ -250,7 +395,17 @@
   </joint>
 
   <!-- ===================== finger 2 (standard type) ===================== -->
-  <link name="finger2_base"/>
+  <link name="finger2_base">
+    <visual>
+      <origin xyz="0 0.031 0" rpy="0 0 0"/>
+      <geometry><box size="0.03 0.062 0.03"/></geometry>
+      <material name="link"/>
+    </visual>
+    <collision name="finger2_housing">
+      <origin xyz="0 0.031 0" rpy="0 0 0"/>
+      <geometry><box size="0.03 0.062 0.03"/></geometry>
+    </collision>
+  </link>
   <joint name="finger2_mount" type="fixed">
     <!-- reconstructed layout: x = -base_half_spacing_x, z = base_z_rear, rotated 180 deg about Y_h -->
     <origin xyz="-0.088 0 -0.008" rpy="0 3.141592653589793 0"/>
@@ -263,6 +418,15 @@
       <mass value="0.12"/>
       <inertia ixx="3.2e-05" ixy="0" ixz="0" iyy="3.2e-05" iyz="0" izz="3.2e-05"/>
     </inertial>
+    <visual>
+      <origin xyz="0 0 0" rpy="1.5707963267948966 0 0"/>
+      <geometry><cylinder radius="0.015" length="0.03"/></geometry>
+      <material name="link"/>
+    </visual>
+    <collision name="finger2_knuckle">
+      <origin xyz="0 0 0" rpy="1.5707963267948966 0 0"/>
+      <geometry><cylinder radius="0.015" length="0.03"/></geometry>
+    </collision>
   </link>
   <joint name="finger2_q2" type="revolute">
     <!-- Z12 = 62 mm; gear 1:2, 1.4 N*m * 2 = 2.8 N*m -->
@@ -279,6 +443,15 @@
       <mass value="0.408"/>
       <inertia ixx="0.000159" ixy="0" ixz="0" iyy="6.1e-05" iyz="0" izz="0.000159"/>
     </inertial>
+    <visual>
+      <origin xyz="0.012 0.03075 0" rpy="0 0 0"/>
+      <geometry><box size="0.044 0.0815 0.03"/></geometry>
+      <material name="link"/>
+    </visual>
+    <collision name="finger2_proximal">
+      <origin xyz="0.012 0.03075 0" rpy="0 0 0"/>
+      <geometry><box size="0.044 0.0815 0.03"/></geometry>
+    </collision>
   </link>
   <joint name="finger2_q3" type="revolute">
     <!-- gear 1:4, two motors: 1.4 N*m * 4 * 2 = 11.2 N*m; limits implied by |q3+q4| <= pi/2 and q4 -->
@@ -295,6 +468,15 @@
       <mass value="0.073"/>
       <inertia ixx="1.2e-05" ixy="0" ixz="0" iyy="4.9e-06" iyz="0" izz="1.2e-05"/>
     </inertial>
+    <visual>
+      <origin xyz="-0.003 0.0675 0.004" rpy="0 0 0"/>
+      <geometry><box size="0.03 0.165 0.032"/></geometry>
+      <material name="link"/>
+    </visual>
+    <collision name="finger2_distal">
+      <origin xyz="-0.003 0.0675 0.004" rpy="0 0 0"/>
+      <geometry><box size="0.03 0.165 0.032"/></geometry>
+    </collision>
   </link>
   <joint name="finger2_q4" type="revolute">
     <!-- (Y34, X34) = (+24, 61.5) mm; gear 1:4, 1.4 N*m * 4 = 5.6 N*m -->
@@ -311,6 +493,20 @@
       <mass value="0.081"/>
       <inertia ixx="3.4e-06" ixy="0" ixz="0" iyy="0.00042" iyz="0" izz="0.00042"/>
     </inertial>
+    <visual>
+      <origin xyz="0 0 -0.0025" rpy="0 0 0"/>
+      <geometry><box size="0.02 0.012 0.005"/></geometry>
+      <material name="urethane"/>
+    </visual>
+    <collision name="finger2_pad_box">
+      <origin xyz="0 0 -0.0025" rpy="0 0 0"/>
+      <geometry><box size="0.02 0.012 0.005"/></geometry>
+    </collision>
+    <visual>
+      <origin xyz="-0.085 0 -0.008" rpy="0 0 0"/>
+      <geometry><box size="0.15 0.008 0.006"/></geometry>
+      <material name="link"/>
+    </visual>
   </link>
   <joint name="finger2_q5" type="prismatic">
     <!-- (Y45, X45, -Z45) = (-24, 220, +13.9) mm; Z5 = -X of link 4 (fingers 0 and 2).
@@ -323,7 +519,17 @@
   </joint>
 
   <!-- ===================== finger 3 (mirrored type) ===================== -->
-  <link name="finger3_base"/>
+  <link name="finger3_base">
+    <visual>
+      <origin xyz="0 0.031 0" rpy="0 0 0"/>
+      <geometry><box size="0.03 0.062 0.03"/></geometry>
+      <material name="link"/>
+    </visual>
+    <collision name="finger3_housing">
+      <origin xyz="0 0.031 0" rpy="0 0 0"/>
+      <geometry><box size="0.03 0.062 0.03"/></geometry>
+    </collision>
+  </link>
   <joint name="finger3_mount" type="fixed">
     <!-- reconstructed layout: x = +base_half_spacing_x, z = base_z_rear, rotated 180 deg about Y_h -->
     <origin xyz="0.088 0 -0.008" rpy="0 3.141592653589793 0"/>
@@ -336,6 +542,15 @@
       <mass value="0.12"/>
       <inertia ixx="3.2e-05" ixy="0" ixz="0" iyy="3.2e-05" iyz="0" izz="3.2e-05"/>
     </inertial>
+    <visual>
+      <origin xyz="0 0 0" rpy="1.5707963267948966 0 0"/>
+      <geometry><cylinder radius="0.015" length="0.03"/></geometry>
+      <material name="link"/>
+    </visual>
+    <collision name="finger3_knuckle">
+      <origin xyz="0 0 0" rpy="1.5707963267948966 0 0"/>
+      <geometry><cylinder radius="0.015" length="0.03"/></geometry>
+    </collision>
   </link>
   <joint name="finger3_q2" type="revolute">
     <!-- Z12 = 62 mm; gear 1:2, 1.4 N*m * 2 = 2.8 N*m -->
@@ -352,6 +567,15 @@
       <mass value="0.408"/>
       <inertia ixx="0.000159" ixy="0" ixz="0" iyy="6.1e-05" iyz="0" izz="0.000159"/>
     </inertial>
+    <visual>
+      <origin xyz="-0.012 0.03075 0" rpy="0 0 0"/>
+      <geometry><box size="0.044 0.0815 0.03"/></geometry>
+      <material name="link"/>
+    </visual>
+    <collision name="finger3_proximal">
+      <origin xyz="-0.012 0.03075 0" rpy="0 0 0"/>
+      <geometry><box size="0.044 0.0815 0.03"/></geometry>
+    </collision>
   </link>
   <joint name="finger3_q3" type="revolute">
     <!-- gear 1:4, two motors: 1.4 N*m * 4 * 2 = 11.2 N*m; limits implied by |q3+q4| <= pi/2 and q4 -->
@@ -368,6 +592,15 @@
       <mass value="0.073"/>
       <inertia ixx="1.2e-05" ixy="0" ixz="0" iyy="4.9e-06" iyz="0" izz="1.2e-05"/>
     </inertial>
+    <visual>
+      <origin xyz="0.003 0.0675 0.004" rpy="0 0 0"/>
+      <geometry><box size="0.03 0.165 0.032"/></geometry>
+      <material name="link"/>
+    </visual>
+    <collision name="finger3_distal">
+      <origin xyz="0.003 0.0675 0.004" rpy="0 0 0"/>
+      <geometry><box size="0.03 0.165 0.032"/></geometry>
+    </collision>
   </link>
   <joint name="finger3_q4" type="revolute">
     <!-- (Y34, X34) = (-24, 61.5) mm; gear 1:4, 1.4 N*m * 4 = 5.6 N*m -->
@@ -384,6 +617,20 @@
       <mass value="0.081"/>
       <inertia ixx="3.4e-06" ixy="0" ixz="0" iyy="0.00042" iyz="0" izz="0.00042"/>
     </inertial>
+    <visual>
+      <origin xyz="0 0 -0.0025" rpy="0 0 0"/>
+      <geometry><box size="0.02 0.012 0.005"/></geometry>
+      <material name="urethane"/>
+    </visual>
+    <collision name="finger3_pad_box">
+      <origin xyz="0 0 -0.0025" rpy="0 0 0"/>
+      <geometry><box size="0.02 0.012 0.005"/></geometry>
+    </collision>
+    <visual>
+      <origin xyz="-0.085 0 -0.008" rpy="0 0 0"/>
+      <geometry><box size="0.15 0.008 0.006"/></geometry>
+      <material name="link"/>
+    </visual>
   </link>
   <joint name="finger3_q5" type="prismatic">
     <!-- (Y45, X45, -Z45) = (+24, 220, +13.9) mm; Z5 = +X of link 4 (fingers 1 and 3, mirrored).

@@ -53,7 +53,7 @@ pub use joints::{FingerJoints, Joint};
 pub use math::{Mat3, Mat3x4, Mat3x5, Vec2, Vec3, Vec4};
 pub use model::{
     DEFAULT_THETA_BAR_RAD, DEFAULT_URDF, Finger, FingerKind, FingerLimits, HandModel, JointLimit,
-    LimitViolation, LinkInertial, LinkParams,
+    LimitViolation, LinkInertial, LinkParams, PadBox,
 };
 pub use orientation::Q2Intervals;
 pub use reach::ConvexPolygon;

@@ -20,6 +20,11 @@
 //! has no term for, a revolute or prismatic joint without `<limit>` (urdf-rs reads a missing
 //! limit as lower = upper = 0, and URDF 1.2 as ±∞), a moving link without `<inertial>` (urdf-rs
 //! reads it as mass 0), and a moving link that carries any other joint.
+//!
+//! Visual and collision geometry is ignored by the closed forms, with one exception read for
+//! the simulator: the pad box, `<collision name="finger<i>_pad_box">` on `finger<i>_pad` ([`PadBox`]). It is
+//! optional, but where it is present it must be an unrotated box whose outer face is the pad
+//! plane Z5 = 0 (origin (0, 0, −size_z/2)); anything else is refused.
 
 use std::collections::HashMap;
 
@@ -29,7 +34,8 @@ use crate::error::ModelError;
 use crate::joints::Joint;
 use crate::math::{Iso3, MM_PER_M, Mat3, Rot3, Vec3};
 use crate::model::{
-    Finger, FingerKind, FingerLimits, HandModel, JointLimit, LinkInertial, LinkParams, Q34_ABS_MAX,
+    Finger, FingerKind, FingerLimits, HandModel, JointLimit, LinkInertial, LinkParams, PadBox,
+    Q34_ABS_MAX,
 };
 
 /// Name of the root link, the hand frame Σh.
@@ -175,6 +181,7 @@ fn load_finger(index: &Index<'_>, i: usize) -> Result<Finger, ModelError> {
         });
     }
     let xyz5 = q5.origin.xyz.0;
+    let pad_box = read_pad_box(index, &pad)?;
 
     Ok(Finger {
         index: i,
@@ -194,7 +201,62 @@ fn load_finger(index: &Index<'_>, i: usize) -> Result<Finger, ModelError> {
         },
         links,
         base_in_hand,
+        pad: pad_box,
     })
+}
+
+/// How far the pad box's outer face may lie off the pad plane Z5 = 0, and its centre off the
+/// Z5 axis, m.
+const PAD_FACE_TOL_M: f64 = 1e-6;
+
+/// The pad box: `<collision name="finger<i>_pad_box">` on the pad link, a box with unrotated axes whose outer
+/// face is the plane Z5 = 0 of eq. (1)–(2) (origin (0, 0, −thickness/2)). None when the link
+/// has no collision of that name; any other shape or placement is an error.
+fn read_pad_box(index: &Index<'_>, link: &str) -> Result<Option<PadBox>, ModelError> {
+    let Some(l) = index.links.get(link) else {
+        return Ok(None);
+    };
+    // Collision names are unique in a model (MuJoCo's geoms): the link's name qualifies it.
+    let name = format!("{link}_box");
+    let Some(c) = l
+        .collision
+        .iter()
+        .find(|c| c.name.as_deref() == Some(name.as_str()))
+    else {
+        return Ok(None);
+    };
+    let bad = |what: String| ModelError::BadPad {
+        link: link.into(),
+        collision: name.clone(),
+        what,
+    };
+    let urdf_rs::Geometry::Box { size } = &c.geometry else {
+        return Err(bad("must be a <box> (the pad is a flat rectangle)".into()));
+    };
+    let [sx, sy, sz] = size.0;
+    if ![sx, sy, sz].iter().all(|v| v.is_finite() && *v > 0.0) {
+        return Err(bad(format!(
+            "has size ({sx}, {sy}, {sz}) m; every side must be positive"
+        )));
+    }
+    if c.origin.rpy.0.iter().any(|a| a.abs() > PAD_FACE_TOL_M) {
+        return Err(bad(
+            "must not be rotated: its faces are the planes of the 5th frame".into(),
+        ));
+    }
+    let [x, y, z] = c.origin.xyz.0;
+    if x.abs() > PAD_FACE_TOL_M || y.abs() > PAD_FACE_TOL_M || (z + sz / 2.0).abs() > PAD_FACE_TOL_M
+    {
+        return Err(bad(format!(
+            "origin ({x}, {y}, {z}) m puts its outer face off the pad plane: the origin must be \
+             (0, 0, -size_z/2) = (0, 0, {}) so that the face is Z5 = 0 of eq. (1)",
+            -sz / 2.0
+        )));
+    }
+    Ok(Some(PadBox {
+        half_size_mm: [sx / 2.0 * MM_PER_M, sy / 2.0 * MM_PER_M],
+        thickness_mm: sz * MM_PER_M,
+    }))
 }
 
 fn require_joint<'a>(

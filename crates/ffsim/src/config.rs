@@ -143,8 +143,6 @@ impl DriveConfig {
 #[derive(Clone, Debug, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ContactConfig {
-    /// Pad half-extents along X5 and Y5, mm (a flat rectangle at the 5th frame).
-    pub pad_half_size_mm: [f64; 2],
     /// Sample points of the pad along X5 and Y5 (the pressure is integrated over them).
     pub pad_samples: [usize; 2],
     /// Normal stiffness of a whole pad, N/mm.
@@ -166,7 +164,6 @@ pub struct ContactConfig {
 impl Default for ContactConfig {
     fn default() -> Self {
         Self {
-            pad_half_size_mm: [10.0, 6.0],
             pad_samples: [3, 3],
             normal_stiffness_n_per_mm: 20.0,
             normal_damping_ns_per_mm: 0.05,
@@ -260,8 +257,16 @@ impl SimConfig {
         let name = path.display().to_string();
         let text = std::fs::read_to_string(path)
             .map_err(|e| ConfigError::new(&name, format!("cannot read: {e}")))?;
-        let cfg: SimConfig = toml::from_str(&text)
-            .map_err(|e| ConfigError::new(&name, e.to_string().replace('\n', " ")))?;
+        let cfg: SimConfig = toml::from_str(&text).map_err(|e| {
+            let mut what = e.to_string().replace('\n', " ");
+            if what.contains("pad_half_size_mm") {
+                what.push_str(
+                    " (the pad's size moved to the hand URDF: the box <collision name=\"finger<i>_pad_box\"> \
+                     on finger<i>_pad)",
+                );
+            }
+            ConfigError::new(&name, what)
+        })?;
         cfg.check(&name)?;
         Ok(cfg)
     }
@@ -342,10 +347,6 @@ impl SimConfig {
             return err("contact.pad_samples must be 1..=9 each".into());
         }
         for (key, v) in [
-            (
-                "contact.pad_half_size_mm",
-                c.pad_half_size_mm[0].min(c.pad_half_size_mm[1]),
-            ),
             (
                 "contact.normal_stiffness_n_per_mm",
                 c.normal_stiffness_n_per_mm,

@@ -84,6 +84,15 @@ pub enum SimError {
     /// A configured fault is malformed.
     #[error("{0}")]
     Fault(String),
+    /// The hand URDF has no pad box on a finger, so there is no surface to press the part with.
+    #[error(
+        "the hand URDF has no pad box on finger {finger}: add <collision name=\"finger{finger}_pad_box\"> (a box whose \
+         outer face is Z5 = 0) to finger{finger}_pad, as config/hand.urdf has"
+    )]
+    NoPad {
+        /// The finger 0..3.
+        finger: usize,
+    },
 }
 
 /// The simulator.
@@ -146,7 +155,7 @@ impl Simulator {
             config.initial_joints,
             (object.initial.p_m, rotation),
             motion.gravity_hand_mps2,
-        );
+        )?;
         let mut inputs = [[DriveInput::default(); 5]; 4];
         for (i, finger) in inputs.iter_mut().enumerate() {
             for (k, d) in finger.iter_mut().enumerate() {

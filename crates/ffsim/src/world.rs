@@ -24,6 +24,7 @@ use parry3d_f64::query::PointQuery;
 use parry3d_f64::shape::{TriMesh, TriMeshFlags};
 
 use crate::config::{ContactConfig, DriveConfig};
+use crate::sim::SimError;
 
 /// How far beyond the surface a pad sample is looked up, mm (a sample farther away touches
 /// nothing and costs only the bounding-volume test).
@@ -186,13 +187,15 @@ pub struct World {
     pub seat_force_n: f64,
     /// Gravity minus the hand's acceleration, Σh, m/s².
     pub gravity_hand_mps2: Vec3,
-    samples: Vec<Vec3>,
+    /// Pressure sample points of each pad, in its 5th frame (mm, on Z5 = 0).
+    samples: [Vec<Vec3>; 4],
     effort_limit: [f64; 5],
 }
 
 impl World {
     /// A world with the fingers at `joints` and the object resting on its seat at `pose`
-    /// (Σh ← object) under `gravity_hand_mps2`.
+    /// (Σh ← object) under `gravity_hand_mps2`. The pads are the hand's pad boxes
+    /// ([`ffkin::PadBox`]); a hand without them is [`SimError::NoPad`].
     pub fn new(
         hand: HandModel,
         drives: DriveConfig,
@@ -201,9 +204,8 @@ impl World {
         joints: [[f64; 5]; 4],
         pose: (Vec3, UnitQuaternion<f64>),
         gravity_hand_mps2: Vec3,
-    ) -> Self {
+    ) -> Result<Self, SimError> {
         let [nx, ny] = contact.pad_samples;
-        let [hx, hy] = contact.pad_half_size_mm;
         let grid = |n: usize, h: f64, i: usize| {
             if n == 1 {
                 0.0
@@ -211,9 +213,20 @@ impl World {
                 -h + 2.0 * h * i as f64 / (n - 1) as f64
             }
         };
-        let samples = (0..nx)
-            .flat_map(|i| (0..ny).map(move |j| Vec3::new(grid(nx, hx, i), grid(ny, hy, j), 0.0)))
-            .collect();
+        // The pad face of the URDF (`<collision name="finger<i>_pad_box">`, its outer face Z5 = 0).
+        let mut samples: [Vec<Vec3>; 4] = Default::default();
+        for (i, s) in samples.iter_mut().enumerate() {
+            let [hx, hy] = hand
+                .finger(i)
+                .pad
+                .ok_or(SimError::NoPad { finger: i })?
+                .half_size_mm;
+            *s = (0..nx)
+                .flat_map(|i| {
+                    (0..ny).map(move |j| Vec3::new(grid(nx, hx, i), grid(ny, hy, j), 0.0))
+                })
+                .collect();
+        }
         let down = gravity_hand_mps2.try_normalize(1e-12).unwrap_or(Vec3::y());
         // Start at the seat's static sag so that nothing moves at t = 0.
         let sag = body.mass_kg * gravity_hand_mps2.norm() / contact.seat_stiffness_n_per_mm;
@@ -225,7 +238,7 @@ impl World {
                 f.q[0] = 0.0;
             }
         }
-        Self {
+        Ok(Self {
             hand,
             drives,
             contact,
@@ -248,7 +261,7 @@ impl World {
             body,
             samples,
             effort_limit,
-        }
+        })
     }
 
     /// The hand model.
@@ -278,7 +291,7 @@ impl World {
             ..ContactEval::default()
         };
         let c = &self.contact;
-        let n_samples = self.samples.len() as f64;
+        let n_samples = (c.pad_samples[0] * c.pad_samples[1]) as f64;
         let (k_s, d_s) = (
             c.normal_stiffness_n_per_mm / n_samples,
             c.normal_damping_ns_per_mm / n_samples,
@@ -296,7 +309,7 @@ impl World {
             let mut normal = Vec3::zeros();
             let mut forces = [0.0; 5];
             let mut pad_force = Vec3::zeros();
-            for s in &self.samples {
+            for s in &self.samples[i] {
                 let (c_base, j) = finger.pad_point_and_jacobian(&q, s);
                 let c_hand = finger.point_to_hand(&c_base);
                 let c_obj = r_obj.inverse() * (c_hand - o.position_mm);

@@ -75,7 +75,8 @@ fn a_free_object_falls_with_g() {
         open(),
         (CENTRE, UnitQuaternion::identity()),
         g,
-    );
+    )
+    .expect("the shipped hand has pads");
     w.seat.offset_mm = 1.0e4; // the seat is gone
     let x0 = w.object.position_mm;
     let inputs = hold(&open());
@@ -125,7 +126,8 @@ fn squeeze_and_load(load_factor: f64) -> (f64, f64, f64) {
         joints,
         (CENTRE, UnitQuaternion::identity()),
         Vec3::zeros(),
-    );
+    )
+    .expect("the shipped hand has pads");
     w.seat.offset_mm = 1.0e4; // only the pads hold it
     let inputs = hold(&joints);
     for _ in 0..2000 {
@@ -198,7 +200,8 @@ fn pad_force_equals_joint_torques_through_the_jacobian_at_equilibrium() {
         joints,
         (CENTRE, UnitQuaternion::identity()),
         Vec3::new(0.0, 9.81, 0.0),
-    );
+    )
+    .expect("the shipped hand has pads");
     let mut inputs = hold(&joints);
     // Torque mode on q2..q4 of finger 0: gravity compensation plus a push of ~5 N along −X.
     let f = hand.finger(0);
@@ -263,7 +266,8 @@ fn a_passive_contact_does_not_gain_energy() {
         joints,
         (CENTRE, UnitQuaternion::identity()),
         Vec3::zeros(),
-    );
+    )
+    .expect("the shipped hand has pads");
     w.seat.offset_mm = 1.0e4;
     let e0 = w.energy();
     assert!(e0 > 1.0, "stored energy {e0} N·mm");
@@ -313,7 +317,8 @@ fn torque_saturates_at_the_limit() {
         joints,
         (CENTRE, UnitQuaternion::identity()),
         Vec3::new(0.0, 9.81, 0.0),
-    );
+    )
+    .expect("the shipped hand has pads");
     let mut inputs = hold(&joints);
     inputs[2][2] = DriveInput {
         mode: axis_mode::TORQUE,

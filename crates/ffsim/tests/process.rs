@@ -103,10 +103,11 @@ fn feedback_where(
             start.elapsed() < Duration::from_secs(10),
             "no feedback with {what}"
         );
-        if let Some(Received::Frame(f)) = bus.wait_feedback(Duration::from_millis(50)).unwrap() {
-            if pred(&f) {
-                return f;
-            }
+        // A child's SIGCHLD (a simulator killed or exiting) interrupts the wait: wait again.
+        match bus.wait_feedback(Duration::from_millis(50)) {
+            Ok(Some(Received::Frame(f))) if pred(&f) => return f,
+            Ok(_) | Err(ffipc::IpcError::Interrupted) => {}
+            Err(e) => panic!("waiting for feedback: {e}"),
         }
     }
 }
@@ -261,8 +262,32 @@ fn help_and_bad_configurations() {
     std::fs::create_dir_all(&dir).unwrap();
     let cfg = dir.join("c.toml");
     std::fs::write(&cfg, "[contact]\npad_sampels = [3, 3]\n").unwrap();
+    // The pad's size is the URDF's now: the old key says where it went, and a hand without a
+    // pad box is refused by name.
+    let old_pad = dir.join("old_pad.toml");
+    std::fs::write(&old_pad, "[contact]\npad_half_size_mm = [10.0, 6.0]\n").unwrap();
+    let padless = dir.join("padless.urdf");
+    std::fs::write(
+        &padless,
+        ffkin::DEFAULT_URDF.replace("_pad_box\">", "_shell\">"),
+    )
+    .unwrap();
+    let padless_cfg = dir.join("padless.toml");
+    std::fs::write(
+        &padless_cfg,
+        format!("hand = {:?}\n", padless.to_str().unwrap()),
+    )
+    .unwrap();
     for (args, needle) in [
         (vec!["--config", cfg.to_str().unwrap()], "pad_sampels"),
+        (
+            vec!["--config", old_pad.to_str().unwrap()],
+            "moved to the hand URDF",
+        ),
+        (
+            vec!["--config", padless_cfg.to_str().unwrap()],
+            "no pad box on finger 0",
+        ),
         (vec!["--rate-hz", "99999"], "rate_hz"),
         (vec!["--fault", "dead_motor,axis=40"], "0..18"),
         (
