@@ -107,10 +107,62 @@ fn stalled(j: &serde_json::Value) -> bool {
     })
 }
 
+/// `--truth`: a line per 10 ms of bus time, and while the arm holds the lifted part still, all
+/// four pads on it with the simulator's forces near the daemon's references.
+fn check_truth(path: &std::path::Path) {
+    let text = std::fs::read_to_string(path).unwrap();
+    let lines: Vec<serde_json::Value> = text
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert!(lines.len() > 2000, "{} lines", lines.len());
+    let mut last_t = -1.0;
+    let mut lifted = 0;
+    for l in &lines {
+        let t = l["t_s"].as_f64().unwrap();
+        assert!(t >= last_t + 0.0099, "{t} after {last_t}");
+        last_t = t;
+        for key in [
+            "object_position_mm",
+            "object_rotation_wxyz",
+            "slip_mm",
+            "gravity_hand_mps2",
+        ] {
+            assert!(l[key].is_array(), "no {key}: {l}");
+        }
+        let Some(ts) = l["scenario_s"].as_f64() else {
+            continue;
+        };
+        // Where the arm holds still (lifted, rotated, banked): the force loop has caught up
+        // with the re-solved references.
+        if [(2.5, 3.0), (6.5, 7.0), (11.0, 12.0)]
+            .iter()
+            .any(|&(a, b)| (a..b).contains(&ts))
+        {
+            lifted += 1;
+            assert_eq!(l["on_seat"], false, "{l}");
+            assert_eq!(l["contact_mask"], 15, "{l}");
+            for i in 0..4 {
+                let v = |key: &str| -> [f64; 3] {
+                    std::array::from_fn(|k| l[key][i][k].as_f64().unwrap())
+                };
+                let (f, r) = (v("contact_force_hand"), v("force_ref_hand"));
+                let diff = (0..3).map(|k| (f[k] - r[k]).powi(2)).sum::<f64>().sqrt();
+                let norm = r.iter().map(|x| x * x).sum::<f64>().sqrt();
+                assert!(diff <= 0.3 * norm, "pad {i} at {ts} s: {f:?} vs {r:?}");
+            }
+        }
+    }
+    assert!(lifted > 150, "{lifted} lines while lifted and still");
+}
+
 #[test]
 fn the_door_mirror_pick_succeeds_in_lockstep_and_in_real_time() {
-    let lockstep = demo(&["--lockstep"]);
+    let truth = std::env::temp_dir().join(format!("ffd_demo_truth_{}.jsonl", std::process::id()));
+    let lockstep = demo(&["--lockstep", "--truth", truth.to_str().unwrap()]);
     check(&lockstep);
+    check_truth(&truth);
+    std::fs::remove_file(&truth).unwrap();
     assert_eq!(lockstep["deadline_misses"], 0);
     assert_eq!(lockstep["stale_frames"], 0);
     // Real time on a shared machine: a stall of the daemon as long as the shipped timeouts

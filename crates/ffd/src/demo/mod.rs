@@ -6,11 +6,12 @@
 mod children;
 mod progress;
 
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use clap::Args;
-use ffipc::{Client, PlanRequest, ServiceNames, SimControl, TruthSubscriber};
+use ffipc::{Client, HandState, PlanRequest, ServiceNames, SimControl, SimTruth, TruthSubscriber};
 
 use children::{Children, spawn};
 use progress::{Figures, Progress, Step, norm, stamp_s};
@@ -56,6 +57,34 @@ pub struct DemoArgs {
     /// (simulator) force.
     #[arg(long)]
     verbose: bool,
+    /// Write the simulator's truth here as JSON lines, one per 10 ms of bus time: the bus and
+    /// scenario time, the phase, the part's pose, each pad's force on it (hand frame, N) with
+    /// the daemon's reference and estimate, the sliding at each pad and gravity (docs/mujoco.md
+    /// compares it with MuJoCo).
+    #[arg(long, value_name = "PATH")]
+    truth: Option<PathBuf>,
+}
+
+/// Bus time between two lines of `--truth`, s.
+const TRUTH_EVERY_S: f64 = 0.01;
+
+/// One line of `--truth`.
+fn truth_line(t_s: f64, scenario_s: Option<f64>, s: &HandState, tr: &SimTruth) -> String {
+    serde_json::json!({
+        "t_s": t_s,
+        "scenario_s": scenario_s,
+        "phase": phase_name(s.phase),
+        "on_seat": tr.on_seat != 0,
+        "contact_mask": tr.contact_mask,
+        "object_position_mm": tr.object_position_mm,
+        "object_rotation_wxyz": tr.object_rotation_wxyz,
+        "contact_force_hand": tr.contact_force_hand,
+        "force_ref_hand": s.force_ref_hand,
+        "force_mean_hand": s.force_mean_hand,
+        "slip_mm": tr.slip_mm,
+        "gravity_hand_mps2": tr.gravity_hand_mps2,
+    })
+    .to_string()
 }
 
 /// The built-in scenario's segments (name, start, end in scenario time).
@@ -289,6 +318,15 @@ fn drive(
     let mut released = false;
     let mut sent_gravity = [f64::NAN; 3];
     let mut last_orientation = Instant::now();
+    let mut truth_log = match &args.truth {
+        Some(path) => Some(std::io::BufWriter::new(
+            std::fs::File::create(path)
+                .map_err(|e| CliError::input(format!("cannot write {}: {e}", path.display())))?,
+        )),
+        None => None,
+    };
+    let mut next_truth_s = 0.0;
+    let mut scenario_s: Option<f64> = None;
     let mut outcome: Result<(), String> = Ok(());
     let mut next_report = 0.0;
     loop {
@@ -414,6 +452,7 @@ fn drive(
         if scenario_started && !released {
             let st = sim.status().map_err(|e| fail(e.to_string()))?;
             let ts = st.scenario_time_s;
+            scenario_s = Some(ts);
             if let Some(k) = SEGMENTS.iter().position(|(_, a, b)| ts >= *a && ts < *b) {
                 if k != segment && args.scenario.is_none() {
                     segment = k;
@@ -455,12 +494,23 @@ fn drive(
                 break;
             }
         }
+        if let (Some(log), Some(tr)) = (truth_log.as_mut(), &fig.last_truth) {
+            if t >= next_truth_s {
+                next_truth_s = t + TRUTH_EVERY_S;
+                writeln!(log, "{}", truth_line(t, scenario_s, &s, tr))
+                    .map_err(|e| fail(format!("cannot write the truth log: {e}")))?;
+            }
+        }
         if released && s.phase == ffipc::phase::IDLE {
             progress.end(t, "ok");
             fig.last_state = Some(s);
             break;
         }
         fig.last_state = Some(s);
+    }
+    if let Some(mut log) = truth_log {
+        log.flush()
+            .map_err(|e| fail(format!("cannot write the truth log: {e}")))?;
     }
     // Stop the daemon first: the recording is finished on SIGTERM.
     let serve_status = children.stop("serve");
