@@ -37,7 +37,7 @@ The contact model (docs/mujoco.md says why):
     damped; solimp (0.95, 0.99, 0.001). Penetrations stay below 0.1 mm at these loads.
   * MuJoCo collides meshes by their convex hulls, and a part need not be convex (the door
     mirror is 7.4 mm off its hull in places). So the part collides through one convex patch
-    per planned contact: the hull of the mesh's vertices within 25 mm of the contact (reported
+    per planned contact: the hull of the mesh's vertices within 15 mm of the contact (reported
     as `patch_concavity_mm`, the largest gap between a patch's vertices and its hull). Finger
     links therefore meet the part only near the contacts.
   * Joint dynamics from config/ffsim.toml (one source with the simulator): the drives'
@@ -64,20 +64,25 @@ HOLD_S = 2.0
 # Before the hold, the plan's forces and gravity come on together over this long (a
 # smoothstep): the simulation starts with the pads just touching and no force anywhere.
 RAMP_S = 0.3
-PATCH_RADIUS_MM = 25.0
+PATCH_RADIUS_MM = 15.0
 RESOLVE_EVERY_S = 0.1
 # The 2 s hold (the issue's bounds): the part within 2 mm / 2 deg of its planned pose, no pad
 # slipping 1 mm on it, all four pads touching.
 HOLD_MAX_DISPLACEMENT_MM = 2.0
 HOLD_MAX_ROTATION_DEG = 2.0
 HOLD_MAX_SLIP_MM = 1.0
+# MuJoCo's contact forces against the plan's, per pad (`forces_agree`; docs/mujoco.md: a flat pad
+# tilted by up to theta_bar touches at its edge, the joint PD and the fourth joint share the
+# load, and four contacts are statically indeterminate).
+FORCE_ANGLE_TOL_DEG = 20.0
+FORCE_RATIO_TOL = (0.7, 1.4)
 # The arm's motion: held means all four pads touching and no pad slipping more than 3 mm;
 # the part's pose is reported (the grasp is compliant, and gravity turns through 45 deg).
 SCENARIO_MAX_SLIP_MM = 3.0
 # The joint stiffness about the plan's q: the daemon's joint PID (ffctl::Gains::default,
 # K_p and K_v, no integral) in SI units, q2..q5: N m/rad and N m s/rad (q2..q4), N/m and
 # N s/m (q5). Constant torques alone hold no grasp: nothing resists the part turning with the
-# pads (docs/mujoco.md, `--torque-only`).
+# pads (docs/mujoco.md, `--pd-scale 0`).
 JOINT_KP = [30.0, 30.0, 30.0, 12000.0]
 JOINT_KV = [0.110, 0.500, 0.225, 225.0]
 
@@ -338,11 +343,13 @@ def simulate(m, plan, hand, forces_at, gravity_at, duration_s, q_plan, q1_gains,
             p, _ = hand.pad_face(m, d, i)
             mujoco.mj_jac(m, d, jacp, jacr, p, hand.pad_body[i])
             tau += jacp.T @ f_plan[i]
+        tau_pd = np.zeros(m.nv)
         for (i, k), a in hand.qadr.items():  # q2..q5: the joint PD about the plan's q
-            if k > 0 and stiff:
+            if k > 0:
                 v = hand.dadr[(i, k)]
                 q_ref = q_plan[i][k] * (MM if k == 4 else 1.0)
-                tau[v] += JOINT_KP[k - 1] * (q_ref - d.qpos[a]) - JOINT_KV[k - 1] * d.qvel[v]
+                tau_pd[v] = stiff * (JOINT_KP[k - 1] * (q_ref - d.qpos[a]) - JOINT_KV[k - 1] * d.qvel[v])
+        tau += tau_pd
         for i in (0, 1):  # q1: the ball screw, held in position by its drive
             a, v = hand.qadr[(i, 0)], hand.dadr[(i, 0)]
             tau[v] += q1_kp * (q_plan[i][0] * MM - d.qpos[a]) - q1_kd * d.qvel[v]
@@ -413,8 +420,8 @@ def main():
     ap.add_argument("--force-scale", type=float, default=1.0, help="scale the plan's forces (a bad plan)")
     ap.add_argument("--series", metavar="PATH",
                     help="write the scenario as JSON lines, every 10 ms (the fields of `ffd demo --truth`)")
-    ap.add_argument("--torque-only", action="store_true",
-                    help="hold with the plan's torques alone, without the joint PD about q")
+    ap.add_argument("--pd-scale", type=float, default=1.0,
+                    help="scale the joint PD's gains (default 1: the daemon's; 0: the plan's torques alone)")
     ap.add_argument("--mu", type=float, help="friction coefficient in MuJoCo (default: the part's)")
     args = ap.parse_args()
     try:
@@ -437,6 +444,7 @@ def main():
         fail(f"{type(e).__name__}: {e}" if not isinstance(e, InputError) else str(e))
 
     hand = Hand(m)
+    pd_scale = args.pd_scale
     q_plan = opt["q"]
     f_plan = np.array(opt["forces"], float) * args.force_scale
     d = mujoco.MjData(m)
@@ -457,7 +465,7 @@ def main():
         return x * x * (3 - 2 * x)
 
     hold, state, _ = simulate(m, opt, hand, lambda t: f_plan * ramp(t), lambda t: g_plan * ramp(t),
-                              RAMP_S + HOLD_S, q_plan, q1_gains, mu, not args.torque_only,
+                              RAMP_S + HOLD_S, q_plan, q1_gains, mu, pd_scale,
                               fixture_s=RAMP_S)
     hold = [r for r in hold if r["t"] >= RAMP_S]
     for r in hold:
@@ -487,6 +495,8 @@ def main():
         "net_force_n": round(float(np.linalg.norm(f_mj.sum(axis=0) + part["mass_kg"] * g_plan)), 4),
         "magnitude_ratio": [round(float(np.linalg.norm(f_mj[i]) / max(np.linalg.norm(f_plan[i]), 1e-9)), 3) for i in range(4)],
     }
+    out["forces_agree"] = bool(max(out["angle_deg"]) <= FORCE_ANGLE_TOL_DEG
+                               and all(FORCE_RATIO_TOL[0] <= x <= FORCE_RATIO_TOL[1] for x in out["magnitude_ratio"]))
     if not args.no_scenario and hold_ok:
         gravity_at, end_s = scenario_gravity(args.scenario)
         contacts = [{"normal": opt["normals_hand"][i], "limit": {"finger": i, "q": q_plan[i]}} for i in range(4)]
@@ -509,7 +519,7 @@ def main():
             k = min(int(x), len(table) - 2)
             return table[k] + (table[k + 1] - table[k]) * (x - k)
 
-        recs, _, _ = simulate(m, opt, hand, forces_at, gravity_at, end_s, q_plan, q1_gains, mu, not args.torque_only, state)
+        recs, _, _ = simulate(m, opt, hand, forces_at, gravity_at, end_s, q_plan, q1_gains, mu, pd_scale, state)
         if args.series:
             with open(args.series, "w") as f:
                 for r in recs[1::2]:

@@ -7,8 +7,9 @@ For each part in config/objects/: `ffd plan` makes the plan, tools/mujoco_hold.p
 2 s and through the demo's arm motion. Judged: the pad faces of the URDF meet the planned
 contacts in MuJoCo within 0.5 mm; the part held, within 2 mm and 2 deg of its planned pose,
 no pad slipping 1 mm; MuJoCo's contact forces in equilibrium with the weight and within the
-stated tolerance of the plan's (FORCE_ANGLE_TOL_DEG, FORCE_RATIO_TOL). And the check can fail:
-the door mirror on a slippery part (mu 0.3) is `held: false`, exit 1; a missing part is exit 2.
+stated tolerance of the plan's (`forces_agree`). And the check can fail: the door mirror on a
+slippery part (mu 0.3) is `held: false`, exit 1; at 30 % of its forces, `forces_agree: false`;
+a missing part is exit 2.
 """
 import glob
 import json
@@ -19,11 +20,6 @@ import tempfile
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SCRIPT = os.path.join(ROOT, "tools/mujoco_hold.py")
-# MuJoCo's forces against the plan's, per pad (docs/mujoco.md: the flat pad tilted by up to
-# theta_bar touches at its edge, the joint PD and the fourth joint share the load, and four
-# contacts are statically indeterminate).
-FORCE_ANGLE_TOL_DEG = 20.0
-FORCE_RATIO_TOL = (0.7, 1.4)
 # The pads' forces and the weight, summed over the hold's last 0.5 s: the part is still.
 NET_FORCE_TOL_N = 0.1
 
@@ -47,9 +43,7 @@ def check_part(ffd, toml):
     assert r["max_displacement_mm"] <= 2.0 and r["max_rotation_deg"] <= 2.0, name
     assert r["all_pads_touching"], name
     assert r["net_force_n"] < NET_FORCE_TOL_N, f"{name}: not in equilibrium: {r['net_force_n']} N"
-    assert max(r["angle_deg"]) <= FORCE_ANGLE_TOL_DEG, f"{name}: {r['angle_deg']}"
-    lo, hi = FORCE_RATIO_TOL
-    assert all(lo <= x <= hi for x in r["magnitude_ratio"]), f"{name}: {r['magnitude_ratio']}"
+    assert r["forces_agree"], f"{name}: angles {r['angle_deg']}, magnitudes {r['magnitude_ratio']}"
     assert r["least_friction_margin_n"] > 0.0, f"{name}: a pad slides: {r['least_friction_margin_n']}"
     s = r["scenario"]
     assert s["held"] and s["all_pads_touching"] and s["resolves"] > 100, f"{name}: {s}"
@@ -82,6 +76,11 @@ def main():
     code, r, err = run(ffd, "--object", mirror, "--mu", "0.3", "--no-scenario")
     print(f"door_mirror at mu 0.3: held {r and r['held']}, exit {code}")
     assert code == 1 and r is not None and r["held"] is False, (code, r, err)
+    # 30 % of the forces: the daemon's joint PD still holds the part up (along the fingers),
+    # but MuJoCo's contact forces then differ from the plan's.
+    code, r, err = run(ffd, "--object", mirror, "--force-scale", "0.3", "--no-scenario")
+    print(f"door_mirror at 30 % of its forces: held {r and r['held']}, forces agree {r and r['forces_agree']}")
+    assert r is not None and r["forces_agree"] is False, (code, r, err)
 
     with tempfile.TemporaryDirectory() as tmp:
         code, r, err = run(ffd, "--object", os.path.join(tmp, "missing.toml"))
