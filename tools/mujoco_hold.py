@@ -3,15 +3,17 @@
 
     tools/mujoco_hold.py --ffd target/debug/ffd --object config/objects/door_mirror.toml
     tools/mujoco_hold.py --ffd FFD --object PART.toml --plan PLAN.json   # a saved `ffd plan --json`
-    tools/mujoco_hold.py ... --force-scale 0.3     # a deliberately bad plan: 30 % of the forces
-    tools/mujoco_hold.py ... --mu 0.3              # ... or a slippery part
+    tools/mujoco_hold.py ... --mu 0.3              # a slippery part: held false
+    tools/mujoco_hold.py ... --force-scale 0.3     # 30 % of the forces: forces_agree false
 
 It builds a MuJoCo model from the hand URDF (its <collision> shapes: MuJoCo drops <visual>) and
 the part's mesh: a free body with the part's mass, centre of mass and the inertia of its mesh
-as a uniform solid. The fingers are set to the plan's joint values and held open loop with the
-plan's joint torques, tau = bias + J^T f, where J is MuJoCo's own Jacobian of the pad's face
-centre (mj_jac) and bias MuJoCo's gravity and velocity terms of the finger links; the ball-screw
-base joints q1 are held in position as the drives hold them. It then
+as a uniform solid. The fingers are set to the plan's joint values and held with the plan's
+joint torques, tau = bias + J^T f, where J is MuJoCo's own Jacobian of the pad's face centre
+(mj_jac) and bias MuJoCo's gravity and velocity terms of the finger links, plus the daemon's
+joint PD about the plan's q (constant torques alone let the part turn away with the pads:
+`--pd-scale 0`); the ball-screw base joints q1 are held in position as the drives hold them.
+The arm's fixture holds the part while the forces come on (0.3 s). It then
 
  1. simulates 2 s under gravity in the plan's direction (the hold), and
  2. plays the arm's motion of the demo scenario (config/scenarios/pick_rotate_bank.toml: lift,
@@ -24,8 +26,8 @@ It prints one JSON object: `held`, `max_slip_mm`, `max_displacement_mm`, `max_ro
 the hold's last 0.5 s, N, hand frame), their `angle_deg` and `magnitude_ratio` to the plan's
 forces, `net_force_n` (|sum of the pads' forces + m g|: equilibrium), the least friction
 margin (mu f_n - |f_t| about the part's surface normal, N), and the same measures over the
-scenario. Exit 0 only when the part is held
-through both; 1 when it is not; 2 for bad input.
+scenario; `forces_agree` when every pad's force is within 20 deg and 0.7-1.4x of the plan's.
+Exit 0 only when the part is held through both; 1 when it is not; 2 for bad input.
 
 The contact model (docs/mujoco.md says why):
   * Friction mu on every pad-part pair (the part's geoms have priority, so their friction is
@@ -34,7 +36,7 @@ The contact model (docs/mujoco.md says why):
     noslip iterations, so that a sticking contact does not creep as MuJoCo's soft friction
     would.
   * solref (0.004, 1): a contact time constant of 4 ms (8 steps of 0.5 ms), critically
-    damped; solimp (0.95, 0.99, 0.001). Penetrations stay below 0.1 mm at these loads.
+    damped; solimp (0.95, 0.99, 0.001).
   * MuJoCo collides meshes by their convex hulls, and a part need not be convex (the door
     mirror is 7.4 mm off its hull in places). So the part collides through one convex patch
     per planned contact: the hull of the mesh's vertices within 15 mm of the contact (reported
@@ -412,10 +414,12 @@ def main():
     ap.add_argument("--ffd", required=True, help="the ffd binary (plans and re-solves the forces)")
     ap.add_argument("--object", required=True, help="the part's TOML (config/objects/*.toml)")
     ap.add_argument("--plan", help="a saved `ffd plan --json` (default: run ffd plan)")
-    ap.add_argument("--urdf", default=os.path.join(ROOT, "config/hand.urdf"))
+    ap.add_argument("--urdf", default=os.path.join(ROOT, "config/hand.urdf"),
+                    help="the hand (default config/hand.urdf; it must be the plan's hand)")
     ap.add_argument("--sim-config", default=os.path.join(ROOT, "config/ffsim.toml"),
                     help="joint dynamics and the q1 servo (default config/ffsim.toml)")
-    ap.add_argument("--scenario", default=os.path.join(ROOT, "config/scenarios/pick_rotate_bank.toml"))
+    ap.add_argument("--scenario", default=os.path.join(ROOT, "config/scenarios/pick_rotate_bank.toml"),
+                    help="the arm's motion after the hold (default: the demo's)")
     ap.add_argument("--no-scenario", action="store_true", help="only the 2 s hold")
     ap.add_argument("--force-scale", type=float, default=1.0, help="scale the plan's forces (a bad plan)")
     ap.add_argument("--series", metavar="PATH",
