@@ -25,7 +25,9 @@ NET_FORCE_TOL_N = 0.1
 
 
 def run(ffd, *args):
-    out = subprocess.run([sys.executable, SCRIPT, "--ffd", ffd, *args], capture_output=True, text=True)
+    # From `/`: the script and ffd find everything they need without the working directory.
+    out = subprocess.run([sys.executable, SCRIPT, "--ffd", ffd, *args], capture_output=True, text=True,
+                         cwd="/")
     result = json.loads(out.stdout) if out.stdout.strip() else None
     return out.returncode, result, out.stderr
 

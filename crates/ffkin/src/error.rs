@@ -111,7 +111,8 @@ pub enum ModelError {
         /// Why it is not rigidly mounted on `hand`.
         what: String,
     },
-    /// The pad link's `<collision name="finger<i>_pad_box">` is not a box whose outer face is the pad plane.
+    /// The pad link's `<collision name="finger<i>_pad_box">` is not a box whose outer face is
+    /// the pad plane.
     #[error("link {link}: collision {collision} {what}")]
     BadPad {
         /// The pad link.

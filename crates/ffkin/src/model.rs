@@ -127,8 +127,9 @@ impl LinkInertial {
 
 /// The urethane pad as a box on the pad link (the 5th frame of eq. (1)): centred on the X5 and
 /// Y5 axes, its outer face the pad plane Z5 = 0 through the contact point of eq. (1)–(2), its
-/// body below the plane (Z5 < 0). Read from the URDF's `<collision name="finger<i>_pad_box">`; the closed
-/// forms never use it (the contact point is the frame's origin), the simulator samples it.
+/// body below the plane (Z5 < 0). Read from the URDF's `<collision name="finger<i>_pad_box">`;
+/// the closed forms never use it (the contact point is the frame's origin), the simulator
+/// samples it.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PadBox {
     /// Half-extents along X5 and Y5, mm.
@@ -155,7 +156,8 @@ pub struct Finger {
     pub links: [LinkInertial; 5],
     /// Pose of the finger base frame Σi0 in the hand frame Σh, mm.
     pub base_in_hand: Iso3,
-    /// The pad box, when the URDF has one (`<collision name="finger<i>_pad_box">` on `finger<i>_pad`).
+    /// The pad box, when the URDF has one (`<collision name="finger<i>_pad_box">` on
+    /// `finger<i>_pad`).
     pub pad: Option<PadBox>,
 }
 

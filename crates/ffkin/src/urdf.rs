@@ -22,9 +22,9 @@
 //! reads it as mass 0), and a moving link that carries any other joint.
 //!
 //! Visual and collision geometry is ignored by the closed forms, with one exception read for
-//! the simulator: the pad box, `<collision name="finger<i>_pad_box">` on `finger<i>_pad` ([`PadBox`]). It is
-//! optional, but where it is present it must be an unrotated box whose outer face is the pad
-//! plane Z5 = 0 (origin (0, 0, −size_z/2)); anything else is refused.
+//! the simulator: the pad box, `<collision name="finger<i>_pad_box">` on `finger<i>_pad`
+//! ([`PadBox`]). It is optional, but where it is present it must be an unrotated box whose
+//! outer face is the pad plane Z5 = 0 (origin (0, 0, −size_z/2)); anything else is refused.
 
 use std::collections::HashMap;
 
@@ -209,9 +209,10 @@ fn load_finger(index: &Index<'_>, i: usize) -> Result<Finger, ModelError> {
 /// Z5 axis, m.
 const PAD_FACE_TOL_M: f64 = 1e-6;
 
-/// The pad box: `<collision name="finger<i>_pad_box">` on the pad link, a box with unrotated axes whose outer
-/// face is the plane Z5 = 0 of eq. (1)–(2) (origin (0, 0, −thickness/2)). None when the link
-/// has no collision of that name; any other shape or placement is an error.
+/// The pad box: `<collision name="finger<i>_pad_box">` on the pad link, a box with unrotated
+/// axes whose outer face is the plane Z5 = 0 of eq. (1)–(2) (origin (0, 0, −thickness/2)).
+/// None when the link has no collision of that name; any other shape or placement is an
+/// error.
 fn read_pad_box(index: &Index<'_>, link: &str) -> Result<Option<PadBox>, ModelError> {
     let Some(l) = index.links.get(link) else {
         return Ok(None);

@@ -174,7 +174,7 @@ fn main() -> Result<(), String> {
                 "scenario_s": scenario_s,
                 "object_position_mm": [o.position_mm.x, o.position_mm.y, o.position_mm.z],
                 "object_rotation_wxyz": [r.w, r.i, r.j, r.k],
-                "contact_force_hand": world.pads.map(|p| [p.force_hand.x, p.force_hand.y, p.force_hand.z]),
+                "contact_force_hand": world.pads.map(|p| p.force_hand.as_slice().to_vec()),
                 "force_ref_hand": f.map(|f| [f.x, f.y, f.z]),
                 "slip_mm": world.pads.map(|p| p.slip_mm),
                 "contacts": world.pads.map(|p| p.active),

@@ -261,8 +261,8 @@ impl SimConfig {
             let mut what = e.to_string().replace('\n', " ");
             if what.contains("pad_half_size_mm") {
                 what.push_str(
-                    " (the pad's size moved to the hand URDF: the box <collision name=\"finger<i>_pad_box\"> \
-                     on finger<i>_pad)",
+                    " (the pad's size moved to the hand URDF: the box \
+                     <collision name=\"finger<i>_pad_box\"> on finger<i>_pad)",
                 );
             }
             ConfigError::new(&name, what)

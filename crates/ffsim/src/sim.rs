@@ -86,8 +86,9 @@ pub enum SimError {
     Fault(String),
     /// The hand URDF has no pad box on a finger, so there is no surface to press the part with.
     #[error(
-        "the hand URDF has no pad box on finger {finger}: add <collision name=\"finger{finger}_pad_box\"> (a box whose \
-         outer face is Z5 = 0) to finger{finger}_pad, as config/hand.urdf has"
+        "the hand URDF has no pad box on finger {finger}: add \
+         <collision name=\"finger{finger}_pad_box\"> (a box whose outer face is Z5 = 0) to \
+         finger{finger}_pad, as config/hand.urdf has"
     )]
     NoPad {
         /// The finger 0..3.
