@@ -82,7 +82,7 @@ FORCE_RATIO_TOL = (0.7, 1.4)
 # the part's pose is reported (the grasp is compliant, and gravity turns through 45 deg).
 SCENARIO_MAX_SLIP_MM = 3.0
 # The joint stiffness about the plan's q: the daemon's joint PID (ffctl::Gains::default,
-# K_p and K_v, no integral) in SI units, q2..q5: N m/rad and N m s/rad (q2..q4), N/m and
+# K_p and K_v, no integral; tests/mujoco_gains.rs keeps them equal) in SI units, q2..q5: N m/rad and N m s/rad (q2..q4), N/m and
 # N s/m (q5). Constant torques alone hold no grasp: nothing resists the part turning with the
 # pads (docs/mujoco.md, `--pd-scale 0`).
 JOINT_KP = [30.0, 30.0, 30.0, 12000.0]
@@ -235,8 +235,6 @@ def build_model(urdf, sim_cfg, part, plan, mu, verts_obj_mm, faces):
         geom.condim = 3
         geom.solref = [0.004, 1.0]
         geom.solimp = [0.95, 0.99, 0.001, 0.5, 2.0]
-        geom.mass = 0.0
-        geom.density = 0.0
         geom.rgba = [0.3, 0.5, 0.9, 1.0]
     return spec.compile(), concavity
 
@@ -289,7 +287,7 @@ def pad_forces(m, d, hand):
         c = d.contact[k]
         g1, g2 = c.geom1, c.geom2
         for i, pg in enumerate(hand.pad_geom):
-            if {g1, g2} & {pg} and ({g1, g2} & hand.part_geoms):
+            if pg in (g1, g2) and (g1 in hand.part_geoms or g2 in hand.part_geoms):
                 mujoco.mj_contactForce(m, d, k, f6)
                 frame = c.frame.reshape(3, 3)  # rows: normal (geom1 -> geom2), tangents
                 f = frame.T @ f6[:3]  # on geom2
@@ -300,9 +298,9 @@ def pad_forces(m, d, hand):
 
 def simulate(m, plan, hand, forces_at, gravity_at, duration_s, q_plan, q1_gains, mu, stiff, state=None,
              fixture_s=0.0):
-    """Runs the hold for `duration_s`; returns a record every 5 ms, the final state and the
-    time simulated. For the first `fixture_s` the arm's fixture holds the part still at its
-    start pose (the pads settle against it while the forces come on)."""
+    """Runs the hold for `duration_s`; returns a record every 5 ms and the final state. For the
+    first `fixture_s` the arm's fixture holds the part still at its start pose (the pads settle
+    against it while the forces come on). `stiff` scales the joint PD."""
     d = mujoco.MjData(m)
     if state is None:
         r, t, resid = kabsch(np.array(plan["contacts_object"], float), np.array(plan["contacts_hand"], float))
@@ -392,7 +390,7 @@ def simulate(m, plan, hand, forces_at, gravity_at, duration_s, q_plan, q1_gains,
                 break
     state = np.zeros(mujoco.mj_stateSize(m, mujoco.mjtState.mjSTATE_FULLPHYSICS))
     mujoco.mj_getState(m, d, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
-    return recs, state, steps * TIMESTEP_S
+    return recs, state
 
 
 def summarise(recs, duration_s):
@@ -468,7 +466,7 @@ def main():
         x = min(max(t / RAMP_S, 0.0), 1.0)
         return x * x * (3 - 2 * x)
 
-    hold, state, _ = simulate(m, opt, hand, lambda t: f_plan * ramp(t), lambda t: g_plan * ramp(t),
+    hold, state = simulate(m, opt, hand, lambda t: f_plan * ramp(t), lambda t: g_plan * ramp(t),
                               RAMP_S + HOLD_S, q_plan, q1_gains, mu, pd_scale,
                               fixture_s=RAMP_S)
     hold = [r for r in hold if r["t"] >= RAMP_S]
@@ -523,7 +521,7 @@ def main():
             k = min(int(x), len(table) - 2)
             return table[k] + (table[k + 1] - table[k]) * (x - k)
 
-        recs, _, _ = simulate(m, opt, hand, forces_at, gravity_at, end_s, q_plan, q1_gains, mu, pd_scale, state)
+        recs, _ = simulate(m, opt, hand, forces_at, gravity_at, end_s, q_plan, q1_gains, mu, pd_scale, state)
         if args.series:
             with open(args.series, "w") as f:
                 for r in recs[1::2]:

@@ -30,9 +30,6 @@ const DT_S: f64 = 0.00025;
 /// The forces come on over this long while the seat holds the part (as in mujoco_hold.py).
 const RAMP_S: f64 = 0.3;
 const HOLD_S: f64 = 2.0;
-/// The daemon's joint PD (ffctl::Gains::default: K_p, K_v) for q2..q5, in ffsim's units.
-const JOINT_KP: [f64; 4] = [30000.0, 30000.0, 30000.0, 12.0];
-const JOINT_KV: [f64; 4] = [110.0, 500.0, 225.0, 0.225];
 
 fn vec3(v: &Value) -> Result<Vec3, String> {
     let a = v
@@ -120,6 +117,8 @@ fn main() -> Result<(), String> {
 
     let end_s = series.last().map_or(0.0, |s| s.t_s);
     let steps = ((RAMP_S + HOLD_S + end_s) / DT_S).round() as usize;
+    // The daemon's joint PD gains for q2..q5 (K_p, K_v; no integral): N·mm/rad, N/mm.
+    let gains = ffctl::Gains::default();
     let mut inputs = [[DriveInput::default(); 5]; 4];
     let mut k_series = 0;
     for n in 0..steps {
@@ -155,7 +154,7 @@ fn main() -> Result<(), String> {
                 dead: false,
             };
             for k in 1..5 {
-                let pd = JOINT_KP[k - 1] * (q_plan[i][k] - st.q[k]) - JOINT_KV[k - 1] * st.qd[k];
+                let pd = gains.kp[k - 1] * (q_plan[i][k] - st.q[k]) - gains.kv[k - 1] * st.qd[k];
                 inputs[i][k] = DriveInput {
                     mode: axis_mode::TORQUE,
                     position: 0.0,
