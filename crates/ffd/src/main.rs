@@ -16,6 +16,7 @@ mod bench_loop;
 mod client_cmd;
 mod demo;
 mod forces;
+mod foxglove;
 mod json_in;
 mod kin;
 mod plan;
@@ -87,6 +88,10 @@ struct ServeArgs {
     /// Write an MCAP recording here (overrides the configuration's `recording.path`).
     #[arg(long)]
     recording: Option<std::path::PathBuf>,
+    /// Serve the live 3D view to Foxglove on this address, as 127.0.0.1:8765 (overrides the
+    /// configuration's `foxglove.listen`; port 0: any free port, printed on stderr).
+    #[arg(long, value_name = "ADDR")]
+    foxglove: Option<String>,
 }
 
 fn serve_main(args: ServeArgs) -> Result<(), CliError> {
@@ -99,6 +104,9 @@ fn serve_main(args: ServeArgs) -> Result<(), CliError> {
     }
     if let Some(r) = args.recording {
         cfg.recording.path = r;
+    }
+    if let Some(a) = args.foxglove {
+        cfg.foxglove.listen = a;
     }
     cfg.check().map_err(CliError::input)?;
     let text = toml_text_of(config_path.as_deref());
@@ -118,6 +126,9 @@ fn serve_main(args: ServeArgs) -> Result<(), CliError> {
     match serve::run(daemon) {
         Ok(report) => {
             eprintln!("ffd: {}", report.summary());
+            if let Some(live) = &report.live {
+                eprintln!("ffd: foxglove live view: {live}");
+            }
             match (&report.recording, &report.recorder) {
                 (Some(p), Some(r)) => {
                     eprintln!(

@@ -14,8 +14,9 @@
 //! | `/hand/margins` | `json` | live margins d, their least, ξ |
 //! | `/hand/phase` | `json` | phase changes with reason |
 //! | `/hand/plan` | `json` | plans made |
+//! | `/tf`, `/hand/scene`, `/part/scene`, `/robot_description` | `json` | Foxglove's well-known schemas for its 3D panel ([`crate::foxglove`]; every `decimation`-th cycle) |
 //!
-//! The metadata record `ffd` holds the daemon's configuration, the hand URDF and the revision
+//! The hand URDF is also an attachment (`hand.urdf`). The metadata record `ffd` holds the daemon's configuration, the hand URDF and the revision
 //! of the built-in joint PID gains (`joint_pid_revision`; absent in older files: revision 1),
 //! so that `ffd replay` builds the same controller. The raw channels are what replay uses;
 //! the JSON ones are for people (Foxglove opens them).
@@ -350,6 +351,8 @@ struct Channels {
     phase: u16,
     plan: u16,
     state: u16,
+    /// The channels of [`crate::foxglove::CHANNELS`], in order.
+    foxglove: Vec<u16>,
 }
 
 /// An MCAP recording being written.
@@ -468,7 +471,7 @@ impl Recording {
         let m = schema(&mut w, "ffhand.Margins", serde_json::json!({"stamp_ns": {"type": "integer"}, "margin": {"type": "array", "items": {"type": ["number", "null"]}}, "margin_min": {"type": ["number", "null"]}, "xi": {"type": "number"}})).map_err(mcap_err)?;
         let p = schema(&mut w, "ffhand.Phase", serde_json::json!({"stamp_ns": {"type": "integer"}, "phase": {"type": "string"}, "reason": {"type": "string"}, "plan_id": {"type": "integer"}})).map_err(mcap_err)?;
         let pl = schema(&mut w, "ffhand.Plan", serde_json::json!({"plan_id": {"type": "integer"}, "object": {"type": "string"}, "d_min": {"type": "number"}, "xi": {"type": "number"}, "xi_eq": {"type": "number"}})).map_err(mcap_err)?;
-        let ch = Channels {
+        let mut ch = Channels {
             feedback: w
                 .add_channel(raw_fb, "/bus/feedback", "ffhand-wire-v1", &none)
                 .map_err(mcap_err)?,
@@ -496,7 +499,27 @@ impl Recording {
             state: w
                 .add_channel(raw_state, "/ffd/state", "ffhand-state-v1", &none)
                 .map_err(mcap_err)?,
+            foxglove: Vec::new(),
         };
+        let mut foxglove = Vec::with_capacity(crate::foxglove::CHANNELS.len());
+        for c in &crate::foxglove::CHANNELS {
+            let schema = w
+                .add_schema(c.schema_name, "jsonschema", c.schema.as_bytes())
+                .map_err(mcap_err)?;
+            foxglove.push(
+                w.add_channel(schema, c.topic, "json", &none)
+                    .map_err(mcap_err)?,
+            );
+        }
+        ch.foxglove = foxglove;
+        w.attach(&mcap::Attachment {
+            log_time: 0,
+            create_time: 0,
+            name: "hand.urdf".into(),
+            media_type: "application/xml".into(),
+            data: std::borrow::Cow::Borrowed(hand_urdf.as_bytes()),
+        })
+        .map_err(mcap_err)?;
         let mut meta = BTreeMap::new();
         meta.insert("config".to_string(), config_text.to_string());
         meta.insert("hand_urdf".to_string(), hand_urdf.to_string());
@@ -542,6 +565,24 @@ impl Recording {
                 data,
             )
             .map_err(|e| self.write_error(e))
+    }
+
+    /// Whether the JSON channels get the next tick (every `decimation`-th).
+    pub fn next_is_decimated(&self) -> bool {
+        self.ticks % u64::from(self.decimation) == 0
+    }
+
+    /// Writes Foxglove messages ([`crate::foxglove::Scene`]'s) at `time`.
+    pub fn foxglove(
+        &mut self,
+        time: u64,
+        messages: &[crate::foxglove::Message],
+    ) -> Result<(), RecordError> {
+        for m in messages {
+            let channel = self.ch.foxglove[m.channel];
+            self.put(channel, time, &m.data)?;
+        }
+        Ok(())
     }
 
     /// Writes one tick (and its request, if any).

@@ -7,6 +7,11 @@
 use std::process::Command;
 
 fn demo(extra: &[&str]) -> serde_json::Value {
+    demo_then(extra, |_| {})
+}
+
+/// The demo, then `inspect` on its recording before it is removed.
+fn demo_then(extra: &[&str], inspect: impl FnOnce(&std::path::Path)) -> serde_json::Value {
     let dir = std::env::temp_dir().join(format!("ffd_demo_test_{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let rec = dir.join(format!("demo{}.mcap", extra.len()));
@@ -40,8 +45,149 @@ fn demo(extra: &[&str]) -> serde_json::Value {
         "replay: {}",
         String::from_utf8_lossy(&replay.stderr)
     );
+    inspect(&rec);
     let _ = std::fs::remove_dir_all(&dir);
     j
+}
+
+/// A JSON message's `{x, y, z}` as a vector.
+fn xyz(v: &serde_json::Value) -> nalgebra::Vector3<f64> {
+    nalgebra::Vector3::new(
+        v["x"].as_f64().unwrap(),
+        v["y"].as_f64().unwrap(),
+        v["z"].as_f64().unwrap(),
+    )
+}
+
+/// The recording's Foxglove channels: `/tf` composed from `hand` to each pad equals ffkin's
+/// closed-form FK at the joint values recorded with it (`/hand/joint_states` of the same
+/// tick) to 1e-6 mm, every URDF link has its transform, the part has a pose, and while the
+/// grasp holds every finger has an estimated and a reference force arrow and the plan's
+/// contacts with their cones.
+fn check_foxglove(rec: &std::path::Path) {
+    use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
+    let bytes = std::fs::read(rec).unwrap();
+    let mut by_topic: std::collections::HashMap<String, Vec<(u64, serde_json::Value)>> =
+        Default::default();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        let topic = m.channel.topic.clone();
+        if [
+            "/tf",
+            "/hand/joint_states",
+            "/hand/scene",
+            "/hand/phase",
+            "/part/scene",
+        ]
+        .contains(&topic.as_str())
+        {
+            let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+            by_topic.entry(topic).or_default().push((m.log_time, v));
+        }
+    }
+    let hand = ffkin::HandModel::default_hand();
+    let joints: std::collections::HashMap<u64, Vec<f64>> = by_topic["/hand/joint_states"]
+        .iter()
+        .map(|(t, v)| {
+            let q = v["position"].as_array().unwrap();
+            (*t, q.iter().map(|x| x.as_f64().unwrap()).collect())
+        })
+        .collect();
+    let urdf_links = urdf_rs::read_from_string(ffkin::DEFAULT_URDF)
+        .unwrap()
+        .links;
+    let (mut compared, mut worst_mm) = (0, 0.0f64);
+    let mut part_poses = 0;
+    for (t, tf) in &by_topic["/tf"] {
+        let q = &joints[t];
+        let mut poses: std::collections::HashMap<String, Isometry3<f64>> =
+            [("hand".to_string(), Isometry3::identity())].into();
+        let transforms = tf["transforms"].as_array().unwrap();
+        // Parents before children: compose until every frame is placed.
+        while poses.len() < transforms.len() + 1 {
+            let before = poses.len();
+            for x in transforms {
+                let (parent, child) = (
+                    x["parent_frame_id"].as_str().unwrap(),
+                    x["child_frame_id"].as_str().unwrap(),
+                );
+                if let (Some(p), false) = (poses.get(parent).copied(), poses.contains_key(child)) {
+                    let r = &x["rotation"];
+                    let rot = UnitQuaternion::from_quaternion(Quaternion::new(
+                        r["w"].as_f64().unwrap(),
+                        r["x"].as_f64().unwrap(),
+                        r["y"].as_f64().unwrap(),
+                        r["z"].as_f64().unwrap(),
+                    ));
+                    let local =
+                        Isometry3::from_parts(Translation3::from(xyz(&x["translation"])), rot);
+                    poses.insert(child.to_string(), p * local);
+                }
+            }
+            assert!(
+                poses.len() > before,
+                "/tf at {t}: frames not connected to hand"
+            );
+        }
+        for l in &urdf_links {
+            assert!(
+                poses.contains_key(&l.name),
+                "/tf at {t} has no frame {}",
+                l.name
+            );
+        }
+        part_poses += usize::from(poses.contains_key("part"));
+        for (i, finger) in hand.fingers().iter().enumerate() {
+            let axis = |k: usize| ffipc::axis_index(i, k).map_or(0.0, |a| q[a]);
+            let fq = ffkin::FingerJoints {
+                q1: axis(1),
+                q2: axis(2),
+                q3: axis(3),
+                q4: axis(4),
+                q5: axis(5),
+            };
+            let fk = finger.fk(&fq);
+            let pad = poses[&format!("finger{i}_pad")];
+            let p_mm = pad.translation.vector * 1e3;
+            let err = (p_mm - finger.point_to_hand(&fk.p)).norm();
+            let z_err =
+                (pad.rotation * nalgebra::Vector3::z() - finger.vector_to_hand(&fk.z5)).norm();
+            let x_err =
+                (pad.rotation * nalgebra::Vector3::x() - finger.vector_to_hand(&fk.x5)).norm();
+            assert!(err < 1e-6, "/tf at {t}: pad {i} {err} mm from the FK");
+            assert!(
+                z_err < 1e-9 && x_err < 1e-9,
+                "/tf at {t}: pad {i} axes off the FK's"
+            );
+            worst_mm = worst_mm.max(err);
+            compared += 1;
+        }
+    }
+    assert!(compared > 1000, "{compared} pad poses compared");
+    assert!(
+        part_poses > 1000,
+        "the part has a pose in {part_poses} /tf messages"
+    );
+    eprintln!("/tf against ffkin's FK: {compared} pad poses, worst {worst_mm:.2e} mm");
+    // While holding: arrows and contacts.
+    let hold_from = by_topic["/hand/phase"]
+        .iter()
+        .find(|(_, v)| v["phase"] == "hold")
+        .map(|(t, _)| *t)
+        .expect("the grasp held");
+    let (_, scene) = by_topic["/hand/scene"]
+        .iter()
+        .find(|(t, _)| *t > hold_from + 2_000_000_000)
+        .unwrap();
+    let entities = scene["entities"].as_array().unwrap();
+    let forces = entities.iter().find(|e| e["id"] == "forces").unwrap();
+    assert_eq!(forces["arrows"].as_array().unwrap().len(), 8, "{forces:#}");
+    let contacts = entities.iter().find(|e| e["id"] == "contacts").unwrap();
+    assert_eq!(contacts["spheres"].as_array().unwrap().len(), 4);
+    assert_eq!(contacts["cylinders"].as_array().unwrap().len(), 4);
+    let part = &by_topic["/part/scene"][0].1["entities"][0];
+    assert_eq!(part["frame_id"], "part");
+    assert_eq!(part["models"][0]["media_type"], "model/stl");
 }
 
 fn check(j: &serde_json::Value) {
@@ -159,7 +305,10 @@ fn check_truth(path: &std::path::Path) {
 #[test]
 fn the_door_mirror_pick_succeeds_in_lockstep_and_in_real_time() {
     let truth = std::env::temp_dir().join(format!("ffd_demo_truth_{}.jsonl", std::process::id()));
-    let lockstep = demo(&["--lockstep", "--truth", truth.to_str().unwrap()]);
+    let lockstep = demo_then(
+        &["--lockstep", "--truth", truth.to_str().unwrap()],
+        check_foxglove,
+    );
     check(&lockstep);
     check_truth(&truth);
     std::fs::remove_file(&truth).unwrap();

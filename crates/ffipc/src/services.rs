@@ -792,7 +792,8 @@ impl TruthPublisher {
     }
 }
 
-/// A reader of `<prefix>/sim/truth` (tests and the demo; never the daemon).
+/// A reader of `<prefix>/sim/truth` (tests and the demo; in the daemon only its 3D view's, for
+/// people: the controller never reads it).
 pub struct TruthSubscriber(Reader<SimTruth>);
 
 impl TruthSubscriber {
@@ -802,6 +803,18 @@ impl TruthSubscriber {
             node,
             names.sim_truth(),
             bus(settings::SIM_TRUTH),
+            None,
+            SimTruth::validate,
+        )?))
+    }
+
+    /// Opens `<prefix>/sim/truth` only if a simulator has made it (the daemon's 3D view, which
+    /// must not create a simulator's service on a real hand).
+    pub fn existing(node: &Node<Transport>, names: &ServiceNames) -> Result<Self, IpcError> {
+        Ok(Self(Reader::new(
+            node,
+            names.sim_truth(),
+            Open::Existing("simulator (ffd sim)"),
             None,
             SimTruth::validate,
         )?))

@@ -63,6 +63,10 @@ pub struct DemoArgs {
     /// compares it with MuJoCo).
     #[arg(long, value_name = "PATH")]
     truth: Option<PathBuf>,
+    /// Serve the daemon's live 3D view to Foxglove on this address, as 127.0.0.1:8765 (open
+    /// it in Foxglove: Open connection, Foxglove WebSocket; docs/foxglove.md).
+    #[arg(long, value_name = "ADDR")]
+    foxglove: Option<String>,
 }
 
 /// Bus time between two lines of `--truth`, s.
@@ -158,6 +162,12 @@ pub fn run(args: DemoArgs) -> Result<(), CliError> {
     }
     if args.lockstep {
         text += "[bus]\ntimeout_s = 1.0\n";
+    }
+    if let Some(addr) = &args.foxglove {
+        text += &format!("[foxglove]\nlisten = {addr:?}\n");
+        eprintln!(
+            "ffd demo: the live 3D view is on ws://{addr} (Foxglove: Open connection, Foxglove WebSocket)"
+        );
     }
     text += &format!(
         "[recording]\npath = {:?}\n",

@@ -335,6 +335,45 @@ impl IpcSection {
     }
 }
 
+/// `[foxglove]`: the live 3D view over Foxglove's WebSocket protocol (docs/foxglove.md).
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FoxgloveSection {
+    /// Address to serve on, as `127.0.0.1:8765`; "" = no live view (the default). Port 0
+    /// takes any free port (the daemon says which on stderr).
+    pub listen: String,
+    /// Messages per second and channel sent to viewers (the RT thread hands over every
+    /// `1 / (rate_hz · bus.period_s)`-th tick).
+    pub rate_hz: f64,
+    /// Messages a viewer may have queued; beyond, its messages are dropped and counted.
+    pub viewer_queue: usize,
+}
+
+impl Default for FoxgloveSection {
+    fn default() -> Self {
+        Self {
+            listen: String::new(),
+            rate_hz: 25.0,
+            viewer_queue: 64,
+        }
+    }
+}
+
+impl FoxgloveSection {
+    /// The address to listen on, `None` when off.
+    pub fn address(&self) -> Result<Option<std::net::SocketAddr>, String> {
+        if self.listen.is_empty() {
+            return Ok(None);
+        }
+        self.listen.parse().map(Some).map_err(|e| {
+            format!(
+                "foxglove.listen = {:?} is not an address like 127.0.0.1:8765: {e}",
+                self.listen
+            )
+        })
+    }
+}
+
 /// The daemon's configuration.
 #[derive(Clone, Debug, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -364,6 +403,8 @@ pub struct DaemonConfig {
     pub rt: RtSection,
     /// `[ipc]`.
     pub ipc: IpcSection,
+    /// `[foxglove]`.
+    pub foxglove: FoxgloveSection,
 }
 
 impl Default for DaemonConfig {
@@ -381,6 +422,7 @@ impl Default for DaemonConfig {
             recording: RecordingSection::default(),
             rt: RtSection::default(),
             ipc: IpcSection::default(),
+            foxglove: FoxgloveSection::default(),
         }
     }
 }
@@ -458,6 +500,17 @@ impl DaemonConfig {
                 "recording.max_file_mb = {} must hold at least four chunks (recording.chunk_bytes = {})",
                 self.recording.max_file_mb, self.recording.chunk_bytes
             ));
+        }
+        self.foxglove.address()?;
+        positive("foxglove.rate_hz", self.foxglove.rate_hz)?;
+        if self.foxglove.rate_hz > 1.0 / self.bus.period_s {
+            return Err(format!(
+                "foxglove.rate_hz = {} is above the bus rate (bus.period_s = {})",
+                self.foxglove.rate_hz, self.bus.period_s
+            ));
+        }
+        if self.foxglove.viewer_queue == 0 {
+            return Err("foxglove.viewer_queue must be at least 1".into());
         }
         if !(0..=99).contains(&self.rt.priority) {
             return Err(format!(

@@ -12,8 +12,10 @@ use ffipc::{ClientOrigin, ControlResponse, ControlServer, HandState, response_st
 
 use super::config::AbortFrom;
 use super::planner::{ExecutablePlan, PlanDone, PlannerJob};
+use super::recorder::PlanLog;
 use super::rt::RtMessage;
 use super::{DaemonConfig, SharedCounters, wire_map};
+use crate::foxglove::PlanScene;
 
 /// The control lease. It belongs to the client *port* that took it — iceoryx2's identity
 /// of the connection, which a client cannot write into a request — not to the `client_id`
@@ -124,7 +126,9 @@ pub(super) struct ControlThread<'a> {
     pub to_rt: rtrb::Producer<RtMessage>,
     pub jobs: mpsc::Sender<PlannerJob>,
     pub done: mpsc::Receiver<PlanDone>,
-    pub plan_log: mpsc::Sender<serde_json::Value>,
+    pub plan_log: mpsc::Sender<PlanLog>,
+    /// Plans for the live view, when it runs.
+    pub live_plans: Option<mpsc::Sender<Arc<PlanScene>>>,
     pub counters: &'a SharedCounters,
     pub cfg: &'a DaemonConfig,
 }
@@ -147,6 +151,7 @@ impl ControlThread<'_> {
             jobs,
             done,
             plan_log,
+            live_plans,
             counters,
             cfg,
         } = self;
@@ -168,7 +173,13 @@ impl ControlThread<'_> {
                     let (_, incoming, base) = waiting.swap_remove(pos);
                     let resp = match d.result {
                         Ok(plan) => {
-                            let _ = plan_log.send(plan.json.clone());
+                            let _ = plan_log.send(PlanLog {
+                                json: plan.json.clone(),
+                                scene: plan.scene.clone(),
+                            });
+                            if let Some(live) = &live_plans {
+                                let _ = live.send(plan.scene.clone());
+                            }
                             let r = ControlResponse {
                                 code: base.code,
                                 request_id: base.request_id,

@@ -34,6 +34,14 @@ pub enum DaemonError {
     /// The recording cannot be created or written.
     #[error(transparent)]
     Recording(#[from] RecordError),
+    /// The live view's address cannot be bound (taken, not this host's).
+    #[error("foxglove.listen = {addr:?}: cannot listen: {source}")]
+    Listen {
+        /// The address.
+        addr: String,
+        /// Why.
+        source: std::io::Error,
+    },
     /// A thread cannot be started.
     #[error("the {name} thread cannot start: {source}")]
     Spawn {

@@ -42,7 +42,9 @@ use control::ControlThread;
 pub use error::DaemonError;
 use planner::{PlanDone, PlannerJob, PlannerThread};
 pub use recorder::RecorderReport;
-use recorder::{FileSettings, RecorderThread};
+use recorder::{FileSettings, PlanLog, RecorderThread};
+
+use crate::foxglove;
 use rt::{Rt, RtMessage, rt_setup};
 pub use timing::LoopTiming;
 
@@ -63,6 +65,8 @@ pub struct SharedCounters {
     /// Set by the recorder when a file begins: the RT loop hands it the controller's state
     /// at its next cycle and clears the flag.
     pub snapshot_wanted: AtomicBool,
+    /// Ticks the live view's ring had no room for (its thread behind).
+    pub live_drops: AtomicU64,
 }
 
 /// Controls of an in-process daemon (`ffd bench-loop`): when to stop, and when the loop's
@@ -153,6 +157,8 @@ pub struct ServeReport {
     pub timing: LoopTiming,
     /// The loop's statistics at the end.
     pub stats: LoopStats,
+    /// What the live view did, when it ran (one line).
+    pub live: Option<String>,
 }
 
 impl ServeReport {
@@ -234,6 +240,25 @@ pub fn run_until(daemon: Daemon, owner: InProcess<'_>) -> Result<ServeReport, Da
         Some((path, (settings, rec)))
     };
     let recording_path = recording.as_ref().map(|(p, _)| p.clone());
+    // The live view's socket, bound before any thread starts (a taken port fails the start).
+    let live = match cfg.foxglove.address().map_err(DaemonError::Config)? {
+        Some(addr) => {
+            let listener = foxglove::live::bind(addr).map_err(|source| DaemonError::Listen {
+                addr: addr.to_string(),
+                source,
+            })?;
+            if let Ok(a) = listener.local_addr() {
+                eprintln!("ffd: foxglove live view on ws://{a}");
+            }
+            Some(listener)
+        }
+        None => None,
+    };
+    let live_every = ((1.0 / (cfg.foxglove.rate_hz * cfg.bus.period_s)).round() as u64).max(1);
+    let (live_tick_tx, live_tick_rx) = rtrb::RingBuffer::<TickRecord>::new(64);
+    let (live_plan_tx, live_plan_rx) = mpsc::channel::<Arc<foxglove::PlanScene>>();
+    let live_counters = Arc::new(foxglove::live::LiveCounters::default());
+    let scene = || foxglove::Scene::new(&daemon.hand_urdf).map_err(DaemonError::Config);
 
     let stop = Arc::new(AtomicBool::new(false));
     let counters = Arc::new(SharedCounters::default());
@@ -251,9 +276,13 @@ pub fn run_until(daemon: Daemon, owner: InProcess<'_>) -> Result<ServeReport, Da
     let (planner_status_tx, planner_status_rx) = rtrb::RingBuffer::<HandState>::new(64);
     let (job_tx, job_rx) = mpsc::channel::<PlannerJob>();
     let (done_tx, done_rx) = mpsc::channel::<PlanDone>();
-    let (plan_log_tx, plan_log_rx) = mpsc::channel::<serde_json::Value>();
+    let (plan_log_tx, plan_log_rx) = mpsc::channel::<PlanLog>();
+    let recorder_scene = scene()?;
+    let live_scene = scene()?;
     let rt_finished = Arc::new(AtomicBool::new(false));
 
+    let live_on = live.is_some();
+    let (node_ref, names_ref) = (&node, &names);
     let (timing, stats, recorder) = std::thread::scope(
         |scope| -> Result<(LoopTiming, LoopStats, Option<RecorderReport>), DaemonError> {
             let rt = {
@@ -275,6 +304,7 @@ pub fn run_until(daemon: Daemon, owner: InProcess<'_>) -> Result<ServeReport, Da
                             ticks: recording_on.then_some(tick_tx),
                             requests: recording_on.then_some(req_tx),
                             snapshots: recording_on.then_some(snap_tx),
+                            live: live_on.then_some((live_tick_tx, live_every)),
                             counters,
                             gravity: cfg.gravity_hand_mps2,
                             lease: 0,
@@ -315,6 +345,7 @@ pub fn run_until(daemon: Daemon, owner: InProcess<'_>) -> Result<ServeReport, Da
                             jobs: job_tx,
                             done: done_rx,
                             plan_log: plan_log_tx,
+                            live_plans: live_on.then_some(live_plan_tx),
                             counters: &counters,
                             cfg: &cfg,
                         }
@@ -361,8 +392,29 @@ pub fn run_until(daemon: Daemon, owner: InProcess<'_>) -> Result<ServeReport, Da
                             snapshots: snap_rx,
                             plans: plan_log_rx,
                             counters,
+                            scene: recorder_scene,
+                            truth: foxglove::TruthSource::new(node_ref, names_ref),
                         }
                         .run(&finished)
+                    })
+            });
+
+            let live_thread = live.map(|listener| {
+                let stop = stop.clone();
+                let live_counters = live_counters.clone();
+                std::thread::Builder::new()
+                    .name("ffd-foxglove".into())
+                    .spawn_scoped(scope, move || {
+                        foxglove::live::LiveThread {
+                            listener,
+                            ticks: live_tick_rx,
+                            plans: live_plan_rx,
+                            scene: live_scene,
+                            truth: foxglove::TruthSource::new(node_ref, names_ref),
+                            viewer_queue: cfg.foxglove.viewer_queue,
+                            counters: live_counters,
+                        }
+                        .run(&stop)
                     })
             });
 
@@ -405,6 +457,14 @@ pub fn run_until(daemon: Daemon, owner: InProcess<'_>) -> Result<ServeReport, Da
             planner
                 .join()
                 .map_err(|_| DaemonError::Panicked("planner"))?;
+            if let Some(t) = live_thread {
+                t.map_err(|source| DaemonError::Spawn {
+                    name: "foxglove",
+                    source,
+                })?
+                .join()
+                .map_err(|_| DaemonError::Panicked("foxglove"))?;
+            }
             let recorder = match recorder {
                 Some(r) => Some(
                     r.map_err(|source| DaemonError::Spawn {
@@ -419,10 +479,18 @@ pub fn run_until(daemon: Daemon, owner: InProcess<'_>) -> Result<ServeReport, Da
             rt_result.map(|(timing, stats)| (timing, stats, recorder))
         },
     )?;
+    let live_summary = cfg.foxglove.address().ok().flatten().map(|_| {
+        format!(
+            "{}, {} ticks dropped before the view's thread",
+            live_counters.summary(),
+            counters.live_drops.load(Ordering::Relaxed)
+        )
+    });
     Ok(ServeReport {
         recording: recording_path,
         recorder,
         timing,
         stats,
+        live: live_summary,
     })
 }

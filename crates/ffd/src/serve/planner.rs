@@ -14,6 +14,7 @@ use ffkin::{HandModel, Vec3};
 
 use super::DaemonConfig;
 use super::rt::RtMessage;
+use crate::foxglove::PlanScene;
 
 /// Jobs of the planner thread.
 pub enum PlannerJob {
@@ -60,6 +61,8 @@ pub struct ExecutablePlan {
     pub response: ControlResponse,
     /// For the recording.
     pub json: serde_json::Value,
+    /// For the 3D view (the recording's Foxglove channels and the live view).
+    pub scene: Arc<PlanScene>,
 }
 
 pub(super) fn plan_object(
@@ -141,7 +144,15 @@ pub(super) fn plan_object(
         "contacts_hand": e.contacts_hand.map(|c| v(&c)), "forces_hand": e.forces.map(|c| v(&c)),
         "iterations": plan.iterations, "evaluations": plan.evaluations,
     });
+    let scene = Arc::new(PlanScene::new(
+        plan_id,
+        &object,
+        &e.config.pose,
+        e.contacts_hand.map(|c| v(&c)),
+        e.normals_hand.map(|c| v(&c)),
+    ));
     Ok(ExecutablePlan {
+        scene,
         plan_id,
         target,
         contacts: lp.contacts,

@@ -11,6 +11,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc;
 use std::time::Duration;
 
+use std::sync::Arc;
+
+use crate::foxglove::{PlanScene, Scene, TruthSource};
 use crate::record::{FileFormat, Recording, RequestRecord, StateSnapshot, TickRecord};
 
 use super::{SharedCounters, wall_ns};
@@ -72,6 +75,12 @@ pub struct RecorderReport {
     pub stopped: Option<String>,
 }
 
+/// A plan for the recording: `/hand/plan` and the 3D view's part.
+pub(super) struct PlanLog {
+    pub json: serde_json::Value,
+    pub scene: Arc<PlanScene>,
+}
+
 /// The recorder thread.
 pub(super) struct RecorderThread<'a> {
     pub settings: FileSettings,
@@ -80,12 +89,17 @@ pub(super) struct RecorderThread<'a> {
     pub ticks: rtrb::Consumer<TickRecord>,
     pub requests: rtrb::Consumer<RequestRecord>,
     pub snapshots: rtrb::Consumer<StateSnapshot>,
-    pub plans: mpsc::Receiver<serde_json::Value>,
+    pub plans: mpsc::Receiver<PlanLog>,
     pub counters: &'a SharedCounters,
+    /// The Foxglove channels' builder.
+    pub scene: Scene,
+    /// The simulator's truth for the part's pose, where one runs.
+    pub truth: TruthSource<'a>,
 }
 
 struct Files {
     settings: FileSettings,
+    scene: Scene,
     current: Option<Recording>,
     /// The next file's number.
     next: u64,
@@ -119,7 +133,10 @@ impl Files {
         let path = self.settings.path_of(self.next);
         self.next += 1;
         match self.settings.create(&path) {
-            Ok(rec) => self.current = Some(rec),
+            Ok(rec) => {
+                self.current = Some(rec);
+                self.begin_file();
+            }
             Err(e) => {
                 self.stop(e.to_string());
                 return;
@@ -135,6 +152,32 @@ impl Files {
             }
         }
         self.write_snapshot(snapshot);
+    }
+
+    /// A file stands alone in Foxglove too: the URDF and the part again.
+    fn begin_file(&mut self) {
+        self.scene.resend_latched();
+        if let Some(rec) = &mut self.current {
+            if let Err(e) = rec.foxglove(wall_ns(), &[self.scene.robot_description()]) {
+                self.stop(e.to_string());
+            }
+        }
+    }
+
+    /// Writes a tick, with the Foxglove channels on the decimated ones.
+    fn tick(&mut self, t: &TickRecord, request: Option<&ffctl::Request>) {
+        let Some(rec) = &mut self.current else {
+            self.report.dropped_ticks += 1;
+            return;
+        };
+        let mut result = Ok(());
+        if rec.next_is_decimated() {
+            let messages = self.scene.tick(t.wall_ns, &t.state);
+            result = rec.foxglove(t.wall_ns, &messages);
+        }
+        if let Err(e) = result.and_then(|()| rec.tick(t, request)) {
+            self.stop(e.to_string());
+        }
     }
 
     fn write_snapshot(&mut self, snapshot: &StateSnapshot) {
@@ -201,16 +244,20 @@ impl RecorderThread<'_> {
             mut snapshots,
             plans,
             counters,
+            scene,
+            mut truth,
         } = self;
         let first_path = first.path().to_path_buf();
         let mut files = Files {
             settings,
+            scene,
             current: Some(first),
             next: 2,
             report: RecorderReport::default(),
             kept: VecDeque::from([first_path]),
             rotation_asked: false,
         };
+        files.begin_file();
         let mut first_snapshot = true;
         let mut since_check = 0;
         loop {
@@ -237,14 +284,7 @@ impl RecorderThread<'_> {
                         }
                     }
                 }
-                match &mut files.current {
-                    Some(rec) => {
-                        if let Err(e) = rec.tick(&t, request.as_ref()) {
-                            files.stop(e.to_string());
-                        }
-                    }
-                    None => files.report.dropped_ticks += 1,
-                }
+                files.tick(&t, request.as_ref());
                 n += 1;
                 since_check += 1;
                 if since_check >= CHECK_EVERY_TICKS {
@@ -253,11 +293,15 @@ impl RecorderThread<'_> {
                 }
             }
             while let Ok(p) = plans.try_recv() {
+                files.scene.add_plan(p.scene);
                 if let Some(rec) = &mut files.current {
-                    if let Err(e) = rec.plan(wall_ns(), &p) {
+                    if let Err(e) = rec.plan(wall_ns(), &p.json) {
                         files.stop(e.to_string());
                     }
                 }
+            }
+            if let Some(t) = truth.poll() {
+                files.scene.set_truth(t);
             }
             if n == 0 {
                 if rt_finished.load(Ordering::Acquire) && ticks.is_empty() {

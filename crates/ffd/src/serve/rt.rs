@@ -51,6 +51,8 @@ pub(super) struct Rt {
     pub(super) inbox: [rtrb::Consumer<RtMessage>; 2],
     pub(super) ticks: Option<rtrb::Producer<TickRecord>>,
     pub(super) requests: Option<rtrb::Producer<RequestRecord>>,
+    /// The live view's ring and its decimation: every N-th tick goes to it.
+    pub(super) live: Option<(rtrb::Producer<TickRecord>, u64)>,
     /// The controller's state for the recorder at a file boundary (asked for through
     /// `SharedCounters::snapshot_wanted`).
     pub(super) snapshots: Option<rtrb::Producer<StateSnapshot>>,
@@ -290,27 +292,40 @@ impl Rt {
             u64::from(wire_map::phase_code(status.phase)),
             Ordering::Relaxed,
         );
+        let live_due = self
+            .live
+            .as_ref()
+            .is_some_and(|(_, every)| cycle % every == 0);
+        if self.ticks.is_none() && !live_due {
+            return;
+        }
+        let has_request = self.ticks.is_some()
+            && !matches!(request, Request::None)
+            && self.requests.as_mut().is_some_and(|r| {
+                r.push(RequestRecord {
+                    sequence: frame.sequence,
+                    request,
+                })
+                .is_ok()
+            });
+        let record = TickRecord {
+            feedback: *frame,
+            command: bus_cmd,
+            state,
+            gravity: self.gravity,
+            has_request,
+            flags,
+            wall_ns: wall_ns(),
+            cycle,
+        };
         if let Some(ticks) = &mut self.ticks {
-            let has_request = !matches!(request, Request::None)
-                && self.requests.as_mut().is_some_and(|r| {
-                    r.push(RequestRecord {
-                        sequence: frame.sequence,
-                        request,
-                    })
-                    .is_ok()
-                });
-            let record = TickRecord {
-                feedback: *frame,
-                command: bus_cmd,
-                state,
-                gravity: self.gravity,
-                has_request,
-                flags,
-                wall_ns: wall_ns(),
-                cycle,
-            };
             if ticks.push(record).is_err() {
                 self.stats.recorder_drops += 1;
+            }
+        }
+        if let Some((live, _)) = self.live.as_mut().filter(|_| live_due) {
+            if live.push(record).is_err() {
+                self.counters.live_drops.fetch_add(1, Ordering::Relaxed);
             }
         }
     }
