@@ -85,6 +85,26 @@ for (const channel of file.channels.values()) {
   console.log(`${channel.topic}: ${messages.length} ${schema.name} messages, ${bad} invalid`);
 }
 
+// The check can fail: a transform without its rotation, an arrow without its colour.
+const tf = jsonMessages(file, "/tf")[0];
+const scene = jsonMessages(file, "/hand/scene").find((m) => m.value.entities[0].arrows.length > 0);
+if (tf !== undefined) {
+  const broken = structuredClone(tf.value);
+  delete broken.transforms[0].rotation;
+  if (validator("foxglove.FrameTransforms")(broken)) {
+    fail("the validator accepts a transform without a rotation");
+  }
+}
+if (scene !== undefined) {
+  const broken = structuredClone(scene.value);
+  delete broken.entities[0].arrows[0].color;
+  if (validator("foxglove.SceneUpdate")(broken)) {
+    fail("the validator accepts an arrow without a colour");
+  }
+} else {
+  fail("/hand/scene has no force arrow");
+}
+
 // The URDF: attachment, /robot_description, a transform for every link.
 const urdf = file.attachments.find((a) => a.name === "hand.urdf");
 const description = jsonMessages(file, "/robot_description");

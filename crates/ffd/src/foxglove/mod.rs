@@ -15,6 +15,7 @@
 //! | `/hand/scene` | `foxglove.SceneUpdate` | every decimated tick: entity `forces` (arrows), entity `contacts` (planned contacts, friction cones) |
 //! | `/part/scene` | `foxglove.SceneUpdate` | when the part's plan changes and at a file's start: entity `part`, the mesh as a binary STL model in frame `part` |
 //! | `/robot_description` | `std_msgs/String` | at a file's start (and once per live viewer): the hand URDF, for Foxglove's URDF layer |
+//! | `/hand/plot` | `ffhand.Plot` | every decimated tick: the numbers worth a plot — each finger's force error ‖f̂ − f_ref‖ (N) and their sum relative to Σ‖f_ref‖ (%), the live margins d (N, eq. 46; null where no polyhedron), their least, ξ |
 
 pub mod live;
 mod tree;
@@ -37,6 +38,8 @@ pub const TOPIC_HAND_SCENE: &str = "/hand/scene";
 pub const TOPIC_PART_SCENE: &str = "/part/scene";
 /// `std_msgs/String`: the hand URDF.
 pub const TOPIC_ROBOT_DESCRIPTION: &str = "/robot_description";
+/// `ffhand.Plot`: force errors and margins as plain numbers.
+pub const TOPIC_PLOT: &str = "/hand/plot";
 
 /// The frame of the hand (the URDF's root link).
 pub const HAND_FRAME: &str = "hand";
@@ -46,8 +49,9 @@ pub const PART_FRAME: &str = "part";
 /// Length of a force arrow per newton, m/N (4 mm/N: 10 N reads as 40 mm beside a 150 mm
 /// finger).
 pub const ARROW_M_PER_N: f64 = 0.004;
-/// Height of a drawn friction cone, m.
-pub const CONE_HEIGHT_M: f64 = 0.02;
+/// Slant length of a drawn friction cone, m (its height is this · cos atan μ: a cone of
+/// the paper's μ = 2.86 is 5 mm high and 14 mm wide).
+pub const CONE_SLANT_M: f64 = 0.015;
 /// Forces below this are not drawn, N.
 const MIN_DRAWN_FORCE_N: f64 = 0.05;
 
@@ -100,6 +104,9 @@ pub const SCENE_UPDATE_SCHEMA: &str = include_str!("../../schemas/foxglove.Scene
 /// `std_msgs/String` as a JSON schema (the name Foxglove's URDF layer subscribes to).
 pub const STRING_SCHEMA: &str = r#"{"title":"std_msgs/String","type":"object","properties":{"data":{"type":"string"}},"required":["data"]}"#;
 
+/// `ffhand.Plot`.
+pub const PLOT_SCHEMA: &str = r#"{"title":"ffhand.Plot","type":"object","properties":{"force_error_n":{"type":"array","items":{"type":["number","null"]}},"force_error_pct":{"type":["number","null"]},"margin_n":{"type":"array","items":{"type":["number","null"]}},"margin_min_n":{"type":["number","null"]},"xi_n":{"type":["number","null"]}}}"#;
+
 /// A channel of Foxglove messages: topic, schema name, JSON schema.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct ChannelSpec {
@@ -112,7 +119,7 @@ pub struct ChannelSpec {
 }
 
 /// Every Foxglove channel, in the order of the table above.
-pub const CHANNELS: [ChannelSpec; 4] = [
+pub const CHANNELS: [ChannelSpec; 5] = [
     ChannelSpec {
         topic: TOPIC_TF,
         schema_name: "foxglove.FrameTransforms",
@@ -132,6 +139,11 @@ pub const CHANNELS: [ChannelSpec; 4] = [
         topic: TOPIC_ROBOT_DESCRIPTION,
         schema_name: "std_msgs/String",
         schema: STRING_SCHEMA,
+    },
+    ChannelSpec {
+        topic: TOPIC_PLOT,
+        schema_name: "ffhand.Plot",
+        schema: PLOT_SCHEMA,
     },
 ];
 
@@ -357,7 +369,7 @@ impl Scene {
     /// The messages of one tick at `ns` (ns since the epoch): `/tf`, `/hand/scene`, and
     /// `/part/scene` when the drawn part changed since it was last sent.
     pub fn tick(&mut self, ns: u64, state: &HandState) -> Vec<Message> {
-        let mut out = Vec::with_capacity(3);
+        let mut out = Vec::with_capacity(4);
         let plan = self.plan(state).cloned();
         out.push(Message::new(
             TOPIC_TF,
@@ -367,6 +379,7 @@ impl Scene {
             TOPIC_HAND_SCENE,
             &self.hand_scene(ns, state, plan.as_deref()),
         ));
+        out.push(Message::new(TOPIC_PLOT, &plot(state)));
         if let Some(p) = plan.filter(|p| self.part_sent != Some(p.plan_id)) {
             self.part_sent = Some(p.plan_id);
             out.push(Message::new(TOPIC_PART_SCENE, &part_scene(ns, &p)));
@@ -433,7 +446,7 @@ impl Scene {
                 }));
                 // A cylinder with a point for its bottom face: apex at the contact, axis along
                 // the inward normal, radius μ·h at height h (the friction cone ‖f_t‖ ≤ μ f_n).
-                let h = CONE_HEIGHT_M;
+                let h = CONE_SLANT_M / (1.0 + p.mu * p.mu).sqrt();
                 let r = p.mu * h;
                 let centre = c + n * (h / 2.0);
                 cones.push(json!({
@@ -450,9 +463,39 @@ impl Scene {
     }
 }
 
+/// A number, or null where it is not finite (JSON has no ∞ nor NaN).
+fn finite(v: f64) -> Value {
+    if v.is_finite() { json!(v) } else { Value::Null }
+}
+
+/// `/hand/plot`: the force errors (the demo's measure: Σ‖f̂ − f_ref‖ / Σ‖f_ref‖) and margins.
+fn plot(state: &HandState) -> Value {
+    let error: Vec<f64> = (0..FINGERS)
+        .map(|i| {
+            (Vector3::from(state.force_mean_hand[i]) - Vector3::from(state.force_ref_hand[i]))
+                .norm()
+        })
+        .collect();
+    let reference: f64 = (0..FINGERS)
+        .map(|i| Vector3::from(state.force_ref_hand[i]).norm())
+        .sum();
+    let pct = if reference > 0.0 {
+        100.0 * error.iter().sum::<f64>() / reference
+    } else {
+        f64::NAN
+    };
+    json!({
+        "force_error_n": error.iter().map(|e| finite(*e)).collect::<Vec<_>>(),
+        "force_error_pct": finite(pct),
+        "margin_n": state.margin.iter().map(|m| finite(*m)).collect::<Vec<_>>(),
+        "margin_min_n": finite(state.margin_min),
+        "xi_n": finite(state.xi),
+    })
+}
+
 /// `/part/scene`: the part's mesh in its frame (a sphere at its centre of mass without a mesh).
 fn part_scene(ns: u64, plan: &PlanScene) -> Value {
-    let grey = color(0.75, 0.75, 0.78, 0.9);
+    let grey = color(0.75, 0.75, 0.78, 0.55);
     let at_origin = pose(&Isometry3::identity());
     let primitives = match &plan.mesh_stl_base64 {
         Some(stl) => vec![(

@@ -18,6 +18,9 @@ use crate::record::{FileFormat, Recording, RequestRecord, StateSnapshot, TickRec
 
 use super::{SharedCounters, wall_ns};
 
+/// Ticks written between two looks for plans and the simulator's truth.
+const BATCH_TICKS: u64 = 256;
+
 /// Ticks between two looks at the file's size and the free space (0.1 s at 1 kHz).
 const CHECK_EVERY_TICKS: u64 = 100;
 
@@ -262,7 +265,12 @@ impl RecorderThread<'_> {
         let mut since_check = 0;
         loop {
             let mut n = 0;
-            while let Ok(t) = ticks.pop() {
+            // In batches, so that plans and the truth are taken in between even while the
+            // ring never empties (a lockstep bus faster than the recorder).
+            while n < BATCH_TICKS {
+                let Ok(t) = ticks.pop() else {
+                    break;
+                };
                 // A state due before this tick begins a file (the first goes into the first).
                 if snapshots.peek().is_ok_and(|s| s.before_cycle <= t.cycle) {
                     if let Ok(s) = snapshots.pop() {
