@@ -200,18 +200,71 @@ impl PlanScene {
     }
 }
 
-/// A parry mesh (mm) as binary STL in metres: 80-byte header, u32 count, per triangle the
-/// normal and three vertices (f32) and a u16 0.
+/// Triangles of the part's drawn model at most: the door mirror's 80 000 would be 5.5 MB in
+/// every recording file; 6000 are 0.4 MB and look the same at a viewer's distance.
+pub const MAX_DRAWN_TRIANGLES: usize = 6000;
+
+/// A mesh for drawing: vertex clustering on a grid (each cell's vertices merged into their
+/// mean, triangles that collapse dropped), the cell doubled from 0.5 mm until at most
+/// [`MAX_DRAWN_TRIANGLES`] remain. Vertices in mm.
+fn drawn_mesh(mesh: &parry3d_f64::shape::TriMesh) -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
+    let vertices: Vec<[f64; 3]> = mesh.vertices().iter().map(|v| [v.x, v.y, v.z]).collect();
+    let triangles: Vec<[u32; 3]> = mesh.indices().to_vec();
+    if triangles.len() <= MAX_DRAWN_TRIANGLES {
+        return (vertices, triangles);
+    }
+    let mut cell_mm = 0.5;
+    loop {
+        let mut cells: HashMap<[i64; 3], u32> = HashMap::new();
+        let mut sums: Vec<([f64; 3], f64)> = Vec::new();
+        let index: Vec<u32> = vertices
+            .iter()
+            .map(|v| {
+                let key = v.map(|x| (x / cell_mm).floor() as i64);
+                let k = *cells.entry(key).or_insert_with(|| {
+                    sums.push(([0.0; 3], 0.0));
+                    sums.len() as u32 - 1
+                });
+                let s = &mut sums[k as usize];
+                (0..3).for_each(|i| s.0[i] += v[i]);
+                s.1 += 1.0;
+                k
+            })
+            .collect();
+        let mut seen = std::collections::HashSet::new();
+        let kept: Vec<[u32; 3]> = triangles
+            .iter()
+            .map(|t| t.map(|i| index[i as usize]))
+            .filter(|[a, b, c]| a != b && b != c && a != c)
+            .filter(|t| {
+                let mut key = *t;
+                key.sort_unstable();
+                seen.insert(key)
+            })
+            .collect();
+        if kept.len() <= MAX_DRAWN_TRIANGLES {
+            let merged = sums.iter().map(|(s, n)| s.map(|x| x / n)).collect();
+            return (merged, kept);
+        }
+        cell_mm *= 2.0;
+    }
+}
+
+/// A parry mesh (mm), as drawn ([`drawn_mesh`]), as binary STL in metres: 80-byte header,
+/// u32 count, per triangle the normal and three vertices (f32) and a u16 0.
 fn binary_stl_m(mesh: &parry3d_f64::shape::TriMesh) -> Vec<u8> {
-    let (vertices, triangles) = (mesh.vertices(), mesh.indices());
+    let (vertices, triangles) = drawn_mesh(mesh);
     let mut out = Vec::with_capacity(84 + 50 * triangles.len());
     let mut header = [0u8; 80];
     header[..13].copy_from_slice(b"ffhand part m");
     out.extend_from_slice(&header);
     out.extend_from_slice(&(triangles.len() as u32).to_le_bytes());
     for t in triangles {
-        let [a, b, c] = t.map(|i| vertices[i as usize] * M_PER_MM);
-        let n = (b - a).cross(c - a).normalize_or_zero();
+        let [a, b, c] = t.map(|i| Vector3::from(vertices[i as usize]) * M_PER_MM);
+        let n = (b - a)
+            .cross(&(c - a))
+            .try_normalize(0.0)
+            .unwrap_or_default();
         for v in [n, a, b, c] {
             for x in [v.x, v.y, v.z] {
                 out.extend_from_slice(&(x as f32).to_le_bytes());
@@ -525,12 +578,36 @@ mod tests {
         let mesh = object.mesh.as_ref().unwrap();
         let stl = binary_stl_m(mesh);
         let n = u32::from_le_bytes(stl[80..84].try_into().unwrap()) as usize;
-        assert_eq!(n, mesh.indices().len());
+        assert_eq!(n, mesh.indices().len(), "a small mesh is drawn as it is");
         assert_eq!(stl.len(), 84 + 50 * n);
         // The first vertex in metres.
         let x = f32::from_le_bytes(stl[96..100].try_into().unwrap()) as f64;
         let v = mesh.vertices()[mesh.indices()[0][0] as usize];
         assert!((x - v.x * 1e-3).abs() < 1e-6);
+    }
+
+    #[test]
+    fn a_large_mesh_is_drawn_with_fewer_triangles_on_the_same_surface() {
+        let object = ffgrasp::ObjectModel::shipped("door_mirror")
+            .unwrap()
+            .unwrap();
+        let mesh = object.mesh.as_ref().unwrap();
+        assert!(mesh.indices().len() > MAX_DRAWN_TRIANGLES);
+        let (vertices, triangles) = drawn_mesh(mesh);
+        assert!(
+            triangles.len() <= MAX_DRAWN_TRIANGLES && triangles.len() > MAX_DRAWN_TRIANGLES / 4
+        );
+        // Every merged vertex lies near the original surface (within a cell's diagonal).
+        let worst = vertices
+            .iter()
+            .map(|v| object.distance_to_surface(&ffkin::Vec3::from(*v)).unwrap())
+            .fold(0.0f64, f64::max);
+        assert!(worst < 8.0, "a drawn vertex {worst} mm off the mesh");
+        eprintln!(
+            "door mirror: {} → {} triangles, worst {worst:.2} mm off",
+            mesh.indices().len(),
+            triangles.len()
+        );
     }
 
     #[test]

@@ -7,11 +7,10 @@
 
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc;
 use std::time::Duration;
-
-use std::sync::Arc;
 
 use crate::foxglove::{PlanScene, Scene, TruthSource};
 use crate::record::{FileFormat, Recording, RequestRecord, StateSnapshot, TickRecord};
