@@ -14,7 +14,7 @@
 //! | `/hand/margins` | `json` | live margins d, their least, ξ |
 //! | `/hand/phase` | `json` | phase changes with reason |
 //! | `/hand/plan` | `json` | plans made |
-//! | `/tf`, `/hand/scene`, `/part/scene`, `/robot_description` | `json` | Foxglove's well-known schemas for its 3D panel ([`crate::foxglove`]; every `decimation`-th cycle) |
+//! | `/tf`, `/hand/scene`, `/part/scene`, `/robot_description` | `json` | Foxglove's well-known schemas for its 3D panel ([`crate::foxglove`]; every [`FOXGLOVE_EVERY_DECIMATED`] · `decimation`-th cycle) |
 //!
 //! The hand URDF is also an attachment (`hand.urdf`). The metadata record `ffd` holds the daemon's configuration, the hand URDF and the revision
 //! of the built-in joint PID gains (`joint_pid_revision`; absent in older files: revision 1),
@@ -30,6 +30,9 @@ use ffctl::{GraspTarget, MAX_MARGIN_ROWS, MarginRows, Request};
 use ffipc::{BusCommand, BusFeedback, Frame, HandState};
 use ffkin::FingerJoints;
 use ffkin::Vec3;
+
+/// The Foxglove channels get every this many of the JSON channels' ticks.
+pub const FOXGLOVE_EVERY_DECIMATED: u64 = 4;
 
 /// The metadata key naming the revision of the built-in joint PID gains
 /// ([`ffctl::Gains::JOINT_PID_REVISION`]) a recording ran under.
@@ -567,9 +570,12 @@ impl Recording {
             .map_err(|e| self.write_error(e))
     }
 
-    /// Whether the JSON channels get the next tick (every `decimation`-th).
-    pub fn next_is_decimated(&self) -> bool {
-        self.ticks % u64::from(self.decimation) == 0
+    /// Whether the Foxglove channels get the next tick: every
+    /// [`FOXGLOVE_EVERY_DECIMATED`]-th of the JSON channels' ticks (25 Hz at 1 kHz and
+    /// `decimation = 10`: enough for a 3D view, and a quarter of the bytes and of the
+    /// recorder's time that every decimated tick would cost).
+    pub fn next_is_foxglove(&self) -> bool {
+        self.ticks % (u64::from(self.decimation) * FOXGLOVE_EVERY_DECIMATED) == 0
     }
 
     /// Writes Foxglove messages ([`crate::foxglove::Scene`]'s) at `time`.

@@ -164,8 +164,9 @@ fn check_foxglove(rec: &std::path::Path) {
         }
     }
     assert!(compared > 1000, "{compared} pad poses compared");
+    // 25 Hz of /tf over the demo's ~27 s of bus time.
     assert!(
-        part_poses > 1000,
+        part_poses > 400,
         "the part has a pose in {part_poses} /tf messages"
     );
     eprintln!("/tf against ffkin's FK: {compared} pad poses, worst {worst_mm:.2e} mm");

@@ -11,11 +11,11 @@
 //!
 //! | topic | schema | when |
 //! |---|---|---|
-//! | `/tf` | `foxglove.FrameTransforms` | every decimated tick: every URDF joint, and `hand` → `part` |
-//! | `/hand/scene` | `foxglove.SceneUpdate` | every decimated tick: entity `forces` (arrows), entity `contacts` (planned contacts, friction cones) |
+//! | `/tf` | `foxglove.FrameTransforms` | every 4th decimated tick (25 Hz at 1 kHz): every URDF joint, and `hand` → `part` |
+//! | `/hand/scene` | `foxglove.SceneUpdate` | with `/tf`: entity `forces` (arrows), entity `contacts` (planned contacts, friction cones) |
 //! | `/part/scene` | `foxglove.SceneUpdate` | when the part's plan changes and at a file's start: entity `part`, the mesh as a binary STL model in frame `part` |
 //! | `/robot_description` | `std_msgs/String` | at a file's start (and once per live viewer): the hand URDF, for Foxglove's URDF layer |
-//! | `/hand/plot` | `ffhand.Plot` | every decimated tick: the numbers worth a plot — each finger's force error ‖f̂ − f_ref‖ (N) and their sum relative to Σ‖f_ref‖ (%), the live margins d (N, eq. 46; null where no polyhedron), their least, ξ |
+//! | `/hand/plot` | `ffhand.Plot` | with `/tf`: the numbers worth a plot — each finger's force error ‖f̂ − f_ref‖ (N) and their sum relative to Σ‖f_ref‖ (%), the live margins d (N, eq. 46; null where no polyhedron), their least, ξ |
 
 pub mod live;
 mod tree;

@@ -166,14 +166,14 @@ impl Files {
         }
     }
 
-    /// Writes a tick, with the Foxglove channels on the decimated ones.
+    /// Writes a tick, with the Foxglove channels on every few decimated ones.
     fn tick(&mut self, t: &TickRecord, request: Option<&ffctl::Request>) {
         let Some(rec) = &mut self.current else {
             self.report.dropped_ticks += 1;
             return;
         };
         let mut result = Ok(());
-        if rec.next_is_decimated() {
+        if rec.next_is_foxglove() {
             let messages = self.scene.tick(t.wall_ns, &t.state);
             result = rec.foxglove(t.wall_ns, &messages);
         }
