@@ -799,22 +799,24 @@ pub struct TruthSubscriber(Reader<SimTruth>);
 impl TruthSubscriber {
     /// Opens `<prefix>/sim/truth`.
     pub fn new(node: &Node<Transport>, names: &ServiceNames) -> Result<Self, IpcError> {
-        Ok(Self(Reader::new(
-            node,
-            names.sim_truth(),
-            bus(settings::SIM_TRUTH),
-            None,
-            SimTruth::validate,
-        )?))
+        Self::open(node, names, bus(settings::SIM_TRUTH))
     }
 
     /// Opens `<prefix>/sim/truth` only if a simulator has made it (the daemon's 3D view, which
     /// must not create a simulator's service on a real hand).
     pub fn existing(node: &Node<Transport>, names: &ServiceNames) -> Result<Self, IpcError> {
+        Self::open(node, names, Open::Existing("simulator (ffd sim)"))
+    }
+
+    fn open(
+        node: &Node<Transport>,
+        names: &ServiceNames,
+        open: Open<(usize, usize, usize, usize)>,
+    ) -> Result<Self, IpcError> {
         Ok(Self(Reader::new(
             node,
             names.sim_truth(),
-            Open::Existing("simulator (ffd sim)"),
+            open,
             None,
             SimTruth::validate,
         )?))

@@ -48,8 +48,6 @@ fn channel_id(index: usize) -> u32 {
 pub struct LiveCounters {
     /// Viewers that completed the handshake.
     pub viewers: AtomicU64,
-    /// Viewers connected now.
-    pub connected: AtomicU64,
     /// Message frames written to viewers.
     pub sent: AtomicU64,
     /// Messages not queued because a viewer's queue was full (a slow viewer).
@@ -274,11 +272,9 @@ impl ViewerSession {
             eprintln!("ffd: foxglove: {peer}: {e}");
         }
         self.alive.store(false, Ordering::Release);
-        self.counters.connected.fetch_sub(1, Ordering::Relaxed);
     }
 
     fn session(&self, stream: TcpStream, queue: &Receiver<Outgoing>, stop: &AtomicBool) -> Ended {
-        self.counters.connected.fetch_add(1, Ordering::Relaxed);
         let err = |e: std::io::Error| e.to_string();
         stream.set_nonblocking(false).map_err(err)?;
         stream

@@ -354,6 +354,7 @@ pub struct Message {
 
 impl Message {
     fn new(topic: &str, value: &Value) -> Self {
+        debug_assert!(channel_index(topic).is_some(), "{topic} is not in CHANNELS");
         Self {
             channel: channel_index(topic).unwrap_or(0),
             data: value.to_string().into_bytes(),

@@ -586,10 +586,28 @@ mod tests {
     fn config_ffd_toml_is_the_defaults() {
         let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../config/ffd.toml");
         let text = std::fs::read_to_string(path).unwrap();
+        let shipped = DaemonConfig::parse(&text, "config/ffd.toml").unwrap();
+        assert_eq!(shipped, DaemonConfig::default());
+        // As shipped the daemon opens no port: the live view is asked for.
+        assert_eq!(shipped.foxglove.address(), Ok(None));
+    }
+
+    #[test]
+    fn a_live_view_is_an_address_at_no_more_than_the_bus_rate() {
+        let c = DaemonConfig::parse("[foxglove]\nlisten = \"127.0.0.1:8765\"", "t").unwrap();
         assert_eq!(
-            DaemonConfig::parse(&text, "config/ffd.toml").unwrap(),
-            DaemonConfig::default()
+            c.foxglove.address(),
+            Ok(Some("127.0.0.1:8765".parse().unwrap()))
         );
+        for (bad, key) in [
+            ("listen = \"8765\"", "foxglove.listen"),
+            ("rate_hz = 2000.0", "foxglove.rate_hz"),
+            ("rate_hz = 0.0", "foxglove.rate_hz"),
+            ("viewer_queue = 0", "foxglove.viewer_queue"),
+        ] {
+            let e = DaemonConfig::parse(&format!("[foxglove]\n{bad}"), "t").unwrap_err();
+            assert!(e.contains(key), "{bad}: {e}");
+        }
     }
 
     #[test]
