@@ -20,10 +20,13 @@ fn example3() -> (Vec<Contact>, Vec3) {
         "/config/objects/door_mirror.toml"
     ))
     .unwrap();
-    let planner = ffgrasp::Planner::new(&hand, &mirror, ffgrasp::PlannerSettings::default());
-    let (contacts, _) = ffgrasp::grasp_contacts(&hand, &mirror, &planner.initial_config())
-        .expect("Example 3 is reachable");
-    (contacts.to_vec(), mirror.initial.p_m)
+    let start = mirror
+        .initial
+        .expect("the door mirror has an [initial] grasp");
+    let (contacts, _) =
+        ffgrasp::grasp_contacts(&hand, &mirror, &ffgrasp::Planner::config_of(&start))
+            .expect("Example 3 is reachable");
+    (contacts.to_vec(), start.pose.p_m)
 }
 
 fn grasp_lp(c: &mut Criterion) {

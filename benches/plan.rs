@@ -33,10 +33,25 @@ fn plan(c: &mut Criterion) {
         })
     });
     let mut planner = Planner::new(&hand, &mirror, PlannerSettings::default());
-    let config = planner.initial_config();
+    let config = Planner::config_of(&mirror.initial.expect("the door mirror has [initial]"));
     group.bench_function("one_evaluation_of_v", |b| {
         b.iter(|| planner.evaluate(&config).v)
     });
+    group.bench_function("one_score_of_v_active_set", |b| {
+        b.iter(|| planner.score(&config).v)
+    });
+    // Synthesis: each shipped part with its [initial] table removed, planned from its mesh.
+    for name in ["door_mirror", "bracket", "cylinder"] {
+        let mut bare = ffgrasp::ObjectModel::shipped(name).unwrap().unwrap();
+        bare.initial = None;
+        group.bench_function(format!("synthesised_{name}"), |b| {
+            b.iter(|| {
+                Planner::new(&hand, &bare, PlannerSettings::default())
+                    .plan()
+                    .unwrap()
+            })
+        });
+    }
     group.finish();
 }
 

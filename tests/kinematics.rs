@@ -398,9 +398,12 @@ fn example3_initial_contacts_are_reachable() {
         "/config/objects/door_mirror.toml"
     ))
     .unwrap();
-    let pose = &mirror.initial;
+    let start = mirror
+        .initial
+        .expect("the door mirror has an [initial] grasp");
+    let pose = &start.pose;
     assert_eq!(pose.p_m, Vec3::new(10.0, 340.0, 63.0));
-    for c in &mirror.contacts {
+    for c in &start.contacts {
         let f = hand.finger(c.finger);
         let p_hand = pose.p_m + pose.r_hm * c.point;
         let sols = f

@@ -7,9 +7,16 @@ every contact point, so that the surface passes through each point with the prin
 there (the printed normals are mutually inconsistent with one smooth convex surface, see
 PAPER-NOTES 18). bracket.obj: a rounded box bracket. cylinder.obj: a capped cylinder.
 
-Run from the repository root: python3 tools/make_objects.py
+The parts catalogue (config/catalogue/*.stl, binary STL, mm): parts of the kinds a car-assembly
+line hands a robot, each the zero set of a signed distance function (unions and differences of
+rounded boxes, cylinders and a torus) meshed by marching tetrahedra; the mesh's frame is the
+part's own, its centre of mass is computed from the mesh and written into the TOML next to it.
+
+Run from the repository root: python3 tools/make_objects.py [catalogue]
 """
 import math
+import struct
+import sys
 
 # Example 1 and Example 3 contact points and inward normals, object frame (mm).
 CONTACTS = [
@@ -203,7 +210,176 @@ def cylinder():
                "(tools/make_objects.py). Object frame = centre of mass (mm)."])
 
 
+# ---- The parts catalogue -------------------------------------------------------------------
+
+def sd_box(p, c, half, r=0.0):
+    """Signed distance to a box centred at c with half-extents half, edges rounded by r."""
+    q = [abs(p[k] - c[k]) - half[k] + r for k in range(3)]
+    outside = math.sqrt(sum(max(x, 0.0) ** 2 for x in q))
+    return outside + min(max(q), 0.0) - r
+
+
+def sd_cylinder(p, c, axis, radius, half_len, r=0.0):
+    """Capped cylinder along the coordinate axis `axis` (0, 1, 2), edges rounded by r."""
+    d = [p[k] - c[k] for k in range(3)]
+    radial = math.sqrt(sum(d[k] ** 2 for k in range(3) if k != axis))
+    q = (radial - radius + r, abs(d[axis]) - half_len + r)
+    return math.hypot(max(q[0], 0.0), max(q[1], 0.0)) + min(max(q), 0.0) - r
+
+
+def sd_torus_arc(p, c, major, minor):
+    """A torus in the XY plane around c (major radius, tube radius), the half with y >= c_y."""
+    d = [p[k] - c[k] for k in range(3)]
+    if d[1] < 0:
+        # Beyond the arc: distance to the two end discs' circles, as capsules.
+        ends = [math.dist((d[0], d[1], d[2]), (s * major, 0.0, 0.0)) - minor for s in (-1, 1)]
+        return min(ends)
+    ring = math.hypot(d[0], d[1]) - major
+    return math.hypot(ring, d[2]) - minor
+
+
+def march(sdf, lo, hi, h):
+    """Marching tetrahedra over the box [lo, hi] at spacing h: triangles of sdf = 0, wound
+    outward (counter-clockwise seen from where sdf > 0), vertices shared along grid edges."""
+    n = [int(math.ceil((hi[k] - lo[k]) / h)) + 1 for k in range(3)]
+    grid = {}
+    for i in range(n[0]):
+        for j in range(n[1]):
+            for k in range(n[2]):
+                grid[(i, j, k)] = sdf((lo[0] + i * h, lo[1] + j * h, lo[2] + k * h))
+    pos = lambda g: (lo[0] + g[0] * h, lo[1] + g[1] * h, lo[2] + g[2] * h)
+    verts, index, tris = [], {}, []
+
+    def vertex(a, b):
+        key = (a, b) if a < b else (b, a)
+        if key not in index:
+            va, vb = grid[a], grid[b]
+            t = va / (va - vb)
+            pa, pb = pos(a), pos(b)
+            index[key] = len(verts)
+            verts.append(tuple(pa[m] + t * (pb[m] - pa[m]) for m in range(3)))
+        return index[key]
+
+    def emit(tri, outside_dir):
+        a, b, c = (verts[t] for t in tri)
+        nrm = cross(sub(b, a), sub(c, a))
+        tris.append(tri if dot(nrm, outside_dir) > 0 else (tri[0], tri[2], tri[1]))
+
+    # Six tetrahedra around the cube's main diagonal (the same split in every cube).
+    corner = lambda i, j, k, m: (i + (m & 1), j + ((m >> 1) & 1), k + ((m >> 2) & 1))
+    tets = [(0, 1, 3, 7), (0, 3, 2, 7), (0, 2, 6, 7), (0, 6, 4, 7), (0, 4, 5, 7), (0, 5, 1, 7)]
+    for i in range(n[0] - 1):
+        for j in range(n[1] - 1):
+            for k in range(n[2] - 1):
+                cs = [corner(i, j, k, m) for m in range(8)]
+                vals = [grid[c] for c in cs]
+                if min(vals) >= 0 or max(vals) < 0:
+                    continue
+                for tet in tets:
+                    g = [cs[m] for m in tet]
+                    inside = [x for x in g if grid[x] < 0]
+                    outside = [x for x in g if grid[x] >= 0]
+                    if not inside or not outside:
+                        continue
+                    ci = [sum(pos(x)[m] for x in inside) / len(inside) for m in range(3)]
+                    co = [sum(pos(x)[m] for x in outside) / len(outside) for m in range(3)]
+                    out_dir = sub(co, ci)
+                    if len(inside) == 1 or len(outside) == 1:
+                        lone, rest = (inside[0], outside) if len(inside) == 1 else (outside[0], inside)
+                        emit(tuple(vertex(lone, r) for r in rest), out_dir)
+                    else:
+                        a, b = inside
+                        c, d = outside
+                        q = [vertex(a, c), vertex(a, d), vertex(b, d), vertex(b, c)]
+                        emit((q[0], q[1], q[2]), out_dir)
+                        emit((q[0], q[2], q[3]), out_dir)
+    return verts, tris
+
+
+def cross(a, b):
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def volume_and_centroid(verts, tris):
+    """Volume (mm³) and centroid of a closed, outward-wound mesh (divergence theorem)."""
+    vol, c = 0.0, [0.0, 0.0, 0.0]
+    for t in tris:
+        a, b, d = (verts[k] for k in t)
+        v6 = dot(a, cross(b, d))
+        vol += v6
+        for m in range(3):
+            c[m] += v6 * (a[m] + b[m] + d[m])
+    return vol / 6.0, tuple(x / (4.0 * vol) for x in c)
+
+
+def write_stl(path, verts, tris, header):
+    with open(path, "wb") as f:
+        f.write(header.encode()[:80].ljust(80, b" "))
+        f.write(struct.pack("<I", len(tris)))
+        for t in tris:
+            a, b, c = (verts[k] for k in t)
+            n = cross(sub(b, a), sub(c, a))
+            ln = math.sqrt(dot(n, n)) or 1.0
+            f.write(struct.pack("<12fH", *(x / ln for x in n), *a, *b, *c, 0))
+
+
+# name: (description, signed distance, box, mesh spacing, density kg/m³, mu, mu's source)
+CATALOGUE = {
+    "l_bracket": (
+        "a steel L-bracket: two 80 x 60 x 6 mm legs at a right angle, 4 mm fillets",
+        lambda p: min(sd_box(p, (0, 3, 0), (40, 3, 30), 1.5), sd_box(p, (-37, 40, 0), (3, 40, 30), 1.5),
+                      max(sd_box(p, (-30, 10, 0), (4, 4, 30)), -sd_cylinder(p, (-26, 14, 0), 2, 4, 31))),
+        ((-44, -4, -34), (44, 84, 34)), 2.5, 7850, 1.0, "urethane on bare steel",
+    ),
+    "flanged_ring": (
+        "an aluminium flanged ring: a tube 70 mm across, 10 mm wall, 40 mm high, on a 100 mm flange 8 mm thick",
+        lambda p: max(min(sd_cylinder(p, (0, 20, 0), 1, 35, 20, 1.0), sd_cylinder(p, (0, 4, 0), 1, 50, 4, 1.0)),
+                      -sd_cylinder(p, (0, 20, 0), 1, 25, 22)),
+        ((-54, -4, -54), (54, 44, 54)), 3.0, 2700, 1.1, "urethane on machined aluminium",
+    ),
+    "door_handle": (
+        "an exterior door handle (zinc die-cast): a 150 x 24 x 18 mm grip on two posts",
+        lambda p: min(sd_box(p, (0, 0, 0), (75, 12, 9), 7.0),
+                      sd_box(p, (-55, 0, -20), (9, 9, 14), 3.0), sd_box(p, (55, 0, -20), (9, 9, 14), 3.0)),
+        ((-79, -16, -38), (79, 16, 13)), 2.6, 6600 * 0.45, 0.9, "urethane on chromed zinc (a cored casting, 45 % solid)",
+    ),
+    "clip": (
+        "a nylon wiring-harness clip: a 60 mm ring of 7 mm section on a 50 x 20 x 12 mm foot",
+        lambda p: min(sd_torus_arc(p, (0, 14, 0), 26, 7), sd_box(p, (0, 4, 0), (33, 6, 10), 2.0)),
+        ((-37, -6, -14), (37, 50, 14)), 2.0, 1140, 0.6, "urethane on PA66",
+    ),
+    "housing_boss": (
+        "a cast-aluminium pump housing: a 120 x 80 x 60 mm block, 8 mm edge rounds, a 36 mm boss 25 mm tall on top",
+        lambda p: min(sd_box(p, (0, 0, 0), (60, 30, 40), 8.0), sd_cylinder(p, (20, 42, 0), 1, 18, 14, 2.0)),
+        ((-64, -34, -44), (64, 60, 44)), 4.0, 2700 * 0.55, 1.0, "urethane on as-cast aluminium (a cored casting, 55 % solid)",
+    ),
+}
+
+
+def catalogue():
+    import os
+    os.makedirs("config/catalogue", exist_ok=True)
+    for name, (what, sdf, (lo, hi), h, density, mu, mu_src) in CATALOGUE.items():
+        verts, tris = march(sdf, lo, hi, h)
+        vol, com = volume_and_centroid(verts, tris)
+        mass = density * vol * 1e-9
+        write_stl(f"config/catalogue/{name}.stl", verts, tris, f"ffhand catalogue: {name}")
+        with open(f"config/catalogue/{name}.toml", "w") as f:
+            f.write(f"# {what}.\n")
+            f.write(f"# Mesh: tools/make_objects.py catalogue ({len(tris)} triangles, {vol / 1000:.1f} cm³);\n")
+            f.write("# no [initial] table: the planner synthesises the grasp from the mesh.\n")
+            f.write(f'name = "{name}"\n')
+            f.write(f"mass_kg = {mass:.3f}{' ' * 8}# {density:.0f} kg/m³ × the mesh's volume\n")
+            f.write("com_mm = [{:.2f}, {:.2f}, {:.2f}]   # the mesh's centroid\n".format(*com))
+            f.write(f"mu = {mu}{' ' * 16}# {mu_src} (an estimate)\n")
+            f.write(f'mesh = "{name}.stl"\n')
+        print(f"{name}: {len(tris)} triangles, {vol / 1000:.1f} cm³, {mass:.3f} kg, com {tuple(round(x, 2) for x in com)}")
+
+
 if __name__ == "__main__":
-    print("door mirror fit:", door_mirror())
-    bracket()
-    cylinder()
+    if sys.argv[1:] == ["catalogue"]:
+        catalogue()
+    else:
+        print("door mirror fit:", door_mirror())
+        bracket()
+        cylinder()

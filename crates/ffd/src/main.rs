@@ -13,6 +13,7 @@ use clap::{Parser, Subcommand};
 
 mod args;
 mod bench_loop;
+mod catalogue;
 mod client_cmd;
 mod demo;
 mod forces;
@@ -51,9 +52,14 @@ enum Command {
     /// picture of it inside its friction cone.
     Polyhedron(polyhedron::PolyhedronArgs),
     /// Plan a grasp of an object (§3.4: object position, base joints and contacts optimised
-    /// in turns); text, --json, or an SVG like Fig. 14. Exit 1 when the initial grasp is
-    /// unreachable or infeasible.
+    /// in turns) from its [initial] grasp, or synthesised from the mesh alone (--mesh, or an
+    /// object file without [initial]); text, --json, or an SVG like Fig. 14. Exit 1 when no
+    /// grasp is found.
     Plan(plan::PlanArgs),
+    /// Plan every part of a catalogue directory in parallel: a grasp database (JSON: per part
+    /// the plan, d_min, ξ, ξ_eq and the time, or why no grasp was found) and a gallery SVG.
+    /// Exit 2 when a part file cannot be loaded (after writing everything else).
+    PlanCatalogue(catalogue::CatalogueArgs),
     /// The daemon: the real-time loop over the servo bus, the planner, the client service
     /// and the recording (runs until SIGINT/SIGTERM; a systemd `Type=notify` service).
     Serve(ServeArgs),
@@ -201,6 +207,7 @@ fn main() -> ExitCode {
         Command::Forces(args) => forces::run(args),
         Command::Polyhedron(args) => polyhedron::run(args),
         Command::Plan(args) => plan::run(args),
+        Command::PlanCatalogue(args) => catalogue::run(args),
         Command::Serve(args) => serve_main(args),
         Command::Sim(args) => return ffsim::cli::main_with(args),
         Command::Client(args) => client_cmd::run(args),

@@ -18,8 +18,28 @@ use crate::svg::{Svg, View};
 pub struct PlanArgs {
     /// The part: a name (door_mirror: $FFHAND_OBJECTS/<name>.toml, /etc/ffhand/objects, then
     /// the parts built into the binary) or a TOML file, e.g. config/objects/door_mirror.toml.
-    #[arg(long, value_name = "NAME|FILE")]
-    object: PathBuf,
+    /// A file without an [initial] table gets its start synthesised from the mesh.
+    #[arg(
+        long,
+        value_name = "NAME|FILE",
+        required_unless_present = "mesh",
+        conflicts_with = "mesh"
+    )]
+    object: Option<PathBuf>,
+    /// A part from its mesh alone (STL or OBJ, mm): the start is synthesised from the
+    /// surface. Needs --mass-kg.
+    #[arg(long, value_name = "PART.stl", requires = "mass_kg")]
+    mesh: Option<PathBuf>,
+    /// With --mesh: the part's mass, kg.
+    #[arg(long, value_name = "KG", requires = "mesh")]
+    mass_kg: Option<f64>,
+    /// With --mesh: the centre of mass in the mesh's coordinates, mm [default: the centroid of
+    /// the mesh's volume, a part of uniform density].
+    #[arg(long, value_name = "X,Y,Z", value_parser = parse_numbers::<3>, allow_hyphen_values = true, requires = "mesh")]
+    com_mm: Option<[f64; 3]>,
+    /// With --mesh: the friction coefficient between the urethane pads and the part.
+    #[arg(long, value_name = "MU", default_value_t = DEFAULT_MESH_MU, requires = "mesh")]
+    mu: f64,
     /// Print one JSON object instead of the text report.
     #[arg(long)]
     json: bool,
@@ -39,13 +59,30 @@ pub struct PlanArgs {
     hand: Option<PathBuf>,
 }
 
+/// μ of `--mesh` without `--mu`: urethane on metal, a middling value.
+pub const DEFAULT_MESH_MU: f64 = 1.0;
+
+/// The part `--object` or `--mesh` names.
+fn load_object(args: &PlanArgs) -> Result<ObjectModel, CliError> {
+    let object = match (&args.object, &args.mesh) {
+        (Some(spec), _) => crate::serve::config::resolve_object(
+            &spec.to_string_lossy(),
+            std::path::Path::new(crate::serve::config::ETC_OBJECTS),
+        ),
+        (None, Some(mesh)) => ObjectModel::from_mesh(
+            mesh,
+            args.mass_kg.expect("clap requires --mass-kg with --mesh"),
+            args.com_mm,
+            args.mu,
+        ),
+        (None, None) => unreachable!("clap requires --object or --mesh"),
+    };
+    object.map_err(|e| CliError::input(e.to_string()))
+}
+
 pub fn run(args: PlanArgs) -> Result<(), CliError> {
     let hand = crate::kin::load_hand(args.hand.as_deref())?;
-    let object = crate::serve::config::resolve_object(
-        &args.object.to_string_lossy(),
-        std::path::Path::new(crate::serve::config::ETC_OBJECTS),
-    )
-    .map_err(|e| CliError::input(e.to_string()))?;
+    let object = load_object(&args)?;
     let world = match args.object_pose_world {
         Some([x, y, z, qw, qx, qy, qz]) => {
             let q = Quaternion::new(qw, qx, qy, qz);
@@ -78,6 +115,7 @@ pub fn run(args: PlanArgs) -> Result<(), CliError> {
         "theta_bar_deg": object.theta_bar.to_degrees(),
         "edges": object.edges,
         "full_pose": args.full_pose,
+        "start": start_json(&plan),
         "initial": evaluation_json(&plan.initial),
         "optimal": evaluation_json(&plan.optimal),
         "iterations": plan.iterations,
@@ -105,11 +143,26 @@ pub fn run(args: PlanArgs) -> Result<(), CliError> {
     }
 }
 
+/// Where the start came from: the object's `[initial]` table, or the synthesis and what it did.
+pub fn start_json(plan: &Plan) -> Value {
+    match &plan.synthesis {
+        None => json!({"source": "initial"}),
+        Some(r) => json!({
+            "source": "synthesised",
+            "poses": r.poses,
+            "reachable_poses": r.reachable_poses,
+            "contact_sets_scored": r.scored,
+            "contact_sets_feasible": r.feasible,
+            "starts": r.starts.iter().map(|(a, b)| json!({"d_min": a, "planned_d_min": b})).collect::<Vec<_>>(),
+        }),
+    }
+}
+
 fn v3(v: &Vec3) -> [f64; 3] {
     [v.x, v.y, v.z]
 }
 
-fn evaluation_json(e: &Evaluation) -> Value {
+pub fn evaluation_json(e: &Evaluation) -> Value {
     let d = e.disturbance.expect("a plan's evaluations are feasible");
     let pose = &e.config.pose;
     let rpy = pose.r_hm.euler_angles();
@@ -145,6 +198,16 @@ fn report(object: &ObjectModel, plan: &Plan, plan_ms: f64, out: &Value) -> Strin
         object.theta_bar.to_degrees(),
         object.edges
     );
+    if let Some(r) = &plan.synthesis {
+        let _ = writeln!(
+            s,
+            "no [initial] table: the start was synthesised from the surface ({} poses tried, {} with all four pads on the part, {} contact sets scored, the best {} planned)",
+            r.poses,
+            r.reachable_poses,
+            r.scored,
+            r.starts.len()
+        );
+    }
     for (label, e) in [("initial", &plan.initial), ("optimal", &plan.optimal)] {
         let d = e.disturbance.expect("feasible");
         let p = &e.config.pose;
@@ -206,7 +269,7 @@ const FINGER_COLORS: [&str; 4] = ["#e15759", "#4e79a7", "#59a14f", "#b07aa1"];
 /// contacts; right, a 3-D view of the friction cones, contact normals and optimal forces.
 // The four fingers index several parallel arrays (contacts, normals, forces, colours).
 #[allow(clippy::needless_range_loop)]
-fn draw(hand: &HandModel, object: &ObjectModel, plan: &Plan) -> String {
+pub fn draw(hand: &HandModel, object: &ObjectModel, plan: &Plan) -> String {
     let (w, h) = (1200.0, 690.0);
     let mut svg = Svg::new(w, h);
     let opt = &plan.optimal;
@@ -258,7 +321,7 @@ fn draw(hand: &HandModel, object: &ObjectModel, plan: &Plan) -> String {
         )
     };
     svg.rect(px0, py0, size, size, "none", "#999");
-    svg.begin_clip("xz-panel", px0, py0, size, size);
+    svg.begin_clip(&format!("xz-panel-{}", object.name), px0, py0, size, size);
     // Object area (eq. 31–32) at the optimal q_s: every finger reaches its contact.
     let offsets: Vec<Vec2> = (0..4)
         .map(|i| xz(&(pose.r_hm * opt.config.contacts[i].point)))

@@ -134,6 +134,29 @@ impl Svg {
         self.body.push_str("</g>\n");
     }
 
+    /// Places a finished document (of [`Svg::finish`]) at (x, y), scaled to `width` ×
+    /// `height` (its own aspect kept).
+    pub fn nest(&mut self, document: &str, x: f64, y: f64, width: f64, height: f64) {
+        let body = document
+            .lines()
+            .filter(|l| !l.starts_with("<?xml"))
+            .collect::<Vec<_>>()
+            .join("\n");
+        let body = body.replacen(
+            "<svg xmlns=\"http://www.w3.org/2000/svg\" width=",
+            &format!(r#"<svg x="{x:.1}" y="{y:.1}" data-width="#),
+            1,
+        );
+        // The nested document's own size becomes data; the panel's size is what shows.
+        let body = body.replacen(" height=", " data-height=", 1).replacen(
+            " viewBox=",
+            &format!(r#" width="{width:.1}" height="{height:.1}" viewBox="#),
+            1,
+        );
+        self.body.push_str(&body);
+        self.body.push('\n');
+    }
+
     /// The finished document.
     pub fn finish(self) -> String {
         format!(

@@ -29,16 +29,65 @@ fn sim(prefix: &str) -> Proc {
 
 /// A daemon with a lockstep-friendly bus timeout, recording to `recording` if given.
 fn serve(prefix: &str, dir: &Path, recording: Option<&Path>) -> Proc {
+    serve_parts(prefix, dir, recording, &root("config/objects"))
+}
+
+/// [`serve`] with its part library in `objects`.
+fn serve_parts(prefix: &str, dir: &Path, recording: Option<&Path>, objects: &Path) -> Proc {
     let cfg = dir.join(format!("{prefix}.toml"));
     let mut text = format!(
         "prefix = {prefix:?}\nobjects = {:?}\n[bus]\ntimeout_s = 0.5\n",
-        root("config/objects").display().to_string()
+        objects.display().to_string()
     );
     if let Some(r) = recording {
         text += &format!("[recording]\npath = {:?}\n", r.display().to_string());
     }
     std::fs::write(&cfg, text).unwrap();
     Proc::spawn(&["serve", "--config", cfg.to_str().unwrap()])
+}
+
+#[test]
+fn a_part_without_an_initial_grasp_is_planned_from_its_mesh_and_grasped() {
+    // A catalogue part: the daemon synthesises its plan, the simulator seats the part where that
+    // plan puts it (the same deterministic planner), and the grasp converges to Hold. (Of the
+    // catalogue, the flanged ring is the part the simulated grasp holds today; README.md, "A
+    // grasp from the mesh alone", says why the others fault.)
+    let p = unique("mesh");
+    let dir = tempdir("mesh");
+    let part = root("config/catalogue/flanged_ring.toml");
+    let _sim = Proc::spawn(&[
+        "sim",
+        "--lockstep",
+        "--prefix",
+        &p,
+        "--object",
+        part.to_str().unwrap(),
+    ]);
+    let _daemon = serve_parts(&p, &dir, None, &root("config/catalogue"));
+    let c = connect(&p, 9);
+    c.acquire_lease().unwrap();
+    let plan = c
+        .plan(&PlanRequest::named("flanged_ring").unwrap())
+        .unwrap();
+    // The same plan as `ffd plan` makes from the file.
+    let out = support::ffd(&["plan", "--object", part.to_str().unwrap(), "--json"]);
+    assert!(out.status.success());
+    let cli: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(cli["start"]["source"], "synthesised");
+    assert_eq!(plan.d_min, cli["optimal"]["d_min"].as_f64().unwrap());
+    for k in 0..3 {
+        assert_eq!(
+            plan.object_position_mm[k],
+            cli["optimal"]["p_m"][k].as_f64().unwrap()
+        );
+    }
+    c.grasp(plan.plan_id).unwrap();
+    let s = state_where(&c, Duration::from_secs(60), "Hold", |s| {
+        s.phase == HOLD || s.phase == FAULT
+    });
+    assert_eq!(s.phase, HOLD, "reason {}", s.reason);
+    assert!(s.margin_min > 0.0, "margin {}", s.margin_min);
+    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]

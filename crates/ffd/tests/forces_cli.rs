@@ -54,8 +54,11 @@ fn example3(form: &str) -> Value {
         "/../../config/objects/door_mirror.toml"
     );
     let mirror = ffgrasp::ObjectModel::load(path).unwrap();
-    let planner = ffgrasp::Planner::new(&hand, &mirror, ffgrasp::PlannerSettings::default());
-    let (contacts, q) = ffgrasp::grasp_contacts(&hand, &mirror, &planner.initial_config()).unwrap();
+    let start = mirror
+        .initial
+        .expect("the door mirror has an [initial] grasp");
+    let (contacts, q) =
+        ffgrasp::grasp_contacts(&hand, &mirror, &ffgrasp::Planner::config_of(&start)).unwrap();
     let contacts: Vec<Value> = (0..4)
         .map(|i| {
             let f = hand.finger(i);
@@ -72,7 +75,7 @@ fn example3(form: &str) -> Value {
             json!({"point": [tip.x, tip.y, tip.z], "normal": [c.normal.x, c.normal.y, c.normal.z], "limit": limit})
         })
         .collect();
-    let pose = mirror.initial;
+    let pose = start.pose;
     json!({"mass_kg": mirror.mass_kg, "gravity": [0.0, 9.81, 0.0], "com": [pose.p_m.x, pose.p_m.y, pose.p_m.z], "mu": mirror.mu, "edges": 8, "contacts": contacts})
 }
 

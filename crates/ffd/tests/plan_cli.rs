@@ -184,3 +184,141 @@ fn an_unreachable_grasp_is_exit_1_and_a_bad_file_exit_2() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("mass"));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+fn catalogue() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../config/catalogue")
+}
+
+#[test]
+fn a_mesh_alone_is_planned_and_its_options_are_checked() {
+    let mesh = catalogue().join("flanged_ring.stl");
+    let mesh = mesh.to_str().unwrap();
+    let d = plan_json(&[
+        "plan",
+        "--mesh",
+        mesh,
+        "--mass-kg",
+        "0.286",
+        "--mu",
+        "1.1",
+        "--json",
+    ]);
+    assert_eq!(d["start"]["source"], "synthesised");
+    assert!(d["start"]["contact_sets_feasible"].as_u64().unwrap() > 0);
+    assert!(d["optimal"]["d_min"].as_f64().unwrap() > 0.0);
+    assert_eq!(d["object"]["mu"].as_f64().unwrap(), 1.1);
+    // The same part from its catalogue file (the mesh's own centroid, the same μ and mass)
+    // plans alike.
+    let file = plan_json(&[
+        "plan",
+        "--object",
+        catalogue().join("flanged_ring.toml").to_str().unwrap(),
+        "--json",
+    ]);
+    let (a, b) = (
+        d["optimal"]["d_min"].as_f64().unwrap(),
+        file["optimal"]["d_min"].as_f64().unwrap(),
+    );
+    assert!((a - b).abs() < 0.01 * b, "{a} vs {b}");
+    // --mesh needs --mass-kg; --object and --mesh exclude each other (usage errors, exit 2).
+    for args in [
+        vec!["plan", "--mesh", mesh],
+        vec![
+            "plan",
+            "--mesh",
+            mesh,
+            "--mass-kg",
+            "1",
+            "--object",
+            "door_mirror",
+        ],
+        vec!["plan", "--mass-kg", "1"],
+    ] {
+        let out = ffd(&args);
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+    }
+    // A mesh that is not there: one line, exit 2.
+    let out = ffd(&["plan", "--mesh", "/no/such.stl", "--mass-kg", "1"]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("/no/such.stl") && err.lines().count() == 1,
+        "{err}"
+    );
+}
+
+#[test]
+fn plan_catalogue_writes_the_grasp_database_and_the_gallery() {
+    let dir = temp_dir("catalogue");
+    for f in [
+        "flanged_ring.toml",
+        "flanged_ring.stl",
+        "clip.toml",
+        "clip.stl",
+    ] {
+        std::fs::copy(catalogue().join(f), dir.join(f)).unwrap();
+    }
+    // A part no hand can hold (its reason is an entry, not an error) and a broken file.
+    std::fs::write(
+        dir.join("anvil.toml"),
+        "name = \"anvil\"\nmass_kg = 200.0\nmu = 0.2\nmesh = \"clip.stl\"\n",
+    )
+    .unwrap();
+    std::fs::write(dir.join("broken.toml"), "name = \"broken\"\n").unwrap();
+    let (db, gallery) = (dir.join("grasps.json"), dir.join("gallery.svg"));
+    let out = ffd(&[
+        "plan-catalogue",
+        dir.to_str().unwrap(),
+        "--jobs",
+        "2",
+        "--db",
+        db.to_str().unwrap(),
+        "--gallery",
+        gallery.to_str().unwrap(),
+    ]);
+    // The broken file makes the run exit 2 (bad input, as `ffd plan`), after everything was
+    // written; a part without a grasp does not.
+    assert_eq!(
+        out.status.code(),
+        Some(2),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let d: Value = serde_json::from_str(&std::fs::read_to_string(&db).unwrap()).unwrap();
+    let parts = d["parts"].as_array().unwrap();
+    let status: Vec<(&str, &str)> = parts
+        .iter()
+        .map(|p| (p["name"].as_str().unwrap(), p["status"].as_str().unwrap()))
+        .collect();
+    assert_eq!(
+        status,
+        [
+            ("anvil", "no_grasp"),
+            ("broken", "error"),
+            ("clip", "planned"),
+            ("flanged_ring", "planned")
+        ]
+    );
+    assert!(parts[0]["reason"].as_str().unwrap().contains("200.000 kg"));
+    for p in &parts[2..] {
+        assert!(p["d_min"].as_f64().unwrap() > 0.0 && p["xi"].as_f64().unwrap() > 0.0);
+        assert!(p["plan_ms"].as_f64().unwrap() > 0.0);
+        assert_eq!(p["plan"]["q"].as_array().unwrap().len(), 4);
+    }
+    let svg = std::fs::read_to_string(&gallery).unwrap();
+    assert!(svg.contains("flanged_ring: d_min") && svg.contains("anvil: no grasp"));
+    // The same catalogue on one thread gives the same database (but for the times).
+    let out = ffd(&[
+        "plan-catalogue",
+        dir.to_str().unwrap(),
+        "--jobs",
+        "1",
+        "--json",
+    ]);
+    let one: Value = serde_json::from_slice(&out.stdout).unwrap();
+    for (a, b) in one["parts"].as_array().unwrap().iter().zip(parts) {
+        assert_eq!(a["d_min"], b["d_min"]);
+        assert_eq!(a["plan"], b["plan"]);
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}

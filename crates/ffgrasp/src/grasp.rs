@@ -142,6 +142,8 @@ pub struct GraspSolver {
     lp: Option<GraspLp>,
     points: [Vec3; MAX_CONTACTS],
     polyhedra: [ConstraintPolyhedron; MAX_CONTACTS],
+    /// What each polyhedron was built from (its contact without the point).
+    built: [Option<Contact>; MAX_CONTACTS],
 }
 
 impl GraspSolver {
@@ -155,6 +157,7 @@ impl GraspSolver {
             lp: None,
             points: [Vec3::zeros(); MAX_CONTACTS],
             polyhedra: [empty; MAX_CONTACTS],
+            built: [None; MAX_CONTACTS],
         }
     }
 
@@ -173,8 +176,25 @@ impl GraspSolver {
         self.lp.as_ref()
     }
 
-    /// Builds the cones and polyhedra, solves the LP and computes ξ.
-    pub fn solve(&mut self, problem: &GraspProblem<'_>) -> Result<GraspSolution, GraspError> {
+    /// V = d_min alone, by the active-set method of [`crate::active_set`] (the planner's
+    /// searches): the same polyhedra as [`GraspSolver::solve`], no ξ. `Ok(None)` when the
+    /// method cannot decide and [`GraspSolver::solve`] must.
+    pub fn solve_value(
+        &mut self,
+        problem: &GraspProblem<'_>,
+    ) -> Result<Option<crate::active_set::ActiveSetOptimum>, GraspError> {
+        let n = self.build_polyhedra(problem)?;
+        let weight = problem.gravity_mps2 * problem.mass_kg;
+        Ok(crate::active_set::solve(
+            &self.points[..n],
+            &problem.com,
+            &weight,
+            &self.polyhedra[..n],
+        ))
+    }
+
+    /// Checks the problem and builds each contact's cone and polyhedron; the contact count.
+    fn build_polyhedra(&mut self, problem: &GraspProblem<'_>) -> Result<usize, GraspError> {
         let n = problem.contacts.len();
         if n == 0 || n > MAX_CONTACTS {
             return Err(GraspError::ContactCount(n));
@@ -190,13 +210,30 @@ impl GraspSolver {
             if !finite(&c.point) {
                 return Err(GraspError::NotFinite);
             }
+            self.points[i] = c.point;
+            // The polyhedron depends on everything of the contact but its point: a search
+            // that moves one contact, or only the base joints, rebuilds only what moved.
+            let key = Contact {
+                point: Vec3::zeros(),
+                ..*c
+            };
+            if self.built[i] == Some(key) {
+                continue;
+            }
+            self.built[i] = None;
             let cone = FrictionCone::new(&c.normal, c.tangent.as_ref(), c.mu, self.settings.edges)
                 .map_err(|error| GraspError::Cone { contact: i, error })?;
             self.polyhedra[i] =
                 ConstraintPolyhedron::new(&cone, &c.limit, self.settings.max_edge_force_n)
                     .map_err(|error| GraspError::Polyhedron { contact: i, error })?;
-            self.points[i] = c.point;
+            self.built[i] = Some(key);
         }
+        Ok(n)
+    }
+
+    /// Builds the cones and polyhedra, solves the LP and computes ξ.
+    pub fn solve(&mut self, problem: &GraspProblem<'_>) -> Result<GraspSolution, GraspError> {
+        let n = self.build_polyhedra(problem)?;
         let s = &self.settings;
         let lp = match &mut self.lp {
             Some(lp) if lp.contacts() == n && lp.rows_per_contact() == 2 * s.edges - 2 => lp,

@@ -7,11 +7,14 @@
 //! | eq. (25)–(26) | [`equilibrium`]: G(x), A_e |
 //! | eq. (34)–(36) | [`GraspLp`]: max t s.t. A_e f = b_e, (b − a·f)/‖a‖ ≥ t (Clarabel) |
 //! | eq. (37)–(43) | [`disturbance()`]: σ, the ellipsoid axes, ξ, and ξ_eq (PAPER-NOTES 15) |
+//! | eq. (44)–(45) | [`Planner`]: the alternating optimisation of object pose, q_s and contacts |
+//! | (beyond the paper) | [`synthesis`]: the initial grasp from the mesh alone; [`active_set`]: eq. (36) for its many scores |
 //!
 //! [`GraspSolver`] ties them together for one problem and can be called in a loop: its LP
 //! solver is built once per problem shape (contact count and K) and updated in place.
 //! Units: mm, N, N·mm, kg, m/s².
 
+pub mod active_set;
 pub mod cone;
 pub mod disturbance;
 pub mod equilibrium;
@@ -21,6 +24,7 @@ pub mod object;
 pub mod planner;
 pub mod polyhedron;
 pub mod settings;
+pub mod synthesis;
 
 pub use cone::{ConeError, FrictionCone, MAX_EDGES};
 pub use disturbance::{Disturbance, disturbance};
@@ -29,8 +33,8 @@ pub use grasp::{
 };
 pub use lp::{GraspLp, LpData, LpError, LpOutcome, map_status};
 pub use object::{
-    FullPoseBounds, InitialContact, ObjectError, ObjectModel, ObjectPose, SurfacePoint,
-    shipped_names,
+    FullPoseBounds, InitialContact, InitialGrasp, ObjectError, ObjectModel, ObjectPose,
+    SurfacePoint, shipped_names,
 };
 pub use planner::{
     Evaluation, GraspConfig, HalfStep, OptimumLp, Plan, PlanError, Planner, PlannerSettings, Unfit,
@@ -38,3 +42,4 @@ pub use planner::{
 };
 pub use polyhedron::{ConstraintPolyhedron, EdgeLimit, FacetKind, MAX_FACETS, PolyhedronError};
 pub use settings::{GraspSettings, GraspSettingsBuilder, SettingsError};
+pub use synthesis::{NoGrasp, SynthesisReport, SynthesisSettings, synthesise};

@@ -47,6 +47,17 @@ pub struct ObjectPose {
     pub q_s_mm: [f64; 2],
 }
 
+/// A start of the alternating optimisation: the pose, the base joints and one contact per
+/// finger — hand-written in an object's `[initial]` table, or found by
+/// [`crate::synthesis`] from the mesh alone.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct InitialGrasp {
+    /// The object's pose and q_s.
+    pub pose: ObjectPose,
+    /// The contact of finger i (index i), object frame.
+    pub contacts: [InitialContact; 4],
+}
+
 /// Bounds of the beyond-the-paper search over p_m,y and the orientation (`--full-pose`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FullPoseBounds {
@@ -70,10 +81,9 @@ pub struct ObjectModel {
     pub theta_bar: f64,
     /// Cone edges K.
     pub edges: usize,
-    /// The initial grasp's contacts, one per finger 0..3.
-    pub contacts: [InitialContact; 4],
-    /// The initial pose and base joints.
-    pub initial: ObjectPose,
+    /// The hand-written initial grasp (`[initial]`), if the file has one; without it the
+    /// planner synthesises its starts from the surface ([`crate::synthesis`]).
+    pub initial: Option<InitialGrasp>,
     /// Bounds of `--full-pose`.
     pub full_pose: FullPoseBounds,
     /// Surface samples with inward normals, object frame: the paper's "discrete data".
@@ -108,8 +118,9 @@ struct ObjectFile {
     theta_bar_deg: f64,
     #[serde(default = "default_edges")]
     edges: usize,
+    #[serde(default = "default_gravity")]
     gravity_hand_mps2: [f64; 3],
-    initial: InitialFile,
+    initial: Option<InitialFile>,
     full_pose: Option<FullPoseFile>,
 }
 
@@ -119,6 +130,13 @@ fn default_theta_bar() -> f64 {
 
 fn default_edges() -> usize {
     8
+}
+
+/// The hand above the part: gravity along +Y_h, m/s².
+pub const DEFAULT_GRAVITY_HAND_MPS2: [f64; 3] = [0.0, 9.81, 0.0];
+
+fn default_gravity() -> [f64; 3] {
+    DEFAULT_GRAVITY_HAND_MPS2
 }
 
 #[derive(Deserialize)]
@@ -253,6 +271,80 @@ impl ObjectModel {
         };
         let file: ObjectFile =
             toml::from_str(text).map_err(|e| err(e.to_string().replace('\n', " ")))?;
+        Self::build(file, path, read)
+    }
+
+    /// A part from its mesh alone (OBJ or STL, mm) with its mass, centre of mass (mesh
+    /// coordinates, mm; `None`: the centroid of the mesh's volume, a part of uniform density)
+    /// and friction coefficient: θ̄, K and the planning gravity take their defaults, and there
+    /// is no initial grasp (the planner synthesises one).
+    pub fn from_mesh(
+        mesh: impl AsRef<Path>,
+        mass_kg: f64,
+        com_mm: Option<[f64; 3]>,
+        mu: f64,
+    ) -> Result<Self, ObjectError> {
+        let mesh = mesh.as_ref();
+        let com_mm = match com_mm {
+            Some(c) => c,
+            None => {
+                let bytes = std::fs::read(mesh).map_err(|e| ObjectError {
+                    path: mesh.display().to_string(),
+                    what: format!("cannot read: {e}"),
+                })?;
+                let name = mesh.display().to_string();
+                let trimesh =
+                    load_mesh(&name, &bytes, &Vec3::zeros()).map_err(|what| ObjectError {
+                        path: name.clone(),
+                        what,
+                    })?;
+                volume_centroid(&trimesh).ok_or_else(|| ObjectError {
+                    path: name,
+                    what: "the mesh encloses no volume: give the centre of mass".into(),
+                })?
+            }
+        };
+        let file_name = mesh
+            .file_name()
+            .and_then(|n| n.to_str())
+            .ok_or_else(|| ObjectError {
+                path: mesh.display().to_string(),
+                what: "not a file name".into(),
+            })?
+            .to_string();
+        let name = mesh
+            .file_stem()
+            .and_then(|n| n.to_str())
+            .unwrap_or("part")
+            .to_string();
+        let file = ObjectFile {
+            name,
+            mass_kg,
+            com_mm,
+            mu,
+            mesh: Some(file_name),
+            points: None,
+            theta_bar_deg: default_theta_bar(),
+            edges: default_edges(),
+            gravity_hand_mps2: default_gravity(),
+            initial: None,
+            full_pose: None,
+        };
+        Self::build(file, mesh, &|_: &str| {
+            std::fs::read(mesh).map_err(|e| e.to_string())
+        })
+    }
+
+    /// The model of a parsed file; `read` gives the bytes of the surface file it names.
+    fn build(
+        file: ObjectFile,
+        path: &Path,
+        read: &dyn Fn(&str) -> Result<Vec<u8>, String>,
+    ) -> Result<Self, ObjectError> {
+        let err = |what: String| ObjectError {
+            path: path.display().to_string(),
+            what,
+        };
         let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
         if !(file.mass_kg.is_finite() && file.mass_kg > 0.0) {
             return Err(err(format!("mass_kg = {} must be positive", file.mass_kg)));
@@ -292,46 +384,10 @@ impl ObjectModel {
                 ));
             }
         };
-        let ini = &file.initial;
-        if ini.contacts.len() != 4 {
-            return Err(err(format!(
-                "initial.contacts has {} entries, expected one per finger (4)",
-                ini.contacts.len()
-            )));
-        }
-        let mut contacts = [InitialContact {
-            finger: 0,
-            point: Vec3::zeros(),
-            normal: Vec3::z(),
-            search_radius_mm: 0.0,
-        }; 4];
-        for (k, c) in ini.contacts.iter().enumerate() {
-            let n = Vec3::from(c.normal);
-            if c.finger > 3 || contacts[..k].iter().any(|o| o.finger == c.finger) {
-                return Err(err(format!(
-                    "initial.contacts[{k}].finger = {}: each finger 0..3 once",
-                    c.finger
-                )));
-            }
-            if !(finite(&c.point_mm) && n.norm() > 1e-9 && n.norm().is_finite()) {
-                return Err(err(format!(
-                    "initial.contacts[{k}]: point and a non-zero normal must be finite"
-                )));
-            }
-            if !(c.search_radius_mm.is_finite() && c.search_radius_mm >= 0.0) {
-                return Err(err(format!(
-                    "initial.contacts[{k}].search_radius_mm must be >= 0"
-                )));
-            }
-            contacts[k] = InitialContact {
-                finger: c.finger,
-                point: Vec3::from(c.point_mm) - com,
-                normal: n.normalize(),
-                search_radius_mm: c.search_radius_mm,
-            };
-        }
-        contacts.sort_by_key(|c| c.finger);
-        let [r, p, y] = ini.orientation_rpy_deg.map(f64::to_radians);
+        let initial = match &file.initial {
+            Some(ini) => Some(initial_grasp(ini, &com).map_err(err)?),
+            None => None,
+        };
         let full = file.full_pose.map_or(
             FullPoseBounds {
                 y_range_mm: 20.0,
@@ -342,9 +398,6 @@ impl ObjectModel {
                 angle_range_rad: f.angle_range_deg.to_radians(),
             },
         );
-        if !(0.0..=110.0).contains(&ini.q_s_mm[0]) || !(0.0..=110.0).contains(&ini.q_s_mm[1]) {
-            return Err(err("initial.q_s_mm must lie in 0..=110".into()));
-        }
         Ok(ObjectModel {
             name: file.name,
             mass_kg: file.mass_kg,
@@ -352,12 +405,7 @@ impl ObjectModel {
             gravity_hand_mps2: Vec3::from(file.gravity_hand_mps2),
             theta_bar: file.theta_bar_deg.to_radians(),
             edges: file.edges,
-            contacts,
-            initial: ObjectPose {
-                p_m: Vec3::new(ini.p_m_xz_mm[0], ini.p_m_y_mm, ini.p_m_xz_mm[1]),
-                r_hm: UnitQuaternion::from_euler_angles(r, p, y).to_rotation_matrix(),
-                q_s_mm: ini.q_s_mm,
-            },
+            initial,
             full_pose: full,
             samples,
             mesh,
@@ -387,6 +435,65 @@ impl ObjectModel {
             .as_ref()
             .map(|m| m.distance_to_local_point(PVec::new(point.x, point.y, point.z), false))
     }
+}
+
+/// The `[initial]` table, checked: one contact per finger, finite points and non-zero
+/// normals, q_s within the base joints' range. Points become relative to the centre of mass.
+fn initial_grasp(ini: &InitialFile, com: &Vec3) -> Result<InitialGrasp, String> {
+    let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+    if ini.contacts.len() != 4 {
+        return Err(format!(
+            "initial.contacts has {} entries, expected one per finger (4)",
+            ini.contacts.len()
+        ));
+    }
+    let mut contacts = [InitialContact {
+        finger: 0,
+        point: Vec3::zeros(),
+        normal: Vec3::z(),
+        search_radius_mm: 0.0,
+    }; 4];
+    for (k, c) in ini.contacts.iter().enumerate() {
+        let n = Vec3::from(c.normal);
+        if c.finger > 3 || contacts[..k].iter().any(|o| o.finger == c.finger) {
+            return Err(format!(
+                "initial.contacts[{k}].finger = {}: each finger 0..3 once",
+                c.finger
+            ));
+        }
+        if !(finite(&c.point_mm) && n.norm() > 1e-9 && n.norm().is_finite()) {
+            return Err(format!(
+                "initial.contacts[{k}]: point and a non-zero normal must be finite"
+            ));
+        }
+        if !(c.search_radius_mm.is_finite() && c.search_radius_mm >= 0.0) {
+            return Err(format!(
+                "initial.contacts[{k}].search_radius_mm must be >= 0"
+            ));
+        }
+        contacts[k] = InitialContact {
+            finger: c.finger,
+            point: Vec3::from(c.point_mm) - com,
+            normal: n.normalize(),
+            search_radius_mm: c.search_radius_mm,
+        };
+    }
+    contacts.sort_by_key(|c| c.finger);
+    if !(0.0..=110.0).contains(&ini.q_s_mm[0]) || !(0.0..=110.0).contains(&ini.q_s_mm[1]) {
+        return Err("initial.q_s_mm must lie in 0..=110".into());
+    }
+    if !(finite(&ini.p_m_xz_mm) && ini.p_m_y_mm.is_finite() && finite(&ini.orientation_rpy_deg)) {
+        return Err("initial: p_m_xz_mm, p_m_y_mm and orientation_rpy_deg must be finite".into());
+    }
+    let [r, p, y] = ini.orientation_rpy_deg.map(f64::to_radians);
+    Ok(InitialGrasp {
+        pose: ObjectPose {
+            p_m: Vec3::new(ini.p_m_xz_mm[0], ini.p_m_y_mm, ini.p_m_xz_mm[1]),
+            r_hm: UnitQuaternion::from_euler_angles(r, p, y).to_rotation_matrix(),
+            q_s_mm: ini.q_s_mm,
+        },
+        contacts,
+    })
 }
 
 /// A mesh from the bytes of an OBJ or STL file (the format by `file`'s extension).
@@ -459,6 +566,26 @@ fn load_mesh(file: &str, bytes: &[u8], com: &Vec3) -> Result<TriMesh, String> {
         }
     }
     TriMesh::new(verts, tris).map_err(|e| format!("{e:?}"))
+}
+
+/// The centroid of the volume a closed, outward-wound mesh encloses (divergence theorem),
+/// mm; `None` when the volume is not positive.
+pub fn volume_centroid(mesh: &TriMesh) -> Option<[f64; 3]> {
+    let v = mesh.vertices();
+    let (mut volume6, mut c) = (0.0, Vec3::zeros());
+    for t in mesh.indices() {
+        let [a, b, d] = t.map(|k| {
+            let p = v[k as usize];
+            Vec3::new(p.x, p.y, p.z)
+        });
+        let v6 = a.dot(&b.cross(&d));
+        volume6 += v6;
+        c += (a + b + d) * v6;
+    }
+    (volume6 > 0.0).then(|| {
+        let c = c / (4.0 * volume6);
+        [c.x, c.y, c.z]
+    })
 }
 
 /// Mesh vertices with their area-weighted inward normals.

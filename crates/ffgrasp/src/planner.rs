@@ -22,9 +22,10 @@ use nalgebra::Rotation3;
 
 use crate::disturbance::Disturbance;
 use crate::grasp::{Contact, GraspProblem, GraspSolver, GraspStatus};
-use crate::object::{ObjectModel, ObjectPose, SurfacePoint};
+use crate::object::{InitialGrasp, ObjectModel, ObjectPose, SurfacePoint};
 use crate::polyhedron::{ConstraintPolyhedron, EdgeLimit};
 use crate::settings::GraspSettings;
+use crate::synthesis::SynthesisSettings;
 
 /// Settings of the planner.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -47,6 +48,8 @@ pub struct PlannerSettings {
     pub max_rounds: usize,
     /// Also search p_m,y and the orientation (beyond the paper, `--full-pose`).
     pub full_pose: bool,
+    /// How a part without `[initial]` gets its starts.
+    pub synthesis: SynthesisSettings,
 }
 
 impl Default for PlannerSettings {
@@ -61,6 +64,7 @@ impl Default for PlannerSettings {
             max_candidates: 48,
             max_rounds: 8,
             full_pose: false,
+            synthesis: SynthesisSettings::default(),
         }
     }
 }
@@ -137,6 +141,10 @@ pub enum HalfStep {
 /// A finished plan.
 #[derive(Clone, Debug)]
 pub struct Plan {
+    /// The start it was planned from (the object's `[initial]` or a synthesised one).
+    pub start: InitialGrasp,
+    /// How the start was found, for a part without `[initial]`.
+    pub synthesis: Option<crate::synthesis::SynthesisReport>,
     /// The object's initial grasp.
     pub initial: Evaluation,
     /// The optimum found.
@@ -152,7 +160,7 @@ pub struct Plan {
 }
 
 /// Why planning cannot start.
-#[derive(Clone, Copy, Debug, PartialEq, thiserror::Error)]
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum PlanError {
     /// The initial grasp is unreachable.
     #[error("the initial grasp is unreachable: finger {finger}: {error}")]
@@ -168,6 +176,10 @@ pub enum PlanError {
     /// The LP failed at the initial grasp.
     #[error("the grasp LP failed at the initial grasp")]
     SolverFailed,
+    /// A part without `[initial]`: no contact set on its surface that the four fingers reach
+    /// together balances the load.
+    #[error("no grasp found on the part's surface: {0}")]
+    NoGrasp(crate::synthesis::NoGrasp),
 }
 
 /// The LP's contacts for a configuration: each contact in the hand frame by eq. (23)
@@ -247,6 +259,11 @@ pub struct Planner<'a> {
     q_s_range_mm: [(f64, f64); 2],
     /// The LP of the best feasible evaluation so far, by its id.
     best_lp: Option<(usize, f64, OptimumLp)>,
+    /// The run's start ([`Planner::begin`]): the centres of the contact search areas and the
+    /// reference of `full_pose`'s bounds.
+    start: Option<InitialGrasp>,
+    /// LP solves so far (either method).
+    lp_solves: usize,
 }
 
 impl<'a> Planner<'a> {
@@ -267,22 +284,60 @@ impl<'a> Planner<'a> {
                 (l.lower, l.upper)
             }),
             best_lp: None,
+            start: None,
+            lp_solves: 0,
         }
     }
 
-    /// The initial configuration of the object file.
-    pub fn initial_config(&self) -> GraspConfig {
+    /// The configuration of a start.
+    pub fn config_of(start: &InitialGrasp) -> GraspConfig {
         GraspConfig {
-            pose: self.object.initial,
-            contacts: self.object.contacts.map(|c| SurfacePoint {
+            pose: start.pose,
+            contacts: start.contacts.map(|c| SurfacePoint {
                 point: c.point,
                 normal: c.normal,
             }),
         }
     }
 
-    /// V of one configuration (eq. 36 after IK, Jacobians, polyhedra and the LP).
+    /// The hand this planner plans for.
+    pub fn hand(&self) -> &'a HandModel {
+        self.hand
+    }
+
+    /// The object this planner plans for.
+    pub fn object(&self) -> &'a ObjectModel {
+        self.object
+    }
+
+    /// Its settings.
+    pub fn settings(&self) -> &PlannerSettings {
+        &self.settings
+    }
+
+    /// Evaluations of V so far.
+    pub fn evaluations(&self) -> usize {
+        self.evaluations
+    }
+
+    /// LP solves so far (the evaluations whose four fingers reached their contacts).
+    pub fn lp_solves(&self) -> usize {
+        self.lp_solves
+    }
+
+    /// V of one configuration (eq. 36 after IK, Jacobians, polyhedra and the LP), with the
+    /// LP solved by Clarabel and ξ: what the searches of (44)–(45) compare and a plan reports.
     pub fn evaluate(&mut self, config: &GraspConfig) -> Evaluation {
+        self.evaluate_with(config, true)
+    }
+
+    /// V of one configuration by the active-set LP ([`crate::active_set`], Clarabel where it
+    /// cannot decide), without ξ: the synthesis scores its many contact sets with it.
+    pub fn score(&mut self, config: &GraspConfig) -> Evaluation {
+        self.evaluate_with(config, false)
+    }
+
+    fn evaluate_with(&mut self, config: &GraspConfig, exact: bool) -> Evaluation {
         self.evaluations += 1;
         let pose = &config.pose;
         let mut eval = Evaluation {
@@ -316,6 +371,22 @@ impl<'a> Planner<'a> {
             com: pose.p_m,
             contacts: &contacts,
         };
+        if !exact {
+            self.lp_solves += 1;
+            match self.solver.solve_value(&problem) {
+                Ok(Some(opt)) => {
+                    eval.v = opt.d_min;
+                    eval.forces.copy_from_slice(&opt.forces);
+                    return eval;
+                }
+                Ok(None) => {}
+                Err(_) => {
+                    eval.unfit = Some(Unfit::SolverFailed);
+                    return eval;
+                }
+            }
+        }
+        self.lp_solves += 1;
         match self.solver.solve(&problem) {
             Ok(sol) if sol.status != GraspStatus::Infeasible => {
                 eval.v = sol.d_min;
@@ -340,27 +411,44 @@ impl<'a> Planner<'a> {
         eval
     }
 
-    /// Runs the alternating optimisation from the object's initial grasp.
+    /// Runs the alternating optimisation from the object's `[initial]` grasp, or, for a part
+    /// without one, from the best starts that [`crate::synthesis`] finds on its surface.
     pub fn plan(&mut self) -> Result<Plan, PlanError> {
+        match self.object.initial {
+            Some(start) => self.plan_from(&start),
+            None => crate::synthesis::plan_synthesised(self),
+        }
+    }
+
+    /// Evaluates `start` and makes it this run's start (the centres of the contact search
+    /// areas, the reference of `full_pose`'s bounds). The first step of [`Planner::plan_from`],
+    /// public so that a half-step can be run alone.
+    pub fn begin(&mut self, start: &InitialGrasp) -> Result<Evaluation, PlanError> {
         self.best_lp = None;
-        let initial = self.evaluate(&self.initial_config());
+        self.start = Some(*start);
+        let initial = self.evaluate(&Self::config_of(start));
         match initial.unfit {
             Some(Unfit::Unreachable { finger, error }) => {
-                return Err(PlanError::Unreachable { finger, error });
+                Err(PlanError::Unreachable { finger, error })
             }
-            Some(Unfit::Infeasible) => return Err(PlanError::Infeasible),
-            Some(Unfit::SolverFailed) => return Err(PlanError::SolverFailed),
-            None => {}
+            Some(Unfit::Infeasible) => Err(PlanError::Infeasible),
+            Some(Unfit::SolverFailed) => Err(PlanError::SolverFailed),
+            None => Ok(initial),
         }
+    }
+
+    /// Runs the alternating optimisation (44)–(45) from `start`.
+    pub fn plan_from(&mut self, start: &InitialGrasp) -> Result<Plan, PlanError> {
+        let initial = self.begin(start)?;
         let mut best = initial;
         let mut history = Vec::new();
         let mut iterations = 0;
         for _ in 0..self.settings.max_rounds {
             iterations += 1;
             let before = best.v;
-            best = self.optimise_pose(best);
+            best = self.pose_step(best);
             history.push((HalfStep::Pose, best.v));
-            best = self.optimise_contacts(best);
+            best = self.contact_step(best);
             history.push((HalfStep::Contacts, best.v));
             if best.v - before <= 1e-6 {
                 break;
@@ -380,6 +468,8 @@ impl<'a> Planner<'a> {
             }
         };
         Ok(Plan {
+            start: *start,
+            synthesis: None,
             initial,
             optimal: best,
             iterations,
@@ -414,7 +504,7 @@ impl<'a> Planner<'a> {
             .all(|(q, (lo, hi))| (*lo..=*hi).contains(q));
         let box_ok = (x[P_X_MM] - origin.p_m.x).abs() <= 3.0 * s.grid_half_width_mm
             && (x[P_Z_MM] - origin.p_m.z).abs() <= 3.0 * s.grid_half_width_mm;
-        let init = &self.object.initial;
+        let init = &self.start().pose;
         let full_ok = (x[P_Y_MM] - init.p_m.y).abs() <= b.y_range_mm
             && x[ROTATION_RAD].iter().all(|a| a.abs() <= b.angle_range_rad);
         if !q_s_ok || !box_ok || !full_ok {
@@ -430,7 +520,7 @@ impl<'a> Planner<'a> {
     fn coordinates(&self, c: &GraspConfig) -> PoseCoordinates {
         use coord::*;
         let p = &c.pose;
-        let rv = (p.r_hm * self.object.initial.r_hm.inverse()).scaled_axis();
+        let rv = (p.r_hm * self.start().pose.r_hm.inverse()).scaled_axis();
         let mut x = [0.0; FULL];
         x[P_X_MM] = p.p_m.x;
         x[P_Z_MM] = p.p_m.z;
@@ -441,8 +531,15 @@ impl<'a> Planner<'a> {
         x
     }
 
+    /// The run's start; panics before [`Planner::begin`].
+    fn start(&self) -> &InitialGrasp {
+        self.start
+            .as_ref()
+            .expect("a half-step runs after Planner::begin")
+    }
+
     /// Eq. (44): the best (p_m,xz, q_s) (and p_m,y, R_m with `full_pose`) for fixed contacts.
-    fn optimise_pose(&mut self, current: Evaluation) -> Evaluation {
+    pub fn pose_step(&mut self, current: Evaluation) -> Evaluation {
         let s = self.settings;
         let origin = current.config.pose;
         let x0 = self.coordinates(&current.config);
@@ -535,10 +632,11 @@ impl<'a> Planner<'a> {
         best
     }
 
-    /// Eq. (45): the best contacts in their search areas for the fixed configuration.
-    fn optimise_contacts(&mut self, current: Evaluation) -> Evaluation {
+    /// Eq. (45): the best contacts in their search areas (around the start's contacts) for
+    /// the fixed configuration.
+    pub fn contact_step(&mut self, current: Evaluation) -> Evaluation {
         let candidates: Vec<Vec<SurfacePoint>> = self
-            .object
+            .start()
             .contacts
             .iter()
             .map(|c| {

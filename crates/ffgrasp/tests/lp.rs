@@ -136,6 +136,44 @@ fn optimal_with_positive_margin() {
         "{simplex} vs {}",
         sol.d_min
     );
+    // The planner's active-set method answers this problem, with the same optimum.
+    let mut fresh = GraspSolver::new(GraspSettings::default());
+    let fast = fresh
+        .solve_value(&problem)
+        .unwrap()
+        .expect("a well-posed four-contact LP");
+    assert!(
+        (fast.d_min - simplex).abs() < 1e-9 * (1.0 + simplex.abs()),
+        "{} vs {simplex}",
+        fast.d_min
+    );
+}
+
+#[test]
+fn the_active_set_method_declines_what_it_cannot_decide() {
+    // Two contacts (not the planner's four), and a rank-deficient equilibrium: Clarabel's.
+    let c = |x: f64| Contact {
+        point: Vec3::new(x, 0.0, 0.0),
+        normal: Vec3::new(-x.signum(), 0.0, 0.0),
+        tangent: None,
+        mu: 1.0,
+        limit: EdgeLimit::Cap(100.0),
+    };
+    let two = [c(40.0), c(-40.0)];
+    let problem = GraspProblem {
+        mass_kg: 1.0,
+        gravity_mps2: Vec3::new(0.0, -9.81, 0.0),
+        com: Vec3::zeros(),
+        contacts: &two,
+    };
+    let mut solver = GraspSolver::new(GraspSettings::default());
+    assert!(solver.solve_value(&problem).unwrap().is_none());
+    let collinear = [c(40.0), c(-40.0), c(20.0), c(-20.0)];
+    let problem = GraspProblem {
+        contacts: &collinear,
+        ..problem
+    };
+    assert!(solver.solve_value(&problem).unwrap().is_none());
 }
 
 #[test]
@@ -446,6 +484,45 @@ proptest! {
                 prop_assert!((t - sol.d_min).abs() < 1e-5 * (1.0 + t.abs()), "simplex {} vs clarabel {}", t, sol.d_min);
             }
             (status, s) => prop_assert!(false, "clarabel {:?} but simplex {:?}", status, s),
+        }
+    }
+
+    /// Random four-contact problems: the active-set method of the planner's searches finds the
+    /// simplex optimum of the printed LP and Clarabel's, or declines (and Clarabel decides);
+    /// its forces balance the load and keep d_min from every plane.
+    #[test]
+    fn the_active_set_method_matches_the_simplex(contacts in proptest::collection::vec(random_contact(), 4..=4),
+                                                 mass in 0.0..3.0f64,
+                                                 g in [-1.0..1.0f64, -1.0..1.0f64, -1.0..1.0f64],
+                                                 com in [-10.0..10.0f64, -10.0..10.0f64, -10.0..10.0f64],
+                                                 edges in prop_oneof![Just(4usize), Just(6), Just(8)]) {
+        let g = Vec3::from(g);
+        prop_assume!(g.norm() > 1e-2);
+        let problem = GraspProblem { mass_kg: mass, gravity_mps2: g.normalize() * 9.81, com: Vec3::from(com), contacts: &contacts };
+        let settings = GraspSettings::builder().edges(edges).build().unwrap();
+        let mut solver = GraspSolver::new(settings);
+        let sol = solver.solve(&problem).unwrap();
+        let fast = solver.solve_value(&problem).unwrap();
+        let points: Vec<Vec3> = contacts.iter().map(|c| c.point).collect();
+        let weight = problem.gravity_mps2 * mass;
+        let checked = printed_lp_max_t_checked(&points, &problem.com, &weight, solver.polyhedra(), 1e-7);
+        prop_assume!(checked.is_none_or(|(_, ok)| ok));
+        if let Some(opt) = fast {
+            let t = checked.map(|(t, _)| t).expect("the active-set method answers only feasible problems");
+            prop_assert!((t - opt.d_min).abs() < 1e-6 * (1.0 + t.abs()), "simplex {} vs active set {}", t, opt.d_min);
+            prop_assert!((sol.d_min - opt.d_min).abs() < 1e-6 * (1.0 + t.abs()), "clarabel {} vs active set {}", sol.d_min, opt.d_min);
+            let mut total = weight;
+            let mut moment = Vec3::zeros();
+            for (i, f) in opt.forces.iter().enumerate() {
+                total += f;
+                moment += (points[i] - problem.com).cross(f);
+                let p = &solver.polyhedra()[i];
+                for l in 0..p.len() {
+                    let d = (p.b(l) - p.a(l).dot(f)) / p.a(l).norm();
+                    prop_assert!(d >= opt.d_min - 1e-6 * (1.0 + opt.d_min.abs()), "contact {} plane {}: {} < {}", i, l, d, opt.d_min);
+                }
+            }
+            prop_assert!(total.norm() < 1e-6 * (1.0 + weight.norm()) && moment.norm() < 1e-4 * (1.0 + weight.norm()));
         }
     }
 }

@@ -28,6 +28,8 @@ fn door_mirror_passes_through_the_papers_contacts() {
         ([59.0, -21.0, -45.0], [-0.83, 0.04, 0.55]),
     ];
     let example3: Vec<([f64; 3], [f64; 3])> = obj
+        .initial
+        .unwrap()
         .contacts
         .iter()
         .map(|c| (c.point.into(), c.normal.into()))
@@ -65,7 +67,7 @@ fn every_shipped_object_loads() {
         if path.extension().is_some_and(|e| e == "toml") {
             let obj = ObjectModel::load(&path).unwrap_or_else(|e| panic!("{e}"));
             assert!(obj.samples.len() > 500, "{}", obj.name);
-            for c in &obj.contacts {
+            for c in obj.initial.iter().flat_map(|i| i.contacts.iter()) {
                 assert!(
                     obj.distance_to_surface(&c.point).unwrap() < 0.5,
                     "{}: contact of finger {} off the surface",
@@ -98,7 +100,7 @@ fn the_embedded_library_is_the_shipped_directory() {
         let file = ObjectModel::load(objects_dir().join(format!("{name}.toml"))).unwrap();
         let shipped = ObjectModel::shipped(name).unwrap().unwrap();
         assert_eq!(file.samples, shipped.samples, "{name}");
-        assert_eq!(file.contacts, shipped.contacts, "{name}");
+        assert_eq!(file.initial, shipped.initial, "{name}");
         assert_eq!((file.mass_kg, file.mu), (shipped.mass_kg, shipped.mu));
     }
     // By name: a library directory first, then the shipped parts; a path as it is.

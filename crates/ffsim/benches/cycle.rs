@@ -33,11 +33,13 @@ fn cycle(c: &mut Criterion) {
         version: WIRE_VERSION,
         ..BusCommand::default()
     };
-    for (i, contact) in object.contacts.iter().enumerate() {
+    let start = object
+        .initial
+        .expect("the door mirror has an [initial] grasp");
+    for (i, contact) in start.contacts.iter().enumerate() {
         let f = hand.finger(i);
-        let p_hand =
-            object.initial.p_m + object.initial.r_hm * (contact.point + contact.normal * 0.5);
-        let n_hand = object.initial.r_hm * contact.normal;
+        let p_hand = start.pose.p_m + start.pose.r_hm * (contact.point + contact.normal * 0.5);
+        let n_hand = start.pose.r_hm * contact.normal;
         let q = f
             .ik_nearest(
                 0.0,

@@ -73,6 +73,15 @@ pub enum SimError {
         /// The part's file.
         path: String,
     },
+    /// A part without `[initial]` for which the planner finds no grasp: there is no pose to
+    /// put it on its seat in.
+    #[error("{path}: no grasp to seat the part for: {what}")]
+    NoSeat {
+        /// The part's file.
+        path: String,
+        /// The planner's reason.
+        what: String,
+    },
     /// The mesh does not make a rigid body (mass properties).
     #[error("{path}: {what}")]
     Body {
@@ -124,8 +133,24 @@ pub struct Simulator {
     last_feedback: BusFeedback,
 }
 
+/// Where the part sits on its seat (hand frame): the pose of its `[initial]` grasp, or for a
+/// part without one the pose of the plan the daemon will make (the planner is deterministic,
+/// so both processes find the same; the arm is taken to have brought the hand there, eq. 51).
+pub fn seat_pose(hand: &HandModel, object: &ObjectModel) -> Result<ffgrasp::ObjectPose, SimError> {
+    match &object.initial {
+        Some(start) => Ok(start.pose),
+        None => ffgrasp::Planner::new(hand, object, ffgrasp::PlannerSettings::default())
+            .plan()
+            .map(|plan| plan.optimal.config.pose)
+            .map_err(|e| SimError::NoSeat {
+                path: object.path.display().to_string(),
+                what: e.to_string(),
+            }),
+    }
+}
+
 impl Simulator {
-    /// A simulator of `hand` and `object` on its seat in its initial pose, the drives holding
+    /// A simulator of `hand` and `object` on its seat (in [`seat_pose`]), the drives holding
     /// the configured initial joints until the first command.
     pub fn new(
         config: &SimConfig,
@@ -146,7 +171,8 @@ impl Simulator {
                     what: e.to_string(),
                 }
             })?;
-        let rotation = UnitQuaternion::from_rotation_matrix(&object.initial.r_hm);
+        let seat = seat_pose(&hand, object)?;
+        let rotation = UnitQuaternion::from_rotation_matrix(&seat.r_hm);
         let motion = scenario.at(0.0);
         let world = World::new(
             hand,
@@ -154,7 +180,7 @@ impl Simulator {
             config.contact.clone(),
             body,
             config.initial_joints,
-            (object.initial.p_m, rotation),
+            (seat.p_m, rotation),
             motion.gravity_hand_mps2,
         )?;
         let mut inputs = [[DriveInput::default(); 5]; 4];

@@ -93,17 +93,24 @@ pub(super) fn plan_object(
     }
     let mut object = super::config::resolve_object(name, objects)
         .map_err(|e| (response_status::INTERNAL, e.to_string()))?;
-    if let Some(p) = pose {
-        let [w, x, y, z] = p.rotation_wxyz;
-        object.initial.p_m = Vec3::from(p.position_mm);
-        object.initial.r_hm =
-            nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z))
-                .to_rotation_matrix();
-    }
-    let settings = PlannerSettings {
+    let mut settings = PlannerSettings {
         full_pose,
         ..PlannerSettings::default()
     };
+    if let Some(p) = pose {
+        let [w, x, y, z] = p.rotation_wxyz;
+        let r_hm = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z))
+            .to_rotation_matrix();
+        match &mut object.initial {
+            // The hand-written start, moved to where the part is.
+            Some(start) => {
+                start.pose.p_m = Vec3::from(p.position_mm);
+                start.pose.r_hm = r_hm;
+            }
+            // A part without one: the synthesis keeps the part as it lies.
+            None => settings.synthesis.orientation = Some(r_hm),
+        }
+    }
     let plan = Planner::new(hand, &object, settings)
         .plan()
         .map_err(|e| (response_status::PLAN_FAILED, e.to_string()))?;

@@ -5,8 +5,8 @@
 // A textbook tableau reads best with row and column indices.
 #![allow(clippy::needless_range_loop)]
 
-use ffgrasp::ConstraintPolyhedron;
-use ffkin::Vec3;
+use ffgrasp::{ConstraintPolyhedron, ObjectModel, Plan};
+use ffkin::{HandModel, Vec3, joints_2_to_5};
 
 /// min cᵀx s.t. A·x = b, x ≥ 0 (dense, two phases, Bland's rule against cycling).
 /// `None` when infeasible; panics when unbounded (the grasp LP is bounded).
@@ -263,4 +263,85 @@ fn simplex_solves_a_textbook_lp() {
     assert!((v + 36.0).abs() < 1e-12 && (x[0] - 2.0).abs() < 1e-12 && (x[1] - 6.0).abs() < 1e-12);
     // x + y = 1, x + y = 2: infeasible.
     assert!(simplex(&[vec![1.0, 1.0], vec![1.0, 1.0]], &[1.0, 2.0], &[0.0, 0.0]).is_none());
+}
+/// Every constraint of the optimal grasp, recomputed without the planner.
+pub fn check_plan_independently(hand: &HandModel, obj: &ObjectModel, plan: &Plan) {
+    let e = &plan.optimal;
+    let pose = &e.config.pose;
+    assert!(e.v > 0.0);
+    let weight = obj.gravity_hand_mps2 * obj.mass_kg;
+    let mut total = weight;
+    let mut moment = Vec3::zeros();
+    for i in 0..4 {
+        let f = hand.finger(i);
+        let q = &e.q[i];
+        let c = &e.config.contacts[i];
+        // The contact in the hand frame is the object's point moved by the pose (eq. 23).
+        let p_hand = pose.p_m + pose.r_hm * c.point;
+        let n_hand = pose.r_hm * c.normal;
+        assert!((p_hand - e.contacts_hand[i]).norm() < 1e-9);
+        // IK reproduces the contact, the joints are within limits, q1 is the planned q_s.
+        let pad = f.fk(q);
+        assert!(
+            (f.point_to_hand(&pad.p) - p_hand).norm() < 1e-6,
+            "finger {i} misses its contact"
+        );
+        assert!(
+            f.within_limits(q, 1e-9),
+            "finger {i} outside its limits: {q:?}"
+        );
+        if i < 2 {
+            assert_eq!(q.q1, pose.q_s_mm[i]);
+        }
+        // Theorem 1: the pad's long side normal to n, its normal within θ̄.
+        let n_base = f.vector_to_base(&n_hand);
+        assert!(pad.x5.dot(&n_base).abs() < 1e-9);
+        assert!(pad.z5.dot(&n_base) >= obj.theta_bar.cos() - 1e-9);
+        // The contact lies on the mesh.
+        let off = obj.distance_to_surface(&c.point).unwrap();
+        assert!(
+            off < 0.2,
+            "{}: finger {i}'s contact is {off} mm off the surface",
+            obj.name
+        );
+        // The force: inside the Coulomb cone and within every joint's limit (τ = Jᵀf).
+        let force = e.forces[i];
+        let fn_ = force.dot(&n_hand);
+        assert!(
+            fn_ > 0.0 && (force - n_hand * fn_).norm() <= obj.mu * fn_ + 1e-6,
+            "finger {i} slips"
+        );
+        let tau = joints_2_to_5(&f.jacobian(q)).tr_mul(&f.vector_to_base(&force));
+        for k in 0..4 {
+            assert!(
+                tau[k].abs() <= f.tau_max()[k] * (1.0 + 1e-9),
+                "finger {i} joint {} over its limit",
+                k + 2
+            );
+        }
+        total += force;
+        moment += (p_hand - pose.p_m).cross(&force);
+    }
+    assert!(
+        total.norm() < 1e-6,
+        "forces do not balance the weight: {total}"
+    );
+    assert!(moment.norm() < 1e-4, "moments do not balance: {moment}");
+    // The LP kept with the plan is the optimum's: its contacts and the polyhedra in which the
+    // optimal forces keep exactly the least distance V (eq. 34–36).
+    let lp = &plan.optimum_lp;
+    let mut least = f64::INFINITY;
+    for i in 0..4 {
+        assert_eq!(lp.contacts[i].point, e.contacts_hand[i]);
+        let p = &lp.polyhedra[i];
+        for l in 0..p.len() {
+            least = least.min(p.b(l) - p.a(l).dot(&e.forces[i]));
+        }
+    }
+    assert!(
+        (least - e.v).abs() < 1e-6 * e.v.max(1.0),
+        "{}: the kept polyhedra give {least}, the plan V = {}",
+        obj.name,
+        e.v
+    );
 }

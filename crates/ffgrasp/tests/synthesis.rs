@@ -1,0 +1,173 @@
+//! Synthesis of the initial grasp from the surface alone: the shipped parts with their
+//! `[initial]` tables removed plan as well as from the hand-written start, every part of the
+//! catalogue gets a grasp (or a stated reason), a mesh no test has seen gets a valid grasp,
+//! and every plan passes the independent check of `support::check_plan_independently`.
+
+mod support;
+
+use std::io::Write;
+
+use ffgrasp::{ObjectModel, PlanError, Planner, PlannerSettings};
+use ffkin::HandModel;
+use support::check_plan_independently;
+
+fn config_dir(sub: &str) -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../config")
+        .join(sub)
+}
+
+fn plan(hand: &HandModel, obj: &ObjectModel) -> Result<ffgrasp::Plan, PlanError> {
+    Planner::new(hand, obj, PlannerSettings::default()).plan()
+}
+
+#[test]
+fn the_shipped_parts_without_their_initial_tables_plan_as_well() {
+    let hand = HandModel::default_hand();
+    for name in ["door_mirror", "bracket", "cylinder"] {
+        let obj = ObjectModel::load(config_dir("objects").join(format!("{name}.toml"))).unwrap();
+        let written = plan(&hand, &obj).unwrap();
+        assert!(written.synthesis.is_none());
+        let mut bare =
+            ObjectModel::load(config_dir("objects").join(format!("{name}.toml"))).unwrap();
+        bare.initial = None;
+        let synthesised = plan(&hand, &bare).unwrap();
+        let report = synthesised.synthesis.as_ref().expect("a synthesised start");
+        assert!(report.feasible > 0 && !report.starts.is_empty());
+        check_plan_independently(&hand, &bare, &synthesised);
+        println!(
+            "{name}: from [initial] d_min {:.3} N, synthesised {:.3} N ({} poses, {} scored)",
+            written.optimal.v, synthesised.optimal.v, report.poses, report.scored
+        );
+        assert!(
+            synthesised.optimal.v >= 0.98 * written.optimal.v,
+            "{name}: synthesised d_min {} is more than 2 % below the plan from [initial], {}",
+            synthesised.optimal.v,
+            written.optimal.v
+        );
+    }
+}
+
+#[test]
+fn synthesis_is_deterministic() {
+    let hand = HandModel::default_hand();
+    let mut bare = ObjectModel::shipped("bracket").unwrap().unwrap();
+    bare.initial = None;
+    let a = plan(&hand, &bare).unwrap();
+    let b = plan(&hand, &bare).unwrap();
+    assert_eq!(a.optimal.v.to_bits(), b.optimal.v.to_bits());
+    assert_eq!(a.evaluations, b.evaluations);
+    assert_eq!(a.start, b.start);
+    for i in 0..4 {
+        assert_eq!(
+            a.optimal.forces[i].map(f64::to_bits),
+            b.optimal.forces[i].map(f64::to_bits)
+        );
+    }
+}
+
+#[test]
+fn every_catalogue_part_gets_a_grasp_or_a_reason() {
+    let hand = HandModel::default_hand();
+    let mut files: Vec<_> = std::fs::read_dir(config_dir("catalogue"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    files.sort();
+    assert!(files.len() >= 5, "the catalogue has {} parts", files.len());
+    let mut planned = 0;
+    for file in &files {
+        let obj = ObjectModel::load(file).unwrap_or_else(|e| panic!("{e}"));
+        assert!(
+            obj.initial.is_none(),
+            "{}: the catalogue has no hand-written grasps",
+            obj.name
+        );
+        match plan(&hand, &obj) {
+            Ok(p) => {
+                check_plan_independently(&hand, &obj, &p);
+                planned += 1;
+                println!("{}: d_min {:.3} N", obj.name, p.optimal.v);
+            }
+            Err(PlanError::NoGrasp(reason)) => {
+                assert!(!reason.0.is_empty());
+                println!("{}: no grasp: {reason}", obj.name);
+            }
+            Err(e) => panic!("{}: {e}", obj.name),
+        }
+    }
+    assert!(
+        planned >= 4,
+        "only {planned} of {} catalogue parts got a grasp",
+        files.len()
+    );
+}
+
+/// A binary STL of a triangle list (mm).
+fn write_stl(path: &std::path::Path, tris: &[[[f32; 3]; 3]]) {
+    let mut f = std::fs::File::create(path).unwrap();
+    f.write_all(&[0u8; 80]).unwrap();
+    f.write_all(&(tris.len() as u32).to_le_bytes()).unwrap();
+    for t in tris {
+        f.write_all(&[0u8; 12]).unwrap();
+        for v in t {
+            for x in v {
+                f.write_all(&x.to_le_bytes()).unwrap();
+            }
+        }
+        f.write_all(&[0u8; 2]).unwrap();
+    }
+}
+
+/// A hexagonal prism (across flats `width`, `length` long along Z, off-centre in its own
+/// coordinates): a shape none of the shipped or catalogue parts has.
+fn hex_prism(width: f32, length: f32, offset: [f32; 3]) -> Vec<[[f32; 3]; 3]> {
+    let r = width / 3f32.sqrt();
+    let ring: Vec<[f32; 2]> = (0..6)
+        .map(|k| {
+            let a = std::f32::consts::PI / 3.0 * k as f32;
+            [r * a.cos(), r * a.sin()]
+        })
+        .collect();
+    let p = |xy: [f32; 2], z: f32| [xy[0] + offset[0], xy[1] + offset[1], z + offset[2]];
+    let (lo, hi) = (-length / 2.0, length / 2.0);
+    let mut tris = Vec::new();
+    for k in 0..6 {
+        let (a, b) = (ring[k], ring[(k + 1) % 6]);
+        tris.push([p(a, lo), p(b, lo), p(b, hi)]);
+        tris.push([p(a, lo), p(b, hi), p(a, hi)]);
+        tris.push([p([0.0, 0.0], hi), p(a, hi), p(b, hi)]);
+        tris.push([p([0.0, 0.0], lo), p(b, lo), p(a, lo)]);
+    }
+    tris
+}
+
+#[test]
+fn a_mesh_never_seen_gets_a_valid_grasp() {
+    let dir = std::env::temp_dir().join(format!("ffgrasp-synthesis-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("hex_bar.stl");
+    write_stl(&path, &hex_prism(60.0, 130.0, [40.0, -25.0, 10.0]));
+    let obj = ObjectModel::from_mesh(&path, 0.8, None, 0.9);
+    std::fs::remove_dir_all(&dir).unwrap();
+    let obj = obj.unwrap();
+    assert!(obj.initial.is_none());
+    let hand = HandModel::default_hand();
+    let p = plan(&hand, &obj).unwrap();
+    check_plan_independently(&hand, &obj, &p);
+    assert!(p.optimal.v > 0.0);
+}
+
+#[test]
+fn a_part_no_hand_can_hold_gets_a_reason() {
+    let dir = std::env::temp_dir().join(format!("ffgrasp-huge-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("beam.stl");
+    write_stl(&path, &hex_prism(600.0, 900.0, [0.0, 0.0, 0.0]));
+    let obj = ObjectModel::from_mesh(&path, 5.0, None, 0.9);
+    std::fs::remove_dir_all(&dir).unwrap();
+    let err = plan(&HandModel::default_hand(), &obj.unwrap()).unwrap_err();
+    assert!(matches!(err, PlanError::NoGrasp(_)), "{err:?}");
+    assert!(err.to_string().contains("no grasp"), "{err}");
+}
