@@ -265,12 +265,10 @@ impl ObjectModel {
         path: &Path,
         read: &dyn Fn(&str) -> Result<Vec<u8>, String>,
     ) -> Result<Self, ObjectError> {
-        let err = |what: String| ObjectError {
+        let file: ObjectFile = toml::from_str(text).map_err(|e| ObjectError {
             path: path.display().to_string(),
-            what,
-        };
-        let file: ObjectFile =
-            toml::from_str(text).map_err(|e| err(e.to_string().replace('\n', " ")))?;
+            what: e.to_string().replace('\n', " "),
+        })?;
         Self::build(file, path, read)
     }
 

@@ -262,8 +262,6 @@ pub struct Planner<'a> {
     /// The run's start ([`Planner::begin`]): the centres of the contact search areas and the
     /// reference of `full_pose`'s bounds.
     start: Option<InitialGrasp>,
-    /// LP solves so far (either method).
-    lp_solves: usize,
 }
 
 impl<'a> Planner<'a> {
@@ -285,7 +283,6 @@ impl<'a> Planner<'a> {
             }),
             best_lp: None,
             start: None,
-            lp_solves: 0,
         }
     }
 
@@ -318,11 +315,6 @@ impl<'a> Planner<'a> {
     /// Evaluations of V so far.
     pub fn evaluations(&self) -> usize {
         self.evaluations
-    }
-
-    /// LP solves so far (the evaluations whose four fingers reached their contacts).
-    pub fn lp_solves(&self) -> usize {
-        self.lp_solves
     }
 
     /// V of one configuration (eq. 36 after IK, Jacobians, polyhedra and the LP), with the
@@ -372,7 +364,6 @@ impl<'a> Planner<'a> {
             contacts: &contacts,
         };
         if !exact {
-            self.lp_solves += 1;
             match self.solver.solve_value(&problem) {
                 Ok(Some(opt)) => {
                     eval.v = opt.d_min;
@@ -386,7 +377,6 @@ impl<'a> Planner<'a> {
                 }
             }
         }
-        self.lp_solves += 1;
         match self.solver.solve(&problem) {
             Ok(sol) if sol.status != GraspStatus::Infeasible => {
                 eval.v = sol.d_min;
@@ -668,7 +658,7 @@ impl<'a> Planner<'a> {
 }
 
 /// Up to `max` of `points` spread over them by farthest-point sampling from the first.
-fn spread(points: &[SurfacePoint], max: usize) -> Vec<SurfacePoint> {
+pub(crate) fn spread(points: &[SurfacePoint], max: usize) -> Vec<SurfacePoint> {
     if points.len() <= max {
         return points.to_vec();
     }

@@ -124,7 +124,7 @@ struct PoseCandidates {
 
 /// The 24 rotations that map the coordinate axes onto themselves (signed permutation
 /// matrices of determinant +1), the identity first.
-pub fn right_angle_rotations() -> Vec<Rotation3<f64>> {
+fn right_angle_rotations() -> Vec<Rotation3<f64>> {
     let perms = [
         [0, 1, 2],
         [0, 2, 1],
@@ -151,7 +151,7 @@ pub fn right_angle_rotations() -> Vec<Rotation3<f64>> {
 /// Up to `max` surface points spread over the part: the mesh's face centroids with their
 /// inward face normals (the samples for a point cloud), by farthest-point sampling from the
 /// first, so that the choice is deterministic.
-pub fn spread_surface(object: &crate::ObjectModel, max: usize) -> Vec<SurfacePoint> {
+fn spread_surface(object: &crate::ObjectModel, max: usize) -> Vec<SurfacePoint> {
     let points: Vec<SurfacePoint> = match &object.mesh {
         Some(mesh) => {
             let v = mesh.vertices();
@@ -172,26 +172,7 @@ pub fn spread_surface(object: &crate::ObjectModel, max: usize) -> Vec<SurfacePoi
         }
         None => object.samples.clone(),
     };
-    if points.len() <= max {
-        return points;
-    }
-    let mut chosen = vec![0usize];
-    let mut gap: Vec<f64> = points
-        .iter()
-        .map(|p| (p.point - points[0].point).norm_squared())
-        .collect();
-    while chosen.len() < max {
-        let (k, _) = gap.iter().enumerate().fold(
-            (0, f64::MIN),
-            |b, (k, d)| if *d > b.1 { (k, *d) } else { b },
-        );
-        chosen.push(k);
-        let pk = points[k].point;
-        for (g, p) in gap.iter_mut().zip(&points) {
-            *g = g.min((p.point - pk).norm_squared());
-        }
-    }
-    chosen.into_iter().map(|k| points[k]).collect()
+    crate::planner::spread(&points, max)
 }
 
 /// The box each finger's pad reaches in the hand frame (FK over a lattice of its joint

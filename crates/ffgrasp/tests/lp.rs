@@ -102,6 +102,17 @@ fn box_contacts(limit: EdgeLimit, mu: f64) -> [Contact; 4] {
     ]
 }
 
+/// A contact on the X axis at `x` mm pushing towards the origin (μ 1, a 100 N cap).
+fn axial_contact(x: f64) -> Contact {
+    Contact {
+        point: Vec3::new(x, 0.0, 0.0),
+        normal: Vec3::new(-x.signum(), 0.0, 0.0),
+        tangent: None,
+        mu: 1.0,
+        limit: EdgeLimit::Cap(100.0),
+    }
+}
+
 fn solve(problem: &GraspProblem<'_>) -> (GraspSolver, GraspSolution) {
     let mut solver = GraspSolver::new(GraspSettings::default());
     let sol = solver.solve(problem).unwrap();
@@ -152,13 +163,7 @@ fn optimal_with_positive_margin() {
 #[test]
 fn the_active_set_method_declines_what_it_cannot_decide() {
     // Two contacts (not the planner's four), and a rank-deficient equilibrium: Clarabel's.
-    let c = |x: f64| Contact {
-        point: Vec3::new(x, 0.0, 0.0),
-        normal: Vec3::new(-x.signum(), 0.0, 0.0),
-        tangent: None,
-        mu: 1.0,
-        limit: EdgeLimit::Cap(100.0),
-    };
+    let c = axial_contact;
     let two = [c(40.0), c(-40.0)];
     let problem = GraspProblem {
         mass_kg: 1.0,
@@ -203,13 +208,7 @@ fn optimal_with_negative_margin() {
 #[test]
 fn inconsistent_equilibrium_is_infeasible() {
     // Two contacts on the X axis cannot balance a weight whose line misses that axis.
-    let c = |x: f64| Contact {
-        point: Vec3::new(x, 0.0, 0.0),
-        normal: Vec3::new(-x.signum(), 0.0, 0.0),
-        tangent: None,
-        mu: 1.0,
-        limit: EdgeLimit::Cap(100.0),
-    };
+    let c = axial_contact;
     let contacts = [c(40.0), c(-40.0)];
     let problem = GraspProblem {
         mass_kg: 1.0,
@@ -235,13 +234,7 @@ fn inconsistent_equilibrium_is_infeasible() {
 fn rank_deficient_grasp_map_with_consistent_load() {
     // The same two contacts with the centre of mass on their axis: A_e has rank 5, the load is
     // in its range, and the LP is optimal.
-    let c = |x: f64| Contact {
-        point: Vec3::new(x, 0.0, 0.0),
-        normal: Vec3::new(-x.signum(), 0.0, 0.0),
-        tangent: None,
-        mu: 1.0,
-        limit: EdgeLimit::Cap(100.0),
-    };
+    let c = axial_contact;
     let contacts = [c(40.0), c(-40.0)];
     let problem = GraspProblem {
         mass_kg: 1.0,

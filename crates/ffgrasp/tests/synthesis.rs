@@ -97,11 +97,8 @@ fn every_catalogue_part_gets_a_grasp_or_a_reason() {
             Err(e) => panic!("{}: {e}", obj.name),
         }
     }
-    assert!(
-        planned >= 4,
-        "only {planned} of {} catalogue parts got a grasp",
-        files.len()
-    );
+    // Today every part of the shipped catalogue gets a grasp (README.md's table).
+    assert_eq!(planned, files.len(), "catalogue parts with a grasp");
 }
 
 /// A binary STL of a triangle list (mm).
