@@ -39,7 +39,7 @@ pub mod state_bytes;
 pub mod types;
 
 pub use config::{ConfigError, ControllerConfig, Gains, PhaseTimeouts, SafeState};
-pub use controller::{Controller, ControllerState, FingerState};
+pub use controller::{Controller, ControllerState, FingerState, internal_part};
 pub use estimator::{ForceEstimate, estimate_force, estimate_from_jacobian};
 pub use pid::{JointPid, PidGains, PidInput, PidTerms};
 pub use state_bytes::{STATE_VERSION, StateDecodeError, decode_state, encode_state};

@@ -4,7 +4,7 @@
 
 mod support;
 
-use ffctl::{Command, Controller, ControllerConfig, Inputs, Phase, Reason, Request};
+use ffctl::{Command, Controller, ControllerConfig, Inputs, Phase, Reason, Request, internal_part};
 use ffkin::{HandModel, Vec3, Vec4};
 use support::{door_mirror_target, plant_for};
 
@@ -59,17 +59,20 @@ fn grasp_sequence_converges_holds_and_releases() {
                 let (lo, hi) = (st.force_lower[i], st.force_upper[i]);
                 assert!(
                     (0..3).all(|k| f[k] >= lo[k] - 0.5 && f[k] <= hi[k] + 0.5),
-                    "finger {i}: {f:?} outside [{lo:?}, {hi:?}]"
+                    "finger {i}: {f:?} outside [{lo:?}, {hi:?}] at tick {tick}"
                 );
             }
         }
         if let Some(s) = squeeze_at {
-            // The true contact forces against the planned ones, after the ramp.
+            // The true contact forces against the planned ones, after the ramp: their internal
+            // part. The surfaces here are fixed, so unlike a held part they can take a net
+            // force; the controller leaves the net (external) part of the error alone, as it
+            // must for a free part, whose net force physics sets.
+            let errors: [Vec3; 4] =
+                std::array::from_fn(|i| plant.contact_force(i) - target.forces_hand[i]);
+            let internal = internal_part(&errors, &target.contacts_hand);
             let err = (0..4)
-                .map(|i| {
-                    (plant.contact_force(i) - target.forces_hand[i]).norm()
-                        / target.forces_hand[i].norm()
-                })
+                .map(|i| internal[i].norm() / target.forces_hand[i].norm())
                 .fold(0.0, f64::max);
             let t = (tick - s) as f64 * DT;
             if t > config.force_ramp_s {

@@ -1,8 +1,10 @@
 //! The force controller of eq. (50): a PI on the force error moves the fingertip reference,
 //! IK with q3 + q4 held gives the joint reference (damped least squares near the IK's
-//! singularity).
+//! singularity). With all four fingers on the part, only the error's internal part (the
+//! null space of the grasp matrix) drives it: see [`internal_part`].
 
 use ffkin::{FingerJoints, Vec3, joints_2_to_5};
+use nalgebra::{SMatrix, SVector};
 
 use super::{Controller, clamp_inside};
 
@@ -20,25 +22,81 @@ pub(super) fn continues(a: &FingerJoints, b: &FingerJoints) -> bool {
     (0..5).all(|k| (a[k] - b[k]).abs() <= MAX_REF_STEP[k])
 }
 
+/// The internal part of the four fingers' force errors `errors` (hand frame, N), the
+/// contacts at `points_mm`: the errors less their projection on the row space of the grasp
+/// matrix G = [I … I; [p_0]× … [p_3]×] (6×12), e − Gᵀ(G·Gᵀ)⁻¹·G·e.
+///
+/// The net force and moment of the errors (G·e) is no force the fingers can change: with the
+/// part held, physics keeps the true net wrench at what gravity and the arm's motion need,
+/// so a net error is the estimate's bias (the joint friction of eq. 48). Integrated, it moves
+/// every finger the same way, and the held part walks across the hand at a steady speed (as
+/// the simulated door mirror did, about 0.5 mm/s, 11 mm over the demo). The internal part
+/// is what squeezing changes. Contacts whose G·Gᵀ is singular (collinear) fall back to
+/// removing the mean force only.
+pub fn internal_part(errors: &[Vec3; 4], points_mm: &[Vec3; 4]) -> [Vec3; 4] {
+    let centroid = points_mm.iter().sum::<Vec3>() / 4.0;
+    let mut g = SMatrix::<f64, 6, 12>::zeros();
+    let mut e = SVector::<f64, 12>::zeros();
+    for i in 0..4 {
+        let r = points_mm[i] - centroid;
+        g.fixed_view_mut::<3, 3>(0, 3 * i)
+            .copy_from(&nalgebra::Matrix3::identity());
+        g.fixed_view_mut::<3, 3>(3, 3 * i)
+            .copy_from(&r.cross_matrix());
+        e.fixed_rows_mut::<3>(3 * i).copy_from(&errors[i]);
+    }
+    let projected = match (g * g.transpose()).try_inverse() {
+        Some(inv) => e - g.transpose() * (inv * (g * e)),
+        None => {
+            let mean = errors.iter().sum::<Vec3>() / 4.0;
+            let mut out = e;
+            for i in 0..4 {
+                let mut rows = out.fixed_rows_mut::<3>(3 * i);
+                rows -= mean;
+            }
+            out
+        }
+    };
+    core::array::from_fn(|i| projected.fixed_rows::<3>(3 * i).into_owned())
+}
+
 impl Controller {
-    /// Force control of one finger in contact (eq. 50): Δp_d from a PI on the force error,
-    /// then q_d = g(p_0 + Δp_d) with q3 + q4 held at Q34(q2⁰).
-    pub(super) fn force_control(&mut self, i: usize, f_ref: Vec3, normal: Vec3, dt: f64) {
+    /// The force errors f̂ − f_ref of all four fingers, reduced to their internal part
+    /// ([`internal_part`]) at the contacts' first-touch points p_0.
+    pub(super) fn internal_errors(&self, f_ref: &[Vec3; 4]) -> [Vec3; 4] {
+        let fingers = &self.state.fingers;
+        let errors = core::array::from_fn(|i| fingers[i].force_filtered - f_ref[i]);
+        internal_part(&errors, &core::array::from_fn(|i| fingers[i].p0_hand))
+    }
+
+    /// Force control of one finger in contact (eq. 50): Δp_d from a PI on the force error
+    /// f̂ − f_ref whose integral accumulates `integrated` (the error itself, or its internal
+    /// part), then q_d = g(p_0 + Δp_d) with q3 + q4 held at Q34(q2⁰).
+    pub(super) fn force_control(
+        &mut self,
+        i: usize,
+        f_ref: Vec3,
+        integrated: Vec3,
+        normal: Vec3,
+        dt: f64,
+    ) {
         let g = self.config.gains;
         let f = &self.fingers[i];
         let fs = &mut self.state.fingers[i];
+        // The proportional term acts on the finger's own error in every phase, so that
+        // switching the integral to the internal part (Hold) moves no reference.
         let error = fs.force_filtered - f_ref;
         let previous = fs.force_integral;
         // No integration inside the estimate's own uncertainty: chasing it only makes the
         // joints stick and slip. Along the surface only a fraction integrates (see
         // Gains::tangential_integral_fraction).
-        if error.norm() > g.force_deadband_n {
+        if integrated.norm() > g.force_deadband_n {
             fs.force_integral += match normal.try_normalize(1e-12) {
                 Some(n) => {
-                    let normal_part = n * error.dot(&n);
-                    normal_part + (error - normal_part) * g.tangential_integral_fraction
+                    let normal_part = n * integrated.dot(&n);
+                    normal_part + (integrated - normal_part) * g.tangential_integral_fraction
                 }
-                None => error,
+                None => integrated,
             } * dt;
         }
         let mut target = -(error * g.kfp + fs.force_integral * g.kfi);

@@ -8,6 +8,8 @@ mod force_control;
 mod sequencer;
 mod supervisor;
 
+pub use force_control::internal_part;
+
 use ffkin::{Finger, FingerJoints, HandModel, Joint, Mat3x4, Vec3, Vec4, joints_2_to_5};
 
 use crate::config::ControllerConfig;

@@ -218,7 +218,9 @@ impl Controller {
                 for i in 0..4 {
                     if self.state.status.in_contact[i] {
                         let n = normals_hand[i].normalize();
-                        self.force_control(i, n * cfg.contact_force_n, n, dt);
+                        let f_ref = n * cfg.contact_force_n;
+                        let error = self.state.fingers[i].force_filtered - f_ref;
+                        self.force_control(i, f_ref, error, n, dt);
                         continue;
                     }
                     let f = &self.fingers[i];
@@ -287,13 +289,24 @@ impl Controller {
             }
             Phase::Squeeze | Phase::Hold => {
                 let mut converged = ramp >= 1.0;
+                let fingers = &self.state.fingers;
+                let f_refs: [Vec3; 4] = core::array::from_fn(|i| {
+                    fingers[i].ramp_from + (self.state.planned[i] - fingers[i].ramp_from) * ramp
+                });
+                // Squeeze: the part is on its seat, which takes a net force, so the whole error
+                // is the fingers' to correct (pushing the part into its seat is one). Hold: the
+                // arm lifts the part, whose net force physics then sets; only the internal part
+                // is controlled (`internal_part`), else the estimate's bias walks the part.
+                let errors: [Vec3; 4] = if self.state.status.phase == Phase::Hold {
+                    self.internal_errors(&f_refs)
+                } else {
+                    core::array::from_fn(|i| fingers[i].force_filtered - f_refs[i])
+                };
                 for i in 0..4 {
-                    let fs = &self.state.fingers[i];
-                    let f_ref = fs.ramp_from + (self.state.planned[i] - fs.ramp_from) * ramp;
                     let n = self.planned_normal(i);
-                    self.force_control(i, f_ref, n, dt);
-                    let err = (self.state.fingers[i].force_filtered - f_ref).norm();
-                    converged &= err <= cfg.converged_fraction * f_ref.norm() + 0.05;
+                    self.force_control(i, f_refs[i], errors[i], n, dt);
+                    converged &=
+                        errors[i].norm() <= cfg.converged_fraction * f_refs[i].norm() + 0.05;
                 }
                 if self.state.status.phase == Phase::Squeeze {
                     if converged {
@@ -308,10 +321,12 @@ impl Controller {
             }
             Phase::Release => {
                 if t < cfg.force_ramp_s {
+                    // The part is back on its seat: the whole error, as in Squeeze.
                     for i in 0..4 {
                         let f_ref = self.state.fingers[i].ramp_from * (1.0 - ramp);
+                        let error = self.state.fingers[i].force_filtered - f_ref;
                         let n = self.planned_normal(i);
-                        self.force_control(i, f_ref, n, dt);
+                        self.force_control(i, f_ref, error, n, dt);
                     }
                     // Where the opening move starts, once the forces are down.
                     for fs in &mut self.state.fingers {
