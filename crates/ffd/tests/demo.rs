@@ -258,11 +258,12 @@ fn stalled(j: &serde_json::Value) -> bool {
 /// four pads on it, the part still in the hand, and each pad's force over each still window near
 /// the daemon's reference.
 ///
-/// The window's mean force is judged, not each sample: with the sub-problem-optimal door-mirror
-/// plan, pad 0's simulated force alternates at about 30 Hz between two states of its 3 × 3
-/// pressure samples (z near −7 N and near −30 N in the hand frame) while finger 0's joints and
-/// efforts stay still and the part does not move (its position is asserted below); the force the
-/// part receives on average is what the force loop delivers.
+/// The window's mean force is judged, not each sample: once the force loop no longer walks the
+/// part (Hold integrates only the internal part of the errors), a pad's simulated force can
+/// alternate at about 30 Hz between two states of its 3 × 3 pressure samples (the door mirror's
+/// pad 3: (−21.8, −7.7, 12.7) N and (−13.8, −6.2, 15.2) N) while the part stays within 0.01 mm
+/// and the joints do not move; the part's stillness is asserted below, and the force it
+/// receives on average is what the force loop delivers.
 fn check_truth(path: &std::path::Path) {
     const WINDOWS: [(f64, f64); 3] = [(2.5, 3.0), (6.5, 7.0), (11.0, 12.0)];
     let text = std::fs::read_to_string(path).unwrap();

@@ -108,6 +108,11 @@ const MARGIN_COVERS: &str = "Hold, from 1 s after it began through the lift, rot
 /// The SCHED_FIFO priority the demo asks for its RT threads where the user may have it.
 const DEMO_RT_PRIORITY: i32 = 50;
 
+/// The most the held part may move in the hand from where it settled (1 s into Hold) while
+/// held, mm (simulator truth): the force loop leaves the net part of its error alone, so the
+/// part does not walk (ffctl::internal_part).
+const MAX_DRIFT_MM: f64 = 5.0;
+
 fn scheduler_name(priority: u64) -> String {
     if priority > 0 {
         format!("SCHED_FIFO {priority}")
@@ -415,10 +420,20 @@ fn drive(
         }
         if s.phase == ffipc::phase::HOLD {
             hold_since.get_or_insert(t);
-            let (mut err, mut refn) = (0.0, 0.0);
+            // The loop's tracking error is that of the errors' internal part, which it
+            // controls (ffctl::internal_part); the whole estimate's and the true force's
+            // errors are reported beside it.
+            let vec = |v: [f64; 3]| ffkin::Vec3::from(v);
+            let errors: [ffkin::Vec3; 4] =
+                std::array::from_fn(|i| vec(s.force_mean_hand[i]) - vec(s.force_ref_hand[i]));
+            let internal = ffctl::internal_part(&errors, &plan.contacts_hand_mm.map(vec));
+            let (mut err, mut whole, mut truth, mut refn) = (0.0, 0.0, 0.0, 0.0);
             for i in 0..4 {
-                let d = [0, 1, 2].map(|k| s.force_mean_hand[i][k] - s.force_ref_hand[i][k]);
-                err += norm(d);
+                err += internal[i].norm();
+                whole += errors[i].norm();
+                if let Some(tr) = &fig.last_truth {
+                    truth += (vec(tr.contact_force_hand[i]) - vec(s.force_ref_hand[i])).norm();
+                }
                 refn += norm(s.force_ref_hand[i]);
             }
             // Once converged (the first second of Hold is the controller settling).
@@ -429,6 +444,8 @@ fn drive(
             if hold_since.is_some_and(|h| t - h > 1.0) && refn > 0.0 {
                 fig.hold_samples += 1;
                 fig.force_error_sum += err / refn;
+                fig.estimate_error_sum += whole / refn;
+                fig.true_force_error_sum += truth / refn;
                 if put_down {
                     fig.put_down_min_margin = fig.put_down_min_margin.min(s.margin_min);
                 } else {
@@ -530,11 +547,16 @@ fn drive(
     if outcome.is_err() {
         progress.end(t_end, "failed");
     }
-    let force_error_pct = if fig.hold_samples > 0 {
-        100.0 * fig.force_error_sum / fig.hold_samples as f64
-    } else {
-        f64::NAN
+    let mean_pct = |sum: f64| {
+        if fig.hold_samples > 0 {
+            100.0 * sum / fig.hold_samples as f64
+        } else {
+            f64::NAN
+        }
     };
+    let force_error_pct = mean_pct(fig.force_error_sum);
+    let estimate_error_pct = mean_pct(fig.estimate_error_sum);
+    let true_force_error_pct = mean_pct(fig.true_force_error_sum);
     let mut checks = vec![
         ("the part was lifted off its seat", fig.lifted),
         (
@@ -542,6 +564,10 @@ fn drive(
             force_error_pct < 10.0,
         ),
         ("slip of the held part under 1 mm", fig.max_slip_mm < 1.0),
+        (
+            "the held part stays within 5 mm of where it settled in the hand",
+            fig.max_drift_mm < MAX_DRIFT_MM,
+        ),
         (
             "every estimated force inside its polyhedron while held (least margin ≥ 0)",
             fig.min_margin >= 0.0,
@@ -574,6 +600,8 @@ fn drive(
         "scheduler": {"daemon": scheduler_name(last.stats.rt_priority), "simulator": scheduler_name(u64::try_from(sim_priority).unwrap_or(0))},
         "plan": {"plan_id": plan.plan_id, "d_min": plan.d_min, "xi": plan.xi, "xi_eq": plan.xi_eq, "q_s": plan.q_s_mm, "plan_ms": plan_ms},
         "force_error_pct": finite(force_error_pct),
+        "estimate_error_pct": finite(estimate_error_pct),
+        "true_force_error_pct": finite(true_force_error_pct),
         "min_margin": finite(fig.min_margin),
         "put_down_min_margin": finite(fig.put_down_min_margin),
         "max_slip_mm": fig.max_slip_mm,
@@ -598,7 +626,9 @@ fn drive(
             "  plan:            d_min {:.2} N, ξ {:.1} N, ξ_eq {:.1} N",
             plan.d_min, plan.xi, plan.xi_eq
         );
-        println!("  force error:     {force_error_pct:.2} % (mean |f − f_ref| / |f_ref| in Hold)");
+        println!(
+            "  force error:     {force_error_pct:.2} % tracked (the internal part of |f̂ − f_ref| / |f_ref| in Hold); the whole estimate {estimate_error_pct:.2} %, the true force {true_force_error_pct:.2} %"
+        );
         println!(
             "  least margin d:  {:.2} N while held ({:.2} N once the part is back on its seat, not judged)",
             fig.min_margin, fig.put_down_min_margin

@@ -107,6 +107,10 @@ impl Progress {
 pub(super) struct Figures {
     pub(super) hold_samples: u64,
     pub(super) force_error_sum: f64,
+    /// Σ over Hold of the whole estimate's error (internal and net parts), relative.
+    pub(super) estimate_error_sum: f64,
+    /// Σ over Hold of the true (simulator's) forces' error, relative.
+    pub(super) true_force_error_sum: f64,
     pub(super) min_margin: f64,
     /// Least margin once the part is back on its seat (not judged), N.
     pub(super) put_down_min_margin: f64,

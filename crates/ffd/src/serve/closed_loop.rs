@@ -181,13 +181,13 @@ mod late_commands {
         }
     }
 
-    /// A minute of Hold on time: the grasp should stay where Squeeze put it. It does not: the
-    /// summed estimates miss the summed references (a net wrench no static grasp gives), each
-    /// finger's force integral chases its share, and together they turn the part in the hand
-    /// (1.7° → 11.8° in 35 s, finger 0's offset 5 → 25 mm) until the pads slip and a force
-    /// leaves its polyhedron after 50 s (BENCHMARKS.md, "Sixty seconds").
+    /// A minute of Hold on time: the grasp stays where Squeeze put it. The summed estimates
+    /// miss the summed references (a net wrench no static grasp gives); when each finger's
+    /// force integral chased its share, together they turned the part in the hand (1.7° →
+    /// 11.8° in 35 s, finger 0's offset 5 → 25 mm) until the pads slipped and a force left its
+    /// polyhedron after 50 s. Hold now integrates only the errors' internal part
+    /// (`ffctl::internal_part`; BENCHMARKS.md, "Sixty seconds").
     #[test]
-    #[ignore = "known defect: a Hold collapses after 50 s (BENCHMARKS.md, \"Sixty seconds\")"]
     fn a_minute_of_hold_stays_put() {
         let (mut sim, mut ctl, mut request) = set_up();
         // From a second into Hold: the cycle, the slip then, and each second's mean margin.
@@ -251,6 +251,10 @@ mod late_commands {
         assert!(
             furthest_mm < 10.0,
             "a fingertip reference walked {furthest_mm} mm"
+        );
+        println!(
+            "a minute of Hold: least margin {least_margin:.2} N, second means {first:.2} → least {worst:.2} N, furthest reference offset {furthest_mm:.2} mm, slip {:?} mm",
+            (0..4).map(|i| slip[i] - slip_from[i]).collect::<Vec<_>>()
         );
     }
 }
