@@ -205,6 +205,13 @@ fn check(j: &serde_json::Value) {
     ] {
         assert!(j.get(key).is_some(), "summary lacks {key}");
     }
+    // The whole estimate's and the truth's errors beside the tracked one; the part stayed in
+    // the hand.
+    let pct = |key: &str| j[key].as_f64().unwrap_or_else(|| panic!("{key}: {j:#}"));
+    for key in ["estimate_error_pct", "true_force_error_pct"] {
+        assert!(pct(key).is_finite() && pct(key) > 0.0, "{key}: {j:#}");
+    }
+    assert!(pct("max_object_drift_mm") < 5.0, "{j:#}");
     let names: Vec<&str> = j["phases"]
         .as_array()
         .unwrap()

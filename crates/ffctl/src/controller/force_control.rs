@@ -1,7 +1,7 @@
 //! The force controller of eq. (50): a PI on the force error moves the fingertip reference,
 //! IK with q3 + q4 held gives the joint reference (damped least squares near the IK's
-//! singularity). With all four fingers on the part, only the error's internal part (the
-//! null space of the grasp matrix) drives it: see [`internal_part`].
+//! singularity). In Hold the integral takes only the errors' internal part (the null space
+//! of the grasp matrix, beyond the paper): see [`internal_part`].
 
 use ffkin::{FingerJoints, Vec3, joints_2_to_5};
 use nalgebra::{SMatrix, SVector};
@@ -23,15 +23,16 @@ pub(super) fn continues(a: &FingerJoints, b: &FingerJoints) -> bool {
 }
 
 /// The internal part of the four fingers' force errors `errors` (hand frame, N), the
-/// contacts at `points_mm`: the errors less their projection on the row space of the grasp
-/// matrix G = [I … I; [p_0]× … [p_3]×] (6×12), e − Gᵀ(G·Gᵀ)⁻¹·G·e.
+/// contacts at `points_mm` (hand frame, mm): the errors less their projection on the row
+/// space of the grasp matrix G = [I … I; [r_0]× … [r_3]×] (6×12, the equilibrium map of
+/// eq. 25–26 with r_i the contacts less their centroid), e − Gᵀ(G·Gᵀ)⁻¹·G·e.
 ///
 /// The net force and moment of the errors (G·e) is no force the fingers can change: with the
 /// part held, physics keeps the true net wrench at what gravity and the arm's motion need,
 /// so a net error is the estimate's bias (the joint friction of eq. 48). Integrated, it moves
-/// every finger the same way, and the held part walks across the hand at a steady speed (as
-/// the simulated door mirror did, about 0.5 mm/s, 11 mm over the demo). The internal part
-/// is what squeezing changes. Contacts whose G·Gᵀ is singular (collinear) fall back to
+/// every finger the same way, and the held part walks across the hand (the simulated door
+/// mirror 9.9 mm over the demo; a minute's Hold collapsed after 50 s). The internal part is
+/// what squeezing changes. Contacts whose G·Gᵀ is singular (collinear) fall back to
 /// removing the mean force only.
 pub fn internal_part(errors: &[Vec3; 4], points_mm: &[Vec3; 4]) -> [Vec3; 4] {
     let centroid = points_mm.iter().sum::<Vec3>() / 4.0;

@@ -427,15 +427,18 @@ fn drive(
             let errors: [ffkin::Vec3; 4] =
                 std::array::from_fn(|i| vec(s.force_mean_hand[i]) - vec(s.force_ref_hand[i]));
             let internal = ffctl::internal_part(&errors, &plan.contacts_hand_mm.map(vec));
-            let (mut err, mut whole, mut truth, mut refn) = (0.0, 0.0, 0.0, 0.0);
+            let (mut err, mut whole, mut refn) = (0.0, 0.0, 0.0);
             for i in 0..4 {
                 err += internal[i].norm();
                 whole += errors[i].norm();
-                if let Some(tr) = &fig.last_truth {
-                    truth += (vec(tr.contact_force_hand[i]) - vec(s.force_ref_hand[i])).norm();
-                }
                 refn += norm(s.force_ref_hand[i]);
             }
+            // The simulator's forces, once its truth has arrived.
+            let truth = fig.last_truth.as_ref().map(|tr| {
+                (0..4)
+                    .map(|i| (vec(tr.contact_force_hand[i]) - vec(s.force_ref_hand[i])).norm())
+                    .sum::<f64>()
+            });
             // Once converged (the first second of Hold is the controller settling).
             // The put-down: once the lifted part touches its seat again, the seat carries it
             // and pushes it into the fingers — a load the force LP does not know of. Its
@@ -445,7 +448,10 @@ fn drive(
                 fig.hold_samples += 1;
                 fig.force_error_sum += err / refn;
                 fig.estimate_error_sum += whole / refn;
-                fig.true_force_error_sum += truth / refn;
+                if let Some(truth) = truth {
+                    fig.truth_samples += 1;
+                    fig.true_force_error_sum += truth / refn;
+                }
                 if put_down {
                     fig.put_down_min_margin = fig.put_down_min_margin.min(s.margin_min);
                 } else {
@@ -547,16 +553,16 @@ fn drive(
     if outcome.is_err() {
         progress.end(t_end, "failed");
     }
-    let mean_pct = |sum: f64| {
-        if fig.hold_samples > 0 {
-            100.0 * sum / fig.hold_samples as f64
+    let mean_pct = |sum: f64, samples: u64| {
+        if samples > 0 {
+            100.0 * sum / samples as f64
         } else {
             f64::NAN
         }
     };
-    let force_error_pct = mean_pct(fig.force_error_sum);
-    let estimate_error_pct = mean_pct(fig.estimate_error_sum);
-    let true_force_error_pct = mean_pct(fig.true_force_error_sum);
+    let force_error_pct = mean_pct(fig.force_error_sum, fig.hold_samples);
+    let estimate_error_pct = mean_pct(fig.estimate_error_sum, fig.hold_samples);
+    let true_force_error_pct = mean_pct(fig.true_force_error_sum, fig.truth_samples);
     let mut checks = vec![
         ("the part was lifted off its seat", fig.lifted),
         (

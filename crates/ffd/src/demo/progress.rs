@@ -109,8 +109,10 @@ pub(super) struct Figures {
     pub(super) force_error_sum: f64,
     /// Σ over Hold of the whole estimate's error (internal and net parts), relative.
     pub(super) estimate_error_sum: f64,
-    /// Σ over Hold of the true (simulator's) forces' error, relative.
+    /// Σ over Hold of the true (simulator's) forces' error, relative, over `truth_samples`.
     pub(super) true_force_error_sum: f64,
+    /// The Hold samples that had the simulator's truth.
+    pub(super) truth_samples: u64,
     pub(super) min_margin: f64,
     /// Least margin once the part is back on its seat (not judged), N.
     pub(super) put_down_min_margin: f64,
