@@ -72,7 +72,16 @@ pub fn main_with(args: Args) -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    // Shared memory first: from here on SIGINT/SIGTERM are caught and end the run cleanly.
+    // The whole configuration first (hand, part, faults): a bad one is refused before any
+    // shared memory is touched, with one line.
+    let sim = match build(&config) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("ffsim: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    // Then shared memory: from here on SIGINT/SIGTERM are caught and end the run cleanly.
     let (ports, cleaned) = match crate::run::Ports::open(&config.prefix) {
         Ok(p) => p,
         Err(e) => {
@@ -86,13 +95,6 @@ pub fn main_with(args: Args) -> ExitCode {
     if cleaned > 0 {
         eprintln!("ffsim: removed the shared memory of {cleaned} dead process(es)");
     }
-    let sim = match build(&config) {
-        Ok(s) => s,
-        Err(e) => {
-            eprintln!("ffsim: {e}");
-            return ExitCode::from(2);
-        }
-    };
     ffipc::sched::setup_rt_thread("ffsim", args.priority, None);
     match serve(&config, &ports, sim) {
         Ok(()) => ExitCode::SUCCESS,
