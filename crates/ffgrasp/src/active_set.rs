@@ -123,24 +123,30 @@ fn maximise_last(g: &[Vd], h: &[f64]) -> Option<(Vd, usize)> {
     let first = (0..m).min_by(|&a, &b| h[a].total_cmp(&h[b]))?;
     let mut x = Vd::zeros();
     x[DIMS - 1] = h[first];
-    // The working set: at most DIMS independent planes.
+    // Slacks h − g·x of every plane, kept up to date along the steps.
+    let mut slack = [0.0; MAX_ROWS];
+    for l in 0..m {
+        slack[l] = h[l] - h[first];
+    }
+    let mut in_work = [false; MAX_ROWS];
+    // The working set: at most DIMS independent planes, and their Gram matrix.
     let mut work = [0usize; DIMS];
     work[0] = first;
+    in_work[first] = true;
     let mut k = 1;
-    let mut c = Vd::zeros();
-    c[DIMS - 1] = 1.0;
+    let mut gram = SMatrix::<f64, DIMS, DIMS>::identity();
+    gram[(0, 0)] = g[first].norm_squared();
+    let mut gp = [0.0; MAX_ROWS];
     for iteration in 0..MAX_ITERATIONS {
-        // (C·Cᵀ)·λ = C·c on the working rows, padded with the identity to DIMS × DIMS.
-        let mut gram = SMatrix::<f64, DIMS, DIMS>::identity();
+        // (C·Cᵀ)·λ = C·c on the working rows (c = e_last, so C·c is their last entries),
+        // padded with the identity to DIMS × DIMS.
         let mut rhs = Vd::zeros();
         for a in 0..k {
-            rhs[a] = g[work[a]].dot(&c);
-            for b in 0..k {
-                gram[(a, b)] = g[work[a]].dot(&g[work[b]]);
-            }
+            rhs[a] = g[work[a]][DIMS - 1];
         }
         let lambda = gram.cholesky()?.solve(&rhs);
-        let mut p = c;
+        let mut p = Vd::zeros();
+        p[DIMS - 1] = 1.0;
         for a in 0..k {
             p -= g[work[a]] * lambda[a];
         }
@@ -148,12 +154,12 @@ fn maximise_last(g: &[Vd], h: &[f64]) -> Option<(Vd, usize)> {
             // Along p to the first plane that blocks (the lowest index among ties).
             let mut step: Option<(f64, usize)> = None;
             for l in 0..m {
-                if work[..k].contains(&l) {
+                gp[l] = g[l].dot(&p);
+                if in_work[l] {
                     continue;
                 }
-                let gp = g[l].dot(&p);
-                if gp > eps {
-                    let a = ((h[l] - g[l].dot(&x)) / gp).max(0.0);
+                if gp[l] > eps {
+                    let a = (slack[l] / gp[l]).max(0.0);
                     if step.is_none_or(|(best, _)| a < best - 1e-14) {
                         step = Some((a, l));
                     }
@@ -164,7 +170,17 @@ fn maximise_last(g: &[Vd], h: &[f64]) -> Option<(Vd, usize)> {
                 return None;
             }
             x += p * a;
+            for r in 0..m {
+                slack[r] -= a * gp[r];
+            }
+            for b in 0..k {
+                let d = g[l].dot(&g[work[b]]);
+                gram[(k, b)] = d;
+                gram[(b, k)] = d;
+            }
+            gram[(k, k)] = g[l].norm_squared();
             work[k] = l;
+            in_work[l] = true;
             k += 1;
             continue;
         }
@@ -175,7 +191,24 @@ fn maximise_last(g: &[Vd], h: &[f64]) -> Option<(Vd, usize)> {
         if value >= -1e-10 {
             return Some((x, iteration + 1));
         }
+        in_work[work[worst]] = false;
         work.copy_within(worst + 1..k, worst);
+        // The Gram matrix without row and column `worst`, the freed corner the identity's.
+        for a in worst..k - 1 {
+            for b in 0..k {
+                gram[(a, b)] = gram[(a + 1, b)];
+            }
+        }
+        for b in worst..k - 1 {
+            for a in 0..k - 1 {
+                gram[(a, b)] = gram[(a, b + 1)];
+            }
+        }
+        for r in 0..DIMS {
+            gram[(k - 1, r)] = 0.0;
+            gram[(r, k - 1)] = 0.0;
+        }
+        gram[(k - 1, k - 1)] = 1.0;
         k -= 1;
     }
     None

@@ -30,20 +30,29 @@ use crate::synthesis::SynthesisSettings;
 /// Settings of the planner.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PlannerSettings {
-    /// Half-width of the grid box around p_m,xz, mm.
-    pub grid_half_width_mm: f64,
-    /// Grid step of p_m,xz, mm.
-    pub grid_step_mm: f64,
-    /// Grid levels of each base joint over its range (the URDF's limits of q01, q11).
-    pub q_s_levels: usize,
+    /// Eq. (44) keeps p_m,xz within this distance of where the step starts (each
+    /// coordinate), mm: its feasible region.
+    pub pose_half_width_mm: f64,
+    /// Lattice step of p_m,xz in the scan of eq. (44)'s feasible set, mm.
+    pub scan_step_mm: f64,
+    /// Step of the base joints' levels in that scan, mm.
+    pub q_s_scan_step_mm: f64,
     /// Pattern-search starts taken from the best grid points (besides the current point).
     pub starts: usize,
     /// First pattern step of the positions (p_m, q_s), mm.
     pub first_step_mm: f64,
     /// The pattern search stops below this step, mm.
     pub min_step_mm: f64,
-    /// Most candidates per contact in eq. (45).
+    /// Most candidates per contact in eq. (45), spread over its search area.
     pub max_candidates: usize,
+    /// Eq. (45) then tries every sample of the search area within this distance of the best
+    /// candidate, mm.
+    pub contact_refine_radius_mm: f64,
+    /// Most moves of eq. (45)'s steepest ascent (single moves, or joint moves of two to four
+    /// contacts when no single move improves).
+    pub contact_moves: usize,
+    /// Best single moves per contact that eq. (45) combines when no single move improves.
+    pub pair_candidates: usize,
     /// Most rounds of (44) then (45).
     pub max_rounds: usize,
     /// Also search p_m,y and the orientation (beyond the paper, `--full-pose`).
@@ -55,13 +64,16 @@ pub struct PlannerSettings {
 impl Default for PlannerSettings {
     fn default() -> Self {
         Self {
-            grid_half_width_mm: 24.0,
-            grid_step_mm: 8.0,
-            q_s_levels: 5,
-            starts: 2,
+            pose_half_width_mm: 72.0,
+            scan_step_mm: 3.0,
+            q_s_scan_step_mm: 2.5,
+            starts: 1,
             first_step_mm: 4.0,
-            min_step_mm: 0.25,
+            min_step_mm: 0.01,
             max_candidates: 48,
+            contact_refine_radius_mm: 6.0,
+            contact_moves: 16,
+            pair_candidates: 3,
             max_rounds: 8,
             full_pose: false,
             synthesis: SynthesisSettings::default(),
@@ -412,7 +424,7 @@ impl<'a> Planner<'a> {
 
     /// Evaluates `start` and makes it this run's start (the centres of the contact search
     /// areas, the reference of `full_pose`'s bounds). The first step of [`Planner::plan_from`],
-    /// public so that a half-step can be run alone.
+    /// public so that a half-step can be run and checked alone.
     pub fn begin(&mut self, start: &InitialGrasp) -> Result<Evaluation, PlanError> {
         self.best_lp = None;
         self.start = Some(*start);
@@ -433,30 +445,34 @@ impl<'a> Planner<'a> {
         let mut best = initial;
         let mut history = Vec::new();
         let mut iterations = 0;
-        for _ in 0..self.settings.max_rounds {
+        // Each half-step solves its sub-problem, so one that does not improve leaves the
+        // other's answer as it was: the optimisation has converged (after the first round,
+        // whose pose step starts from the hand-written or synthesised start).
+        for round in 0..self.settings.max_rounds {
             iterations += 1;
-            let before = best.v;
-            best = self.pose_step(best);
-            history.push((HalfStep::Pose, best.v));
-            best = self.contact_step(best);
-            history.push((HalfStep::Contacts, best.v));
-            if best.v - before <= 1e-6 {
+            let posed = self.pose_step(best);
+            history.push((HalfStep::Pose, posed.v));
+            let pose_stalled = posed.v - best.v <= 1e-6;
+            best = posed;
+            if round > 0 && pose_stalled {
+                break;
+            }
+            let stepped = self.contact_step(best);
+            history.push((HalfStep::Contacts, stepped.v));
+            let contacts_stalled = stepped.v - best.v <= 1e-6;
+            best = stepped;
+            if contacts_stalled {
                 break;
             }
         }
-        // Every search keeps only strict improvements, so the optimum is the first evaluation
-        // that reached the greatest V, whose LP was kept; a tie broken otherwise would be
-        // evaluated again.
-        let optimum_lp = match self.best_lp {
-            Some((id, _, lp)) if id == best.id => lp,
-            _ => {
-                self.best_lp = None;
-                best = self.evaluate(&best.config);
-                self.best_lp
-                    .map(|(_, _, lp)| lp)
-                    .ok_or(PlanError::SolverFailed)?
-            }
-        };
+        // The searches compared values of the active-set LP; the optimum is solved again by
+        // Clarabel (the centre of its optimal face, and ξ), and that LP is kept.
+        self.best_lp = None;
+        best = self.evaluate(&best.config);
+        let optimum_lp = self
+            .best_lp
+            .map(|(_, _, lp)| lp)
+            .ok_or(PlanError::SolverFailed)?;
         Ok(Plan {
             start: *start,
             synthesis: None,
@@ -467,6 +483,13 @@ impl<'a> Planner<'a> {
             evaluations: self.evaluations,
             optimum_lp,
         })
+    }
+
+    /// The run's start; panics before [`Planner::begin`].
+    fn start(&self) -> &InitialGrasp {
+        self.start
+            .as_ref()
+            .expect("a half-step runs after Planner::begin")
     }
 
     /// The coordinates the pose search moves: p_x, p_z, q01, q11 (+ p_y, rx, ry, rz).
@@ -492,8 +515,8 @@ impl<'a> Planner<'a> {
             .iter()
             .zip(&self.q_s_range_mm)
             .all(|(q, (lo, hi))| (*lo..=*hi).contains(q));
-        let box_ok = (x[P_X_MM] - origin.p_m.x).abs() <= 3.0 * s.grid_half_width_mm
-            && (x[P_Z_MM] - origin.p_m.z).abs() <= 3.0 * s.grid_half_width_mm;
+        let box_ok = (x[P_X_MM] - origin.p_m.x).abs() <= s.pose_half_width_mm
+            && (x[P_Z_MM] - origin.p_m.z).abs() <= s.pose_half_width_mm;
         let init = &self.start().pose;
         let full_ok = (x[P_Y_MM] - init.p_m.y).abs() <= b.y_range_mm
             && x[ROTATION_RAD].iter().all(|a| a.abs() <= b.angle_range_rad);
@@ -521,45 +544,13 @@ impl<'a> Planner<'a> {
         x
     }
 
-    /// The run's start; panics before [`Planner::begin`].
-    fn start(&self) -> &InitialGrasp {
-        self.start
-            .as_ref()
-            .expect("a half-step runs after Planner::begin")
-    }
-
-    /// Eq. (44): the best (p_m,xz, q_s) (and p_m,y, R_m with `full_pose`) for fixed contacts.
+    /// Eq. (44): the best (p_m,xz, q_s) (and p_m,y, R_m with `full_pose`) for fixed contacts,
+    /// within `pose_half_width_mm` of `current`'s p_m,xz and the base joints' range.
     pub fn pose_step(&mut self, current: Evaluation) -> Evaluation {
         let s = self.settings;
         let origin = current.config.pose;
-        let x0 = self.coordinates(&current.config);
-        // Coarse grid over p_m,xz and q_s.
-        let half = (s.grid_half_width_mm / s.grid_step_mm).round() as i32;
-        let levels = s.q_s_levels.max(2);
-        let mut grid: Vec<Evaluation> = Vec::new();
-        for i in -half..=half {
-            for j in -half..=half {
-                for a in 0..levels {
-                    for b in 0..levels {
-                        let mut x = x0;
-                        x[coord::P_X_MM] += f64::from(i) * s.grid_step_mm;
-                        x[coord::P_Z_MM] += f64::from(j) * s.grid_step_mm;
-                        for (k, level) in [a, b].into_iter().enumerate() {
-                            let (lo, hi) = self.q_s_range_mm[k];
-                            x[coord::Q_S_MM[k]] =
-                                lo + (hi - lo) * level as f64 / (levels - 1) as f64;
-                        }
-                        if let Some(c) = self.apply(&current.config, &origin, &x) {
-                            let e = self.evaluate(&c);
-                            if e.v.is_finite() {
-                                grid.push(e);
-                            }
-                        }
-                    }
-                }
-            }
-        }
-        grid.sort_by(|a, b| b.v.total_cmp(&a.v));
+        let mut grid = self.scan_pose(&current, &origin);
+        grid.sort_by(|a, b| b.v.total_cmp(&a.v).then(a.id.cmp(&b.id)));
         let mut best = current;
         let mut starts = vec![current];
         starts.extend(grid.into_iter().take(s.starts));
@@ -570,6 +561,89 @@ impl<'a> Planner<'a> {
             }
         }
         best
+    }
+
+    /// Eq. (44)'s feasible set, scanned: every p_m,xz on a `scan_step_mm` lattice over the
+    /// box at which fingers 2 and 3 reach their contacts (IK only), and at each the levels of
+    /// q01 and q11, `q_s_scan_step_mm` apart, at which fingers 0 and 1 reach theirs (each
+    /// finger's reach depends on its own base joint alone). The LP then scores each reachable
+    /// p_m,xz once, with each base joint in the middle of its longest run of reachable levels.
+    fn scan_pose(&mut self, current: &Evaluation, origin: &ObjectPose) -> Vec<Evaluation> {
+        let s = self.settings;
+        let x0 = self.coordinates(&current.config);
+        let n = (s.pose_half_width_mm / s.scan_step_mm).floor() as i32;
+        let levels: [Vec<f64>; 2] = self.q_s_range_mm.map(|(lo, hi)| {
+            let m = ((hi - lo) / s.q_s_scan_step_mm).floor() as usize;
+            (0..=m)
+                .map(|k| lo + k as f64 * s.q_s_scan_step_mm)
+                .collect()
+        });
+        let mut scored = Vec::new();
+        for i in -n..=n {
+            for j in -n..=n {
+                let mut x = x0;
+                x[coord::P_X_MM] = origin.p_m.x + f64::from(i) * s.scan_step_mm;
+                x[coord::P_Z_MM] = origin.p_m.z + f64::from(j) * s.scan_step_mm;
+                let Some(c) = self.apply(&current.config, origin, &x) else {
+                    continue;
+                };
+                if !(self.reaches(2, &c) && self.reaches(3, &c)) {
+                    continue;
+                }
+                let mut q_s = [0.0; 2];
+                let mut all = true;
+                for k in 0..2 {
+                    let mut probe = c;
+                    let mut run = (0usize, 0usize); // (start, length) of the longest run
+                    let mut here = 0usize;
+                    for (l, q) in levels[k].iter().enumerate() {
+                        probe.pose.q_s_mm[k] = *q;
+                        if self.reaches(k, &probe) {
+                            here += 1;
+                            if here > run.1 {
+                                run = (l + 1 - here, here);
+                            }
+                        } else {
+                            here = 0;
+                        }
+                    }
+                    if run.1 == 0 {
+                        all = false;
+                        break;
+                    }
+                    q_s[k] = levels[k][run.0 + (run.1 - 1) / 2];
+                }
+                if !all {
+                    continue;
+                }
+                for k in 0..2 {
+                    x[coord::Q_S_MM[k]] = q_s[k];
+                }
+                if let Some(c) = self.apply(&current.config, origin, &x) {
+                    let e = self.score(&c);
+                    if e.v.is_finite() {
+                        scored.push(e);
+                    }
+                }
+            }
+        }
+        scored
+    }
+
+    /// Whether finger `i` reaches its contact of `config` (Theorem 2 with Theorem 1).
+    fn reaches(&self, i: usize, config: &GraspConfig) -> bool {
+        let f = self.hand.finger(i);
+        let pose = &config.pose;
+        let p = pose.p_m + pose.r_hm * config.contacts[i].point;
+        let n = pose.r_hm * config.contacts[i].normal;
+        let q1 = if i < 2 { pose.q_s_mm[i] } else { 0.0 };
+        f.ik(
+            q1,
+            &f.point_to_base(&p),
+            &f.vector_to_base(&n),
+            self.object.theta_bar,
+        )
+        .is_ok()
     }
 
     /// Compass search from `start` over the pose coordinates.
@@ -599,7 +673,7 @@ impl<'a> Planner<'a> {
                     let mut y = x;
                     y[d] += sign * step * scale;
                     if let Some(c) = self.apply(&best.config, origin, &y) {
-                        let e = self.evaluate(&c);
+                        let e = self.score(&c);
                         let target = improved.as_ref().map_or(best.v, |(_, b, _, _)| b.v);
                         if e.v > target {
                             improved = Some((y, e, d, sign));
@@ -625,31 +699,74 @@ impl<'a> Planner<'a> {
     /// Eq. (45): the best contacts in their search areas (around the start's contacts) for
     /// the fixed configuration.
     pub fn contact_step(&mut self, current: Evaluation) -> Evaluation {
-        let candidates: Vec<Vec<SurfacePoint>> = self
+        let s = self.settings;
+        let areas: Vec<Vec<SurfacePoint>> = self
             .start()
             .contacts
             .iter()
-            .map(|c| {
-                spread(
-                    &self.object.search_area(&c.point, c.search_radius_mm),
-                    self.settings.max_candidates,
-                )
-            })
+            .map(|c| self.object.search_area(&c.point, c.search_radius_mm))
             .collect();
+        let candidates: Vec<Vec<SurfacePoint>> =
+            areas.iter().map(|a| spread(a, s.max_candidates)).collect();
+        // Steepest ascent over single moves: every contact's spread candidates and every
+        // sample of its area near where it is now, the others fixed; the best of all these
+        // moves is taken. When none improves, sets of two to four contacts move together
+        // among each one's best single moves (the LP couples them: a symmetric part can gain
+        // only when all four move); then single moves again, until neither improves.
         let mut best = current;
-        for _sweep in 0..2 {
-            let before = best.v;
-            for (i, cands) in candidates.iter().enumerate() {
-                for cand in cands {
-                    let mut c = best.config;
+        for _ in 0..s.contact_moves {
+            let here = best;
+            let mut singles: [Vec<Evaluation>; 4] = Default::default();
+            for i in 0..4 {
+                let centre = here.config.contacts[i].point;
+                let near = areas[i]
+                    .iter()
+                    .filter(|c| (c.point - centre).norm() <= s.contact_refine_radius_mm);
+                for cand in candidates[i].iter().chain(near) {
+                    if *cand == here.config.contacts[i] {
+                        continue;
+                    }
+                    let mut c = here.config;
                     c.contacts[i] = *cand;
-                    let e = self.evaluate(&c);
+                    let e = self.score(&c);
+                    if e.v.is_finite() {
+                        singles[i].push(e);
+                    }
                     if e.v > best.v {
                         best = e;
                     }
                 }
             }
-            if best.v <= before {
+            if best.v > here.v {
+                continue;
+            }
+            for moves in &mut singles {
+                moves.sort_by(|a, b| b.v.total_cmp(&a.v).then(a.id.cmp(&b.id)));
+                moves.truncate(s.pair_candidates);
+            }
+            // Every combination of two or more contacts, each staying or taking one of its
+            // best single moves ((T + 1)⁴ − 1 − 4T sets for T = `pair_candidates`).
+            let choices = singles.each_ref().map(|m| m.len() + 1);
+            let total: usize = choices.iter().product();
+            for mut code in 1..total {
+                let mut c = here.config;
+                let mut moved = 0;
+                for i in 0..4 {
+                    let pick = code % choices[i];
+                    code /= choices[i];
+                    if pick > 0 {
+                        c.contacts[i] = singles[i][pick - 1].config.contacts[i];
+                        moved += 1;
+                    }
+                }
+                if moved >= 2 {
+                    let e = self.score(&c);
+                    if e.v > best.v {
+                        best = e;
+                    }
+                }
+            }
+            if best.v <= here.v {
                 break;
             }
         }
