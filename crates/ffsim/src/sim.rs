@@ -73,8 +73,7 @@ pub enum SimError {
         /// The part's file.
         path: String,
     },
-    /// A part without `[initial]` for which the planner finds no grasp: there is no pose to
-    /// put it on its seat in.
+    /// A part for which the planner finds no grasp: there is no pose to put it on its seat in.
     #[error("{path}: no grasp to seat the part for: {what}")]
     NoSeat {
         /// The part's file.
@@ -133,20 +132,18 @@ pub struct Simulator {
     last_feedback: BusFeedback,
 }
 
-/// Where the part sits on its seat (hand frame): the pose of its `[initial]` grasp, or for a
-/// part without one the pose of the plan the daemon will make (the planner is deterministic,
-/// so both processes find the same; the arm is taken to have brought the hand there, eq. 51).
+/// Where the part sits on its seat (hand frame): the pose of the plan the daemon makes for it
+/// (from its `[initial]` grasp, or synthesised from its mesh) — the arm is taken to have
+/// brought the hand there (eq. 51); the planner is deterministic, so both processes find the
+/// same pose.
 pub fn seat_pose(hand: &HandModel, object: &ObjectModel) -> Result<ffgrasp::ObjectPose, SimError> {
-    match &object.initial {
-        Some(start) => Ok(start.pose),
-        None => ffgrasp::Planner::new(hand, object, ffgrasp::PlannerSettings::default())
-            .plan()
-            .map(|plan| plan.optimal.config.pose)
-            .map_err(|e| SimError::NoSeat {
-                path: object.path.display().to_string(),
-                what: e.to_string(),
-            }),
-    }
+    ffgrasp::Planner::new(hand, object, ffgrasp::PlannerSettings::default())
+        .plan()
+        .map(|plan| plan.optimal.config.pose)
+        .map_err(|e| SimError::NoSeat {
+            path: object.path.display().to_string(),
+            what: e.to_string(),
+        })
 }
 
 impl Simulator {
