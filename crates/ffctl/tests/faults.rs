@@ -312,19 +312,29 @@ fn a_silent_bus_is_stale_feedback_and_nothing_integrates_against_it() {
 
 #[test]
 fn a_frozen_encoder_in_a_joint_move_is_a_tracking_error() {
-    // Finger 0's q5 encoder freezes as the preshape starts: the reading stays while the
-    // reference moves on, and the supervisor stops the hand within the tracking timeout
-    // after the error passes its tolerance.
+    // The q5 encoder of the finger whose preshape moves q5 the most freezes as the preshape
+    // starts: the reading stays while the reference moves on, and the supervisor stops the
+    // hand within the tracking timeout after the error passes its tolerance.
     let config = ControllerConfig::default();
-    let (mut ctl, mut plant, mut cmd) = setup(config);
     let (t, _) = door_mirror_target();
-    let frozen = plant.feedback().fingers[0][4].position;
+    let (mut probe, mut plant, mut cmd) = setup(config);
+    probe.tick(&plant.feedback(), &inputs(Request::Grasp(t)), &mut cmd);
+    let moves = probe
+        .snapshot()
+        .fingers
+        .map(|f| (f.move_to.q5 - f.move_from.q5).abs());
+    let finger = (0..4)
+        .max_by(|&a, &b| moves[a].total_cmp(&moves[b]))
+        .unwrap();
+    assert!(moves[finger] > 5.0, "the preshape moves q5 by {moves:?} mm");
+    let (mut ctl, _, _) = setup(config);
+    let frozen = plant.feedback().fingers[finger][4].position;
     let mut request = Request::Grasp(t);
     let mut ticks = 0;
     while ticks < 5000 && ctl.status().phase != Phase::Fault {
         let mut fb = plant.feedback();
-        fb.fingers[0][4].position = frozen;
-        fb.fingers[0][4].velocity = 0.0;
+        fb.fingers[finger][4].position = frozen;
+        fb.fingers[finger][4].velocity = 0.0;
         ctl.tick(&fb, &inputs(request), &mut cmd);
         request = Request::None;
         plant.step(&cmd, DT);

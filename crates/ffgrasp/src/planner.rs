@@ -4,14 +4,25 @@
 //!
 //! **Search method.** The V landscape over (p_m,xz, q_s) is flat, thin, piecewise smooth with
 //! jumps where an IK branch appears or vanishes, and its best points lie on the boundary of the
-//! reachable set (PAPER-NOTES 21): gradients stall there. Eq. (44) is therefore searched by a
-//! coarse grid over a box around the current configuration (p_m,xz ± 24 mm in 8 mm steps,
-//! q_s over the base joints' range, 0…110 mm in the shipped URDF, in 5 levels), followed by a compass (pattern) search from the two best grid
-//! points and from the current one — poll ± a step along every coordinate, move to the best
-//! improving neighbour, halve the step when none improves, down to 0.25 mm. Eq. (45) is a
-//! coordinate search: each contact in turn tries every candidate of its search area (up to 48,
-//! spread over the area by farthest-point sampling) with the others fixed. A step is taken
-//! only when it raises V, so V never falls; everything is deterministic.
+//! reachable set (PAPER-NOTES 21): gradients stall there, and a coarse grid misses the thin
+//! bands. Each half-step is therefore solved to its sub-problem's optimum (tests/optimality.rs
+//! checks both against an exhaustive search):
+//!
+//! * Eq. (44) scans its feasible set: p_m,xz on a 3 mm lattice within ±12 mm of the current
+//!   configuration (a step moves the part at most that far; the rounds go on from there), kept where fingers 2 and 3 reach their contacts (IK alone), and at each
+//!   the base joints q01, q11 in the middle of their longest run of reachable 2.5 mm levels
+//!   (each finger's reach depends on its own base joint only). The LP scores each such point;
+//!   a compass search then runs from the best — poll ± a step along every coordinate, move to
+//!   the best improving neighbour, halve the step when none improves, down to 0.01 mm.
+//! * Eq. (45) is a steepest ascent: every single move (a contact to one of up to 48 spread
+//!   candidates of its search area, or to any sample within 6 mm of where it is) is scored and
+//!   the best taken; when none improves, every set of two to four contacts moving together
+//!   among each one's 3 best single moves (the LP couples them: on the symmetric cylinder only
+//!   the four together gain); until neither improves.
+//!
+//! The searches compare V by the active-set LP ([`crate::active_set`]); the optimum is solved
+//! again by Clarabel. A step is taken only when it raises V, so V never falls; the alternation
+//! stops at the first half-step that does not improve; everything is deterministic.
 //!
 //! Every evaluation of V runs the closed-form IK (Theorem 2 with Theorem 1; the candidate
 //! nearest the middle of the joint ranges) for each finger, the Jacobians, the polyhedra and
@@ -64,7 +75,7 @@ pub struct PlannerSettings {
 impl Default for PlannerSettings {
     fn default() -> Self {
         Self {
-            pose_half_width_mm: 72.0,
+            pose_half_width_mm: 12.0,
             scan_step_mm: 3.0,
             q_s_scan_step_mm: 2.5,
             starts: 1,
