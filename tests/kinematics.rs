@@ -582,3 +582,35 @@ proptest! {
         prop_assert!(got.to_array().iter().zip(q.to_array()).all(|(a, b)| (a - b).abs() < 1e-6), "{got:?} vs {q:?}");
     }
 }
+
+proptest! {
+    #![proptest_config(config())]
+
+    /// The force lever is the least singular value of the revolute columns (joints 2..4) of
+    /// the generic chain's finite-difference Jacobian, and no force of 1 N gives less torque.
+    #[test]
+    fn force_lever_is_the_least_singular_value(finger in 0usize..4, unit in unit5(),
+                                               dir in [-1.0..1.0f64, -1.0..1.0f64, -1.0..1.0f64]) {
+        let fx = fixture();
+        let f = fx.hand.finger(finger);
+        let q = joints_in_range(f, unit).to_array();
+        let h = 1e-5;
+        let mut fd = nalgebra::Matrix3::<f64>::zeros();
+        for k in 1..4 {
+            let (mut qp, mut qm) = (q, q);
+            qp[k] += h;
+            qm[k] -= h;
+            let pp = pad_in_base(&fx.chains[finger], finger, qp).translation.vector;
+            let pm = pad_in_base(&fx.chains[finger], finger, qm).translation.vector;
+            fd.set_column(k - 1, &((pp - pm) / (2.0 * h)));
+        }
+        let reference = fd.svd(false, false).singular_values.min();
+        let j = joints_2_to_5(&f.jacobian(&FingerJoints::from_array(q)));
+        let lever = ffkin::force_lever_mm(&j);
+        prop_assert!((lever - reference).abs() < 1e-5 * (1.0 + reference), "{lever} vs {reference}");
+        let n = Vec3::from(dir);
+        prop_assume!(n.norm() > 1e-3);
+        let torque = j.fixed_columns::<3>(0).transpose() * n.normalize();
+        prop_assert!(torque.norm() >= lever - 1e-9);
+    }
+}

@@ -52,12 +52,12 @@ fn a_restored_state_continues_bit_for_bit_in_every_phase() {
             let mut again = Vec::new();
             encode_state(&decoded, &mut again);
             assert_eq!(bytes, again, "{phase:?}");
-            // A twin from the decoded state, side by side on the same plant: the next 300
-            // ticks command the same.
+            // A twin from the decoded state, side by side on the same plant: the next 100
+            // ticks command the same (every phase lasts longer, so each is checked).
             let mut twin = Controller::new(&hand, config).unwrap();
             twin.restore(decoded);
             let mut twin_cmd = Command::default();
-            for _ in 0..300 {
+            for _ in 0..100 {
                 let fb = plant.feedback();
                 ctl.tick(&fb, &inputs(request), &mut cmd);
                 twin.tick(&fb, &inputs(request), &mut twin_cmd);

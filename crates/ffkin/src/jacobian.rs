@@ -47,3 +47,15 @@ impl Finger {
 pub fn joints_2_to_5(j: &Mat3x5) -> Mat3x4 {
     j.fixed_columns::<4>(1).into_owned()
 }
+
+/// The force lever of a finger, mm: the least singular value of its Jacobian over the
+/// revolute joints 2..4 (`j` the columns of joints 2..5, [`joints_2_to_5`], in any frame;
+/// τ = Jᵀf of eq. 18, N·mm of torque per N of force). The sensorless estimate (eq. 47) turns
+/// a torque error δτ into a force error of up to |δτ| / lever; the lever vanishes where the
+/// columns of q3 and q4 are parallel (pad, q3 and q4 axes in line, a straight finger), and
+/// the estimate of the force across the finger with it.
+pub fn force_lever_mm(j: &Mat3x4) -> f64 {
+    let revolute = j.fixed_columns::<3>(0);
+    let jtj = revolute.transpose() * revolute;
+    jtj.symmetric_eigenvalues().min().max(0.0).sqrt()
+}

@@ -48,7 +48,7 @@ pub use dynamics::Mat5;
 pub use error::ModelError;
 pub use fk::PadPose;
 pub use ik::{IK_LIMIT_TOL, IkError, IkSolutions};
-pub use jacobian::joints_2_to_5;
+pub use jacobian::{force_lever_mm, joints_2_to_5};
 pub use joints::{FingerJoints, Joint};
 pub use math::{Mat3, Mat3x4, Mat3x5, Vec2, Vec3, Vec4};
 pub use model::{

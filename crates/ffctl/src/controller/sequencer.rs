@@ -1,12 +1,37 @@
 //! The grasp sequencer: requests, and the phases Idle → Preshape → Approach → Squeeze →
 //! Hold → Release → Idle (Fault from anywhere) with their joint moves and timeouts.
 
-use ffkin::{FingerJoints, Joint, Vec3};
+use ffkin::{Finger, FingerJoints, Joint, Vec3, force_lever_mm, joints_2_to_5};
 
 use super::{
     CONTACT_CONFIRM_S, Controller, FingerState, MOVE_TOL, clamp_inside, force_control::continues,
 };
 use crate::types::{Feedback, GraspTarget, Phase, Reason, Request};
+
+/// Points checked on the approach's joint-space line from the stand-off to the contact.
+const APPROACH_LEVER_SAMPLES: usize = 16;
+
+/// The least force lever the approach keeps ([`keeps_force_lever`]), mm: a torque error of
+/// 10 N·mm reads as at most 5 N.
+const APPROACH_MIN_LEVER_MM: f64 = 2.0;
+
+/// True when the approach from `standoff` to `contact` (a straight line in joint space) keeps
+/// the finger's force lever ([`ffkin::force_lever_mm`]) at [`APPROACH_MIN_LEVER_MM`], or at
+/// half the contact's own where that is less. Where another IK branch puts the stand-off
+/// across the straight finger, the lever on the way falls to zero and eq. (47) turns the
+/// joints' tracking torques into tens of newtons: the contact test then fires in the air,
+/// and force control starts from a wrong p_0 on a wrong branch (BENCHMARKS.md, "The
+/// approach's straight finger").
+fn keeps_force_lever(f: &Finger, standoff: &FingerJoints, contact: &FingerJoints) -> bool {
+    let lever = |q: &FingerJoints| force_lever_mm(&joints_2_to_5(&f.jacobian(q)));
+    let least = APPROACH_MIN_LEVER_MM.min(0.5 * lever(contact));
+    let (a, b) = (standoff.to_array(), contact.to_array());
+    (0..=APPROACH_LEVER_SAMPLES).all(|k| {
+        let s = k as f64 / APPROACH_LEVER_SAMPLES as f64;
+        let q = FingerJoints::from_array(core::array::from_fn(|j| a[j] + (b[j] - a[j]) * s));
+        lever(&q) >= least
+    })
+}
 
 impl Controller {
     pub(super) fn phase_time(&self, stamp_ns: u64) -> f64 {
@@ -88,7 +113,9 @@ impl Controller {
             let current = fb.joints(i);
             // The contact posture (Theorem 2 with Theorem 1) on the plan's branch, then the
             // stand-off behind it along the normal with q3 + q4 held (the pad keeps its
-            // orientation); shorter where the finger cannot back off that far.
+            // orientation); shorter where the finger cannot back off that far, or where the
+            // way from there to the contact would pass a straight finger
+            // ([`keeps_force_lever`]).
             let seed = target.contact_joints.map_or(current, |q| q[i]);
             match f.ik_nearest(
                 q1,
@@ -102,9 +129,9 @@ impl Controller {
                     let q_pre = loop {
                         let p_pre = p_c - n * s;
                         match f.ik_fixed_q34(q1, &f.point_to_base(&p_pre), q_c.q34(), &q_c) {
-                            Ok(q) => break q,
-                            Err(_) if s > 1.0 => s *= 0.5,
-                            Err(_) => {
+                            Ok(q) if keeps_force_lever(f, &q, &q_c) => break q,
+                            _ if s > 1.0 => s *= 0.5,
+                            _ => {
                                 s = 0.0;
                                 break q_c;
                             }
