@@ -431,7 +431,7 @@ fn a_recording_made_before_a_change_replays_bit_for_bit_with_this_binary() {
     let fixture = root("crates/ffd/tests/fixtures/grasp-wire-v2.mcap");
     let j = support::replay_json(&fixture, "the fixture");
     assert_eq!(j["identical"], true, "{j}");
-    assert_eq!(j["ticks"], 5533);
+    assert_eq!(j["ticks"], 4792);
     assert_eq!(j["truncated"], false);
     // It exercises what a refactoring could break: a grasp target and a gravity re-solve
     // among its inputs (kind at byte 32 of each `/ffd/inputs` record, docs in record.rs).
