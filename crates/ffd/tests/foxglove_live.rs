@@ -19,6 +19,29 @@ use tungstenite::{Message, WebSocket};
 type Viewer = WebSocket<TcpStream>;
 
 /// A viewer connected to `addr`, offering the Foxglove subprotocols as Foxglove does.
+/// SO_RCVBUF of 4 KiB on a viewer's socket (the kernel's autotuning otherwise lets a
+/// loopback socket take megabytes before the daemon's writer blocks).
+fn shrink_receive_buffer(stream: &TcpStream) {
+    use std::os::fd::AsRawFd;
+    let bytes: libc::c_int = 4096;
+    // SAFETY: a valid socket descriptor, and a c_int option value of the size given.
+    let rc = unsafe {
+        libc::setsockopt(
+            stream.as_raw_fd(),
+            libc::SOL_SOCKET,
+            libc::SO_RCVBUF,
+            (&bytes as *const libc::c_int).cast(),
+            std::mem::size_of::<libc::c_int>() as libc::socklen_t,
+        )
+    };
+    assert_eq!(
+        rc,
+        0,
+        "setsockopt(SO_RCVBUF): {}",
+        std::io::Error::last_os_error()
+    );
+}
+
 fn viewer(addr: &str) -> Viewer {
     let mut request = format!("ws://{addr}").into_client_request().unwrap();
     request.headers_mut().insert(
@@ -137,8 +160,10 @@ fn a_viewer_sees_every_link_and_the_forces_while_a_slow_one_loses_only_its_own()
     assert_eq!(topic, "/robot_description");
     assert_eq!(description["data"], ffkin::DEFAULT_URDF);
 
-    // A viewer that subscribes and then never reads.
+    // A viewer that subscribes and then never reads, with a small receive buffer: its
+    // socket fills after a few messages whatever the run's length, then its queue.
     let mut slow = viewer(&addr);
+    shrink_receive_buffer(slow.get_ref());
     subscribe_all(&mut slow);
 
     let client = connect(&prefix, 7);

@@ -251,12 +251,15 @@ fn a_frozen_encoder_is_a_tracking_error_when_the_joint_must_move() {
     let _one = serial();
     let shipped = shipped_numbers();
     let h = holding("frozen", None);
-    // Finger 0's q5 encoder freezes during Hold: a joint at rest reads the same, so the
-    // supervisor cannot tell yet. Release moves the joint: the reading does not follow.
-    h.ports
-        .control
-        .inject_fault(fault_kind::FROZEN_ENCODER, 4, 0.0, 0.0)
-        .unwrap();
+    // Every finger's q5 encoder freezes during Hold: a joint at rest reads the same, so the
+    // supervisor cannot tell yet. Release moves the joints back to their stand-offs (each
+    // as far as its approach came, up to 15 mm): the readings do not follow.
+    for axis in (0..ffipc::AXES).filter(|&a| ffipc::axis_joint(a).is_some_and(|(_, j)| j == 5)) {
+        h.ports
+            .control
+            .inject_fault(fault_kind::FROZEN_ENCODER, axis as u32, 0.0, 0.0)
+            .unwrap();
+    }
     std::thread::sleep(Duration::from_millis(200));
     let t0 = Instant::now();
     h.client.release().unwrap();
