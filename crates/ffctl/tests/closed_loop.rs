@@ -153,3 +153,39 @@ fn a_reference_beyond_the_torque_limits_saturates_safely() {
     );
     assert!(st.counters.saturated_ticks > 0);
 }
+
+/// The approach of every finger, the joint-space line from its stand-off to its contact,
+/// passes no straight finger: the force lever (`ffkin::force_lever_mm`) stays above 1 mm at
+/// 200 points of it. Without the stand-off's check, finger 0's 15 mm stand-off of the door
+/// mirror's plan lies on the other q4 branch, and the lever on its way falls to 0.006 mm.
+#[test]
+fn the_approach_keeps_the_force_lever() {
+    let (target, q) = door_mirror_target();
+    let plant = plant_for(&target, &q, Vec4::zeros());
+    let hand = HandModel::default_hand();
+    let mut ctl = Controller::new(&hand, ControllerConfig::default()).unwrap();
+    let mut cmd = Command::default();
+    ctl.tick(&plant.feedback(), &inputs(Request::Grasp(target)), &mut cmd);
+    let state = ctl.snapshot();
+    assert_eq!(state.status.phase, Phase::Preshape);
+    for (i, fs) in state.fingers.iter().enumerate() {
+        let f = hand.finger(i);
+        let (a, b) = (fs.standoff.to_array(), fs.contact.to_array());
+        let least = (0..=200)
+            .map(|k| {
+                let s = k as f64 / 200.0;
+                let q = ffkin::FingerJoints::from_array(std::array::from_fn(|j| {
+                    a[j] + (b[j] - a[j]) * s
+                }));
+                ffkin::force_lever_mm(&ffkin::joints_2_to_5(&f.jacobian(&q)))
+            })
+            .fold(f64::INFINITY, f64::min);
+        assert!(
+            least > 1.0,
+            "finger {i}: the approach from {:.2} mm away passes a lever of {least:.3} mm",
+            fs.standoff_mm
+        );
+        // The stand-off is really behind the contact, along the normal.
+        assert!(fs.standoff_mm > 1.0, "finger {i}: no approach left");
+    }
+}

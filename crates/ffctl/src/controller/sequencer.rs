@@ -8,6 +8,13 @@ use super::{
 };
 use crate::types::{Feedback, GraspTarget, Phase, Reason, Request};
 
+/// The point a fraction `s` (0..=1) of the way from `a` to `b` on the straight line in joint
+/// space: the joint moves and the approach follow it.
+fn joint_line(a: &FingerJoints, b: &FingerJoints, s: f64) -> FingerJoints {
+    let (a, b) = (a.to_array(), b.to_array());
+    FingerJoints::from_array(core::array::from_fn(|k| a[k] + (b[k] - a[k]) * s))
+}
+
 /// Points checked on the approach's joint-space line from the stand-off to the contact.
 const APPROACH_LEVER_SAMPLES: usize = 16;
 
@@ -25,11 +32,9 @@ const APPROACH_MIN_LEVER_MM: f64 = 2.0;
 fn keeps_force_lever(f: &Finger, standoff: &FingerJoints, contact: &FingerJoints) -> bool {
     let lever = |q: &FingerJoints| force_lever_mm(&joints_2_to_5(&f.jacobian(q)));
     let least = APPROACH_MIN_LEVER_MM.min(0.5 * lever(contact));
-    let (a, b) = (standoff.to_array(), contact.to_array());
     (0..=APPROACH_LEVER_SAMPLES).all(|k| {
         let s = k as f64 / APPROACH_LEVER_SAMPLES as f64;
-        let q = FingerJoints::from_array(core::array::from_fn(|j| a[j] + (b[j] - a[j]) * s));
-        lever(&q) >= least
+        lever(&joint_line(standoff, contact, s)) >= least
     })
 }
 
@@ -175,10 +180,8 @@ impl Controller {
             let f = &self.fingers[i];
             let fs = &mut self.state.fingers[i];
             // The goal as the reference will be clamped, so that "arrived" can happen.
-            let (a, b) = (
-                fs.move_from.to_array(),
-                clamp_inside(f, &fs.move_to, &self.config).to_array(),
-            );
+            let goal = clamp_inside(f, &fs.move_to, &self.config);
+            let (a, b) = (fs.move_from.to_array(), goal.to_array());
             let mut duration: f64 = 0.0;
             for k in 0..5 {
                 let v = match k {
@@ -193,11 +196,7 @@ impl Controller {
             } else {
                 1.0
             };
-            let mut r = [0.0; 5];
-            for k in 0..5 {
-                r[k] = a[k] + (b[k] - a[k]) * s;
-            }
-            fs.q_ref = FingerJoints::from_array(r);
+            fs.q_ref = joint_line(&fs.move_from, &goal, s);
             let q = fb.joints(i).to_array();
             for k in 0..5 {
                 let used = k != 0 || f.has_base_joint;
@@ -286,12 +285,9 @@ impl Controller {
                         // Up to the planned contact: from the stand-off posture to the contact
                         // posture in joint space (both within the limits, so every point between
                         // is; a straight line along n with q3 + q4 held may need the other q4
-                        // branch on the way).
+                        // branch on the way), a line that `keeps_force_lever` checked.
                         let s = fs.approach_mm / fs.standoff_mm.max(1e-9);
-                        let (a, b) = (fs.standoff.to_array(), fs.contact.to_array());
-                        fs.q_ref = FingerJoints::from_array(core::array::from_fn(|k| {
-                            a[k] + (b[k] - a[k]) * s
-                        }));
+                        fs.q_ref = joint_line(&fs.standoff, &fs.contact, s);
                     } else {
                         // Past it (the part is not where it was planned): on along n.
                         let p_d = contacts_hand[i] + n * (fs.approach_mm - fs.standoff_mm);
