@@ -76,6 +76,23 @@ fn unit5() -> impl Strategy<Value = [f64; 5]> {
     ]
 }
 
+/// ∂p/∂q of the pad point by central finite differences of the generic URDF chain (Σi0; mm/mm
+/// for q1 and q5, mm/rad for q2..q4).
+fn chain_jacobian(finger: usize, q: [f64; 5]) -> Mat3x5 {
+    let chain = &fixture().chains[finger];
+    let h = 1e-5;
+    let mut fd = Mat3x5::zeros();
+    for k in 0..5 {
+        let (mut qp, mut qm) = (q, q);
+        qp[k] += h;
+        qm[k] -= h;
+        let pp = pad_in_base(chain, finger, qp).translation.vector;
+        let pm = pad_in_base(chain, finger, qm).translation.vector;
+        fd.set_column(k, &((pp - pm) / (2.0 * h)));
+    }
+    fd
+}
+
 fn close(a: &Vec3, b: &Vector3<f64>, tol: f64) -> bool {
     (a - b).norm() <= tol
 }
@@ -109,16 +126,7 @@ proptest! {
         let f = fx.hand.finger(finger);
         let q = joints_in_range(f, unit).to_array();
         let j = f.jacobian(&FingerJoints::from_array(q));
-        let h = 1e-5;
-        let mut fd = Mat3x5::zeros();
-        for k in 0..5 {
-            let (mut qp, mut qm) = (q, q);
-            qp[k] += h;
-            qm[k] -= h;
-            let pp = pad_in_base(&fx.chains[finger], finger, qp).translation.vector;
-            let pm = pad_in_base(&fx.chains[finger], finger, qm).translation.vector;
-            fd.set_column(k, &((pp - pm) / (2.0 * h)));
-        }
+        let fd = chain_jacobian(finger, q);
         prop_assert!((j - fd).norm() < 1e-6, "J {j} vs FD {fd}");
         // FK and Jacobian together agree with the separate calls.
         let (pose, j2) = f.fk_and_jacobian(&FingerJoints::from_array(q));
@@ -594,17 +602,8 @@ proptest! {
         let fx = fixture();
         let f = fx.hand.finger(finger);
         let q = joints_in_range(f, unit).to_array();
-        let h = 1e-5;
-        let mut fd = nalgebra::Matrix3::<f64>::zeros();
-        for k in 1..4 {
-            let (mut qp, mut qm) = (q, q);
-            qp[k] += h;
-            qm[k] -= h;
-            let pp = pad_in_base(&fx.chains[finger], finger, qp).translation.vector;
-            let pm = pad_in_base(&fx.chains[finger], finger, qm).translation.vector;
-            fd.set_column(k - 1, &((pp - pm) / (2.0 * h)));
-        }
-        let reference = fd.svd(false, false).singular_values.min();
+        let revolute = chain_jacobian(finger, q).fixed_columns::<3>(1).into_owned();
+        let reference = revolute.svd(false, false).singular_values.min();
         let j = joints_2_to_5(&f.jacobian(&FingerJoints::from_array(q)));
         let lever = ffkin::force_lever_mm(&j);
         prop_assert!((lever - reference).abs() < 1e-5 * (1.0 + reference), "{lever} vs {reference}");
