@@ -1,5 +1,10 @@
 //! The force loop's internal part of the force errors (`internal_part`) against an
-//! independent null-space projector of the grasp matrix, from its SVD.
+//! independent null-space projector of the grasp matrix, from a Householder QR of Gᵀ.
+//!
+//! Not from nalgebra's SVD: on this wide 6×12 matrix (singular values 700 … 0.1) its
+//! fixed-epsilon convergence test stops early, U·Σ·Vᵀ misses G by 2e-3 and the
+//! pseudo-inverse's projection by 1 % (nalgebra 0.35, its issue 1172; the case is kept in
+//! `internal_forces.proptest-regressions`). The QR is backward stable.
 
 use ffctl::internal_part;
 use ffkin::Vec3;
@@ -45,13 +50,14 @@ fn contacts() -> impl Strategy<Value = [Vec3; 4]> {
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(256))]
 
-    /// Equals (I − G⁺G)·e, G⁺ from the SVD: no net force, no net moment, the rest kept.
+    /// Equals (I − Q·Qᵀ)·e with Gᵀ = Q·R (Q 12×6 spanning G's row space, the contacts not
+    /// collinear): no net force, no net moment, the rest kept.
     #[test]
-    fn equals_the_svd_null_space_projection(errors in prop::array::uniform4(vec3()), points in contacts()) {
+    fn equals_the_qr_null_space_projection(errors in prop::array::uniform4(vec3()), points in contacts()) {
         let g = grasp_matrix(&points);
         let e = stack(&errors);
-        let pinv = g.clone().pseudo_inverse(1e-9).unwrap();
-        let reference = &e - &pinv * (&g * &e);
+        let q = g.transpose().qr().q();
+        let reference = &e - &q * (q.transpose() * &e);
         let got = stack(&internal_part(&errors, &points));
         prop_assert!((&got - &reference).norm() <= 1e-9 * (1.0 + e.norm()), "{got} vs {reference}");
         prop_assert!((&g * &got).norm() <= 1e-8 * (1.0 + e.norm()) * 400.0);
