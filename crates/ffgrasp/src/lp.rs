@@ -13,6 +13,13 @@
 //! has): a polyhedron with fewer facets repeats its last row. So the problem shape depends only
 //! on N and K, the solver is built once per shape, and every later solve is an in-place data
 //! update (presolve off, so that updates are allowed).
+//!
+//! A solve that stalls (Clarabel's InsufficientProgress, NumericalError or MaxIterations) is
+//! solved once more by a second solver for badly scaled data: 50 equilibration passes instead
+//! of 10 and a static regularisation of 1e-7 instead of 1e-8. About one random problem of
+//! `tests/lp.rs` in 60 000 stalls the first solver, with iterative refinement on or off; the
+//! second solved each of the six found (one is the test `a_stalled_solve_is_solved_again`).
+//! The second solver is built at its first use.
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
@@ -74,6 +81,16 @@ pub enum LpOutcome {
     Infeasible,
 }
 
+/// True for the statuses a second solve for badly scaled data may mend.
+fn stalled(status: SolverStatus) -> bool {
+    matches!(
+        status,
+        SolverStatus::InsufficientProgress
+            | SolverStatus::NumericalError
+            | SolverStatus::MaxIterations
+    )
+}
+
 /// Maps every Clarabel status to an answer or an error.
 pub fn map_status(status: SolverStatus, t: f64) -> Result<LpOutcome, LpError> {
     match status {
@@ -118,6 +135,10 @@ pub struct GraspLp {
     rows_per_contact: usize,
     settings: DefaultSettings<f64>,
     solver: Option<DefaultSolver<f64>>,
+    /// The same LP with the settings for badly scaled data, for a solve that stalled.
+    fallback: Option<DefaultSolver<f64>>,
+    /// True when the last solve's answer is the fallback's.
+    answered_by_fallback: bool,
     colptr: Vec<usize>,
     rowval: Vec<usize>,
     nzval: Vec<f64>,
@@ -169,6 +190,8 @@ impl GraspLp {
             rows_per_contact,
             settings,
             solver: None,
+            fallback: None,
+            answered_by_fallback: false,
             colptr,
             rowval,
             nzval: vec![0.0; nnz],
@@ -219,7 +242,8 @@ impl GraspLp {
     }
 
     /// Solves the LP. The first call builds the Clarabel solver; later calls update its data
-    /// in place. Nothing here allocates after the first call.
+    /// in place. Nothing here allocates after the first call, except the fallback solver's
+    /// build the first time a solve stalls (see the module's documentation).
     pub fn solve(&mut self, data: &LpData<'_>) -> Result<LpOutcome, LpError> {
         if data.points.len() != self.contacts || data.polyhedra.len() != self.contacts {
             return Err(LpError::ShapeMismatch {
@@ -235,12 +259,37 @@ impl GraspLp {
             return Err(LpError::Setup);
         }
         self.fill(data);
-        match &mut self.solver {
+        self.answered_by_fallback = false;
+        let status = self.solve_with(false)?;
+        let status = if stalled(status) {
+            self.answered_by_fallback = true;
+            self.solve_with(true)?
+        } else {
+            status
+        };
+        let t = self.primal()[3 * self.contacts];
+        map_status(status, t)
+    }
+
+    /// Solves the filled data with the main solver or, when `fallback`, with the one for
+    /// badly scaled data; each is built at its first use and updated in place after.
+    fn solve_with(&mut self, fallback: bool) -> Result<SolverStatus, LpError> {
+        let slot = if fallback {
+            &mut self.fallback
+        } else {
+            &mut self.solver
+        };
+        match slot {
             Some(solver) => {
                 solver.update_A(&self.nzval).map_err(|_| LpError::Setup)?;
                 solver.update_b(&self.b).map_err(|_| LpError::Setup)?;
             }
             None => {
+                let mut settings = self.settings.clone();
+                if fallback {
+                    settings.equilibrate_max_iter = 50;
+                    settings.static_regularization_constant = 1e-7;
+                }
                 let n = 3 * self.contacts + 1;
                 let m = self.b.len();
                 let a = CscMatrix::new(
@@ -255,16 +304,23 @@ impl GraspLp {
                     ZeroConeT(6),
                     NonnegativeConeT(self.contacts * self.rows_per_contact),
                 ];
-                let solver =
-                    DefaultSolver::new(&p, &self.q, &a, &self.b, &cones, self.settings.clone())
-                        .map_err(|_| LpError::Setup)?;
-                self.solver = Some(solver);
+                let solver = DefaultSolver::new(&p, &self.q, &a, &self.b, &cones, settings)
+                    .map_err(|_| LpError::Setup)?;
+                *slot = Some(solver);
             }
         }
-        let solver = self.solver.as_mut().expect("built above");
+        let solver = slot.as_mut().expect("built above");
         solver.solve();
-        let t = solver.solution.x[3 * self.contacts];
-        map_status(solver.solution.status, t)
+        Ok(solver.solution.status)
+    }
+
+    /// The solver whose answer the last solve returned.
+    fn answering(&self) -> Option<&DefaultSolver<f64>> {
+        if self.answered_by_fallback {
+            self.fallback.as_ref()
+        } else {
+            self.solver.as_ref()
+        }
     }
 
     /// The contact forces of the last optimal solve, N.
@@ -275,22 +331,23 @@ impl GraspLp {
 
     /// Primal solution x = (f, t) of the last solve (empty before the first).
     pub fn primal(&self) -> &[f64] {
-        self.solver.as_ref().map_or(&[], |s| &s.solution.x)
+        self.answering().map_or(&[], |s| &s.solution.x)
     }
 
     /// Dual solution z of the last solve, one entry per row (6 equality rows, then N·R
     /// inequality rows, padded rows included), in Clarabel's convention Aᵀz + q = 0, z ∈ K*.
     pub fn dual(&self) -> &[f64] {
-        self.solver.as_ref().map_or(&[], |s| &s.solution.z)
+        self.answering().map_or(&[], |s| &s.solution.z)
     }
 
-    /// The underlying Clarabel solver (its `timers` say where the time of a solve goes).
+    /// The Clarabel solver that gave the last answer (its `timers` say where the time of a
+    /// solve goes).
     pub fn clarabel(&self) -> Option<&DefaultSolver<f64>> {
-        self.solver.as_ref()
+        self.answering()
     }
 
     /// Interior-point iterations of the last solve.
     pub fn iterations(&self) -> u32 {
-        self.solver.as_ref().map_or(0, |s| s.solution.iterations)
+        self.answering().map_or(0, |s| s.solution.iterations)
     }
 }

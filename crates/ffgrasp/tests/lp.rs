@@ -443,6 +443,64 @@ fn random_contact() -> impl Strategy<Value = Contact> {
         })
 }
 
+/// A draw of the random-problem property test on which Clarabel with the default settings
+/// stops with InsufficientProgress: the LP's second solver (more equilibration and
+/// regularisation) answers it, with a KKT certificate and the simplex's optimum.
+#[test]
+fn a_stalled_solve_is_solved_again() {
+    let contact = |p: [f64; 3], n: [f64; 3], mu: f64, cap: f64| Contact {
+        point: Vec3::from(p),
+        normal: Vec3::from(n),
+        tangent: None,
+        mu,
+        limit: EdgeLimit::Cap(cap),
+    };
+    let contacts = [
+        contact(
+            [44.254644470265404, -7.168890087922865, -39.87647749886753],
+            [-0.6463245376462327, 0.29117721862313833, 0.7053229185212095],
+            0.48761624742597326,
+            13.600111471471518,
+        ),
+        contact(
+            [-0.6172564886982925, -42.46824851313924, 42.3800290544191],
+            [0.09724959796921664, 0.8977728112602712, -0.4295887510825385],
+            1.63136012559021,
+            49.51081194119085,
+        ),
+        contact(
+            [-40.808548515302284, 10.986580952602685, 42.59057885314695],
+            [0.7053072493058614, -0.41610852240893903, -0.573929770664712],
+            0.9856269927977039,
+            77.752362718004,
+        ),
+    ];
+    let g = Vec3::new(0.6582508743209667, -0.4416813476544297, 0.9995979718995601);
+    let problem = GraspProblem {
+        mass_kg: 1.755695049902672,
+        gravity_mps2: g.normalize() * 9.81,
+        com: Vec3::new(-8.681920024201242, -9.404545755097628, 5.003704261642875),
+        contacts: &contacts,
+    };
+    let mut solver = GraspSolver::new(GraspSettings::builder().edges(6).build().unwrap());
+    let sol = solver.solve(&problem).expect("the second solver answers");
+    assert_eq!(sol.status, GraspStatus::Optimal);
+    check_certificate(&solver, &problem, &sol);
+    let points = contacts.map(|c| c.point);
+    let t = printed_lp_max_t(
+        &points,
+        &problem.com,
+        &(problem.gravity_mps2 * problem.mass_kg),
+        solver.polyhedra(),
+    )
+    .expect("feasible");
+    assert!(
+        (t - sol.d_min).abs() < 1e-6 * (1.0 + t.abs()),
+        "simplex {t} vs clarabel {}",
+        sol.d_min
+    );
+}
+
 proptest! {
     #![proptest_config(ProptestConfig { cases: 256, failure_persistence: None, ..ProptestConfig::default() })]
 
@@ -465,16 +523,23 @@ proptest! {
         let checked = printed_lp_max_t_checked(&points, &problem.com, &(problem.gravity_mps2 * mass), solver.polyhedra(), 1e-7);
         // A reference whose own answer breaks the printed constraints lost its digits: such
         // rare ill-conditioned draws are rejected (proptest counts and bounds rejections);
-        // Clarabel's KKT certificate is checked on every optimal solve regardless.
+        // Clarabel's KKT certificate is checked on every optimal solve regardless. So is a
+        // reference that calls infeasible a problem whose feasible optimum the certificate
+        // has just proved (its phase 1 lost the digits: 1 draw in ~5000).
         if sol.status == GraspStatus::Optimal {
             check_certificate(&solver, &problem, &sol);
         }
         prop_assume!(checked.is_none_or(|(_, ok)| ok));
+        prop_assume!(checked.is_some() || sol.status != GraspStatus::Optimal);
         let simplex = checked.map(|(t, _)| t);
         match (sol.status, simplex) {
             (GraspStatus::Infeasible, None) => {}
-            (GraspStatus::Optimal | GraspStatus::OptimalReducedAccuracy, Some(t)) => {
+            (GraspStatus::Optimal, Some(t)) => {
                 prop_assert!((t - sol.d_min).abs() < 1e-5 * (1.0 + t.abs()), "simplex {} vs clarabel {}", t, sol.d_min);
+            }
+            // Clarabel's AlmostSolved meets its reduced gap tolerance, 5e-5 relative.
+            (GraspStatus::OptimalReducedAccuracy, Some(t)) => {
+                prop_assert!((t - sol.d_min).abs() < 1e-4 * (1.0 + t.abs()), "simplex {} vs clarabel {} (reduced accuracy)", t, sol.d_min);
             }
             (status, s) => prop_assert!(false, "clarabel {:?} but simplex {:?}", status, s),
         }
@@ -501,9 +566,6 @@ proptest! {
         let checked = printed_lp_max_t_checked(&points, &problem.com, &weight, solver.polyhedra(), 1e-7);
         prop_assume!(checked.is_none_or(|(_, ok)| ok));
         if let Some(opt) = fast {
-            let t = checked.map(|(t, _)| t).expect("the active-set method answers only feasible problems");
-            prop_assert!((t - opt.d_min).abs() < 1e-6 * (1.0 + t.abs()), "simplex {} vs active set {}", t, opt.d_min);
-            prop_assert!((sol.d_min - opt.d_min).abs() < 1e-6 * (1.0 + t.abs()), "clarabel {} vs active set {}", sol.d_min, opt.d_min);
             let mut total = weight;
             let mut moment = Vec3::zeros();
             for (i, f) in opt.forces.iter().enumerate() {
@@ -516,6 +578,14 @@ proptest! {
                 }
             }
             prop_assert!(total.norm() < 1e-6 * (1.0 + weight.norm()) && moment.norm() < 1e-4 * (1.0 + weight.norm()));
+            // The forces just checked are feasible: a reference that calls the problem
+            // infeasible lost its digits in phase 1 (1 draw in ~5000), and is no reference.
+            prop_assume!(checked.is_some());
+            let t = checked.map(|(t, _)| t).expect("assumed above");
+            prop_assert!((t - opt.d_min).abs() < 1e-6 * (1.0 + t.abs()), "simplex {} vs active set {}", t, opt.d_min);
+            // Clarabel's AlmostSolved meets its reduced gap tolerance, 5e-5 relative.
+            let tol = if sol.status == GraspStatus::OptimalReducedAccuracy { 1e-4 } else { 1e-6 };
+            prop_assert!((sol.d_min - opt.d_min).abs() < tol * (1.0 + t.abs()), "clarabel {} ({:?}) vs active set {}", sol.d_min, sol.status, opt.d_min);
         }
     }
 }

@@ -133,6 +133,32 @@ pub fn printed_lp_max_t(
     weight: &Vec3,
     polyhedra: &[ConstraintPolyhedron],
 ) -> Option<f64> {
+    solve_printed_lp(points, com, weight, polyhedra).map(|answer| {
+        assert!(
+            !answer.box_binds,
+            "the box binds: the printed LP would be unbounded"
+        );
+        answer.t
+    })
+}
+
+/// An optimum of the printed LP by the dense tableau.
+struct PrintedAnswer {
+    /// max t, N.
+    t: f64,
+    /// The contact forces at the optimum, N.
+    forces: Vec<Vec3>,
+    /// A variable reached half the box that no optimum of a bounded LP reaches: the tableau
+    /// drifted (or the polyhedra are unbounded).
+    box_binds: bool,
+}
+
+fn solve_printed_lp(
+    points: &[Vec3],
+    com: &Vec3,
+    weight: &Vec3,
+    polyhedra: &[ConstraintPolyhedron],
+) -> Option<PrintedAnswer> {
     let nc = points.len();
     let nf = 3 * nc;
     let m_ineq: usize = polyhedra.iter().map(|p| p.len()).sum();
@@ -191,22 +217,26 @@ pub fn printed_lp_max_t(
     c[2 * nf] = -1.0;
     c[2 * nf + 1] = 1.0;
     simplex(&a, &b, &c).map(|(v, x)| {
-        remember_forces(&x, nf);
-        let free = (0..nf)
-            .map(|j| x[j] - x[nf + j])
-            .chain([x[2 * nf] - x[2 * nf + 1]]);
-        assert!(
-            free.map(f64::abs).fold(0.0, f64::max) < 0.5 * BOX,
-            "the box binds: the printed LP would be unbounded"
-        );
-        -v
+        let free = |j: usize| x[j] - x[nf + j];
+        let largest = (0..nf)
+            .map(free)
+            .chain([x[2 * nf] - x[2 * nf + 1]])
+            .map(f64::abs)
+            .fold(0.0, f64::max);
+        PrintedAnswer {
+            t: -v,
+            forces: (0..nc)
+                .map(|i| Vec3::new(free(3 * i), free(3 * i + 1), free(3 * i + 2)))
+                .collect(),
+            box_binds: largest >= 0.5 * BOX,
+        }
     })
 }
 
 /// [`printed_lp_max_t`], and whether the dense tableau's own answer satisfies the printed
-/// constraints (equilibrium and every row a·f + t ≤ b) to `tol` relative to the data: a
-/// tableau without refactorisation loses digits on ill-conditioned draws (10 kN caps beside
-/// 10 N ones), and then its optimum is no reference.
+/// constraints (equilibrium and every row a·f + t ≤ b) to `tol` relative to the data and
+/// stays inside the box: a tableau without refactorisation loses digits on ill-conditioned
+/// draws (10 kN caps beside 10 N ones), and then its optimum is no reference.
 pub fn printed_lp_max_t_checked(
     points: &[Vec3],
     com: &Vec3,
@@ -214,12 +244,15 @@ pub fn printed_lp_max_t_checked(
     polyhedra: &[ConstraintPolyhedron],
     tol: f64,
 ) -> Option<(f64, bool)> {
-    let t = printed_lp_max_t(points, com, weight, polyhedra)?;
-    let forces = PRINTED_LP_FORCES.with(|f| f.borrow().clone());
+    let PrintedAnswer {
+        t,
+        forces,
+        box_binds,
+    } = solve_printed_lp(points, com, weight, polyhedra)?;
     let mut sum = -*weight;
     let mut moment = -com.cross(weight);
     let mut scale: f64 = weight.norm().max(1.0);
-    let mut ok = true;
+    let mut ok = !box_binds;
     for (i, (p, poly)) in points.iter().zip(polyhedra).enumerate() {
         let f = forces[i];
         sum -= f;
@@ -231,24 +264,6 @@ pub fn printed_lp_max_t_checked(
     }
     ok &= sum.norm() <= tol * scale && moment.norm() <= tol * scale * 100.0;
     Some((t, ok))
-}
-
-thread_local! {
-    /// The forces of the last [`printed_lp_max_t`] solution.
-    static PRINTED_LP_FORCES: std::cell::RefCell<Vec<Vec3>> = const { std::cell::RefCell::new(Vec::new()) };
-}
-
-fn remember_forces(x: &[f64], nf: usize) {
-    let forces = (0..nf / 3)
-        .map(|i| {
-            Vec3::new(
-                x[3 * i] - x[nf + 3 * i],
-                x[3 * i + 1] - x[nf + 3 * i + 1],
-                x[3 * i + 2] - x[nf + 3 * i + 2],
-            )
-        })
-        .collect();
-    PRINTED_LP_FORCES.with(|f| *f.borrow_mut() = forces);
 }
 
 #[test]
