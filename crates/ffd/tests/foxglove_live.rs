@@ -18,7 +18,6 @@ use tungstenite::{Message, WebSocket};
 
 type Viewer = WebSocket<TcpStream>;
 
-/// A viewer connected to `addr`, offering the Foxglove subprotocols as Foxglove does.
 /// SO_RCVBUF of 4 KiB on a viewer's socket (the kernel's autotuning otherwise lets a
 /// loopback socket take megabytes before the daemon's writer blocks).
 fn shrink_receive_buffer(stream: &TcpStream) {
@@ -42,6 +41,18 @@ fn shrink_receive_buffer(stream: &TcpStream) {
     );
 }
 
+/// The most a kernel send buffer grows to by itself (the third field of tcp_wmem), bytes.
+fn kernel_send_buffer_max() -> u64 {
+    let text = std::fs::read_to_string("/proc/sys/net/ipv4/tcp_wmem").unwrap();
+    text.split_whitespace().nth(2).unwrap().parse().unwrap()
+}
+
+/// Bytes of message data the viewers of this test have read.
+static RECEIVED_BYTES: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+/// The largest message-data frame they have read on a queued (not latched) channel, bytes.
+static LARGEST_MESSAGE: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+
+/// A viewer connected to `addr`, offering the Foxglove subprotocols as Foxglove does.
 fn viewer(addr: &str) -> Viewer {
     let mut request = format!("ws://{addr}").into_client_request().unwrap();
     request.headers_mut().insert(
@@ -106,12 +117,17 @@ fn next_message(
     loop {
         if let Message::Binary(b) = ws.read().unwrap() {
             assert_eq!(b[0], 1, "opcode of message data");
+            use std::sync::atomic::Ordering::Relaxed;
+            RECEIVED_BYTES.fetch_add(b.len() as u64, Relaxed);
             let sub = u32::from_le_bytes(b[1..5].try_into().unwrap());
             let ns = u64::from_le_bytes(b[5..13].try_into().unwrap());
             let topic = channels[&(sub - 100)]["topic"]
                 .as_str()
                 .unwrap()
                 .to_string();
+            if !["/part/scene", "/robot_description"].contains(&topic.as_str()) {
+                LARGEST_MESSAGE.fetch_max(b.len() as u64, Relaxed);
+            }
             return (topic, ns, serde_json::from_slice(&b[13..]).unwrap());
         }
     }
@@ -165,6 +181,7 @@ fn a_viewer_sees_every_link_and_the_forces_while_a_slow_one_loses_only_its_own()
     let mut slow = viewer(&addr);
     shrink_receive_buffer(slow.get_ref());
     subscribe_all(&mut slow);
+    let received_before_slow = RECEIVED_BYTES.load(std::sync::atomic::Ordering::Relaxed);
 
     let client = connect(&prefix, 7);
     grasp_to_hold(&client);
@@ -220,6 +237,29 @@ fn a_viewer_sees_every_link_and_the_forces_while_a_slow_one_loses_only_its_own()
         }
     }
     assert!(later >= 20, "{later} transforms in 4 s");
+    // The slow viewer was offered what the good one read. Hold until that is more than
+    // every buffer between the daemon and the slow viewer holds (the kernel's send buffer
+    // at its largest, the 4 KiB receive buffer, the daemon's queue of 64 messages; the
+    // latched part model bypasses the queue), twice:
+    // then the slow viewer's messages must have been dropped, however short or slow the run.
+    let budget = 2
+        * (kernel_send_buffer_max()
+            + 64 * LARGEST_MESSAGE.load(std::sync::atomic::Ordering::Relaxed));
+    let start = Instant::now();
+    while RECEIVED_BYTES.load(std::sync::atomic::Ordering::Relaxed) - received_before_slow < budget
+    {
+        assert!(
+            start.elapsed() < Duration::from_secs(120),
+            "the good viewer read {} of {budget} bytes in 120 s",
+            RECEIVED_BYTES.load(std::sync::atomic::Ordering::Relaxed) - received_before_slow
+        );
+        next_message(&mut good, &channels);
+    }
+    eprintln!(
+        "the good viewer read {} bytes after the slow one subscribed ({budget} needed), the last of them in {:.1} s",
+        RECEIVED_BYTES.load(std::sync::atomic::Ordering::Relaxed) - received_before_slow,
+        start.elapsed().as_secs_f64()
+    );
     let state = client.wait_state(Duration::from_secs(5)).unwrap();
     assert_eq!(state.phase, HOLD, "reason {}", reason(state.reason));
     assert_eq!(

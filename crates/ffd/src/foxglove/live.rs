@@ -7,7 +7,10 @@
 //! thread through a bounded lock-free ring (full: dropped and counted there); this thread
 //! builds the messages and offers each to every viewer's bounded queue (full: dropped and
 //! counted); one thread per viewer writes to its socket, so a slow or dead viewer only loses
-//! its own messages. A viewer that stops reading for [`WRITE_TIMEOUT`] is disconnected.
+//! its own messages. A viewer that stops reading for [`WRITE_TIMEOUT`] is disconnected. The
+//! latched channels (`/robot_description`, `/part/scene`) bypass the queues: each viewer's
+//! thread sends the newest latched message it has not sent, so these are superseded, never
+//! dropped.
 
 use std::collections::HashMap;
 use std::io::ErrorKind;
@@ -181,7 +184,10 @@ impl LiveThread<'_> {
         let data = Arc::new(m.data);
         let topic = CHANNELS[m.channel].topic;
         if topic == TOPIC_PART_SCENE || topic == TOPIC_ROBOT_DESCRIPTION {
-            latch(latched, m.channel, ns, data.clone());
+            // Each viewer's thread sends the newest latched message itself: never dropped,
+            // only superseded.
+            latch(latched, m.channel, ns, data);
+            return;
         }
         for v in viewers {
             if v.subscribed.load(Ordering::Acquire) & (1 << m.channel) == 0 {
@@ -314,20 +320,14 @@ impl ViewerSession {
         send(&mut ws, WsMessage::text(advertise().to_string()))?;
         // Subscription id by channel index.
         let mut subscriptions: HashMap<usize, u32> = HashMap::new();
+        // The latched message last sent on each channel.
+        let mut latched_sent: HashMap<usize, Arc<Vec<u8>>> = HashMap::new();
         while !stop.load(Ordering::Acquire) {
             match ws.read() {
                 Ok(WsMessage::Text(t)) => {
-                    for (channel, id) in self.request(&t, &mut subscriptions)? {
-                        // A latched channel's newest message at once.
-                        let newest = self
-                            .latched
-                            .lock()
-                            .ok()
-                            .and_then(|l| l.get(&channel).cloned());
-                        if let Some((ns, data)) = newest {
-                            send(&mut ws, WsMessage::binary(message_data(id, ns, &data)))?;
-                            self.counters.sent.fetch_add(1, Ordering::Relaxed);
-                        }
+                    // A new subscription gets the channel's newest latched message anew.
+                    for channel in self.request(&t, &mut subscriptions)? {
+                        latched_sent.remove(&channel);
                     }
                 }
                 Ok(WsMessage::Close(_)) => return Ok(()),
@@ -348,20 +348,41 @@ impl ViewerSession {
                     self.counters.sent.fetch_add(1, Ordering::Relaxed);
                 }
             }
+            for (channel, id, ns, data) in self.unsent_latched(&subscriptions, &latched_sent) {
+                send(&mut ws, WsMessage::binary(message_data(id, ns, &data)))?;
+                self.counters.sent.fetch_add(1, Ordering::Relaxed);
+                latched_sent.insert(channel, data);
+            }
         }
         let _ = ws.close(None);
         let _ = ws.flush();
         Ok(())
     }
 
-    /// A viewer's text request: `subscribe` (returns the new (channel, subscription id)
-    /// pairs), `unsubscribe`; anything else is ignored, as the protocol asks. A request that is
-    /// not JSON ends the connection.
-    fn request(
+    /// The latched messages of subscribed channels that differ from the one last sent there:
+    /// (channel, subscription id, log time ns, payload).
+    fn unsent_latched(
         &self,
-        text: &str,
-        subs: &mut HashMap<usize, u32>,
-    ) -> Result<Vec<(usize, u32)>, String> {
+        subscriptions: &HashMap<usize, u32>,
+        sent: &HashMap<usize, Arc<Vec<u8>>>,
+    ) -> Vec<(usize, u32, u64, Arc<Vec<u8>>)> {
+        let Ok(latched) = self.latched.lock() else {
+            return Vec::new();
+        };
+        latched
+            .iter()
+            .filter_map(|(&channel, (ns, data))| {
+                let &id = subscriptions.get(&channel)?;
+                let fresh = sent.get(&channel).is_none_or(|s| !Arc::ptr_eq(s, data));
+                fresh.then(|| (channel, id, *ns, data.clone()))
+            })
+            .collect()
+    }
+
+    /// A viewer's text request: `subscribe` (returns the channels subscribed), `unsubscribe`;
+    /// anything else is ignored, as the protocol asks. A request that is not JSON ends the
+    /// connection.
+    fn request(&self, text: &str, subs: &mut HashMap<usize, u32>) -> Result<Vec<usize>, String> {
         let v: Value =
             serde_json::from_str(text).map_err(|e| format!("request is not JSON: {e}"))?;
         let mut added = Vec::new();
@@ -376,7 +397,7 @@ impl ViewerSession {
                         continue;
                     };
                     subs.insert(index, id as u32);
-                    added.push((index, id as u32));
+                    added.push(index);
                 }
             }
             Some("unsubscribe") => {
