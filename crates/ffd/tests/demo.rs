@@ -212,6 +212,19 @@ fn check(j: &serde_json::Value) {
         assert!(pct(key).is_finite() && pct(key) > 0.0, "{key}: {j:#}");
     }
     assert!(pct("max_object_drift_mm") < 5.0, "{j:#}");
+    // And each finger's: the true force against its reference, the estimate against the truth.
+    for key in ["true_force_error_pct", "estimate_vs_true_pct"] {
+        let by_finger = j["by_finger"][key]
+            .as_array()
+            .unwrap_or_else(|| panic!("{j:#}"));
+        assert_eq!(by_finger.len(), 4, "{j:#}");
+        assert!(
+            by_finger
+                .iter()
+                .all(|v| v.as_f64().is_some_and(|v| v > 0.0)),
+            "{key}: {j:#}"
+        );
+    }
     let names: Vec<&str> = j["phases"]
         .as_array()
         .unwrap()

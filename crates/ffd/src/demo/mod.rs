@@ -448,9 +448,17 @@ fn drive(
                 fig.hold_samples += 1;
                 fig.force_error_sum += err / refn;
                 fig.estimate_error_sum += whole / refn;
-                if let Some(truth) = truth {
+                if let (Some(truth), Some(tr)) = (truth, fig.last_truth.as_ref()) {
                     fig.truth_samples += 1;
                     fig.true_force_error_sum += truth / refn;
+                    for i in 0..4 {
+                        let f_true = vec(tr.contact_force_hand[i]);
+                        let f_ref = vec(s.force_ref_hand[i]);
+                        fig.finger_true_error_sum[i] += (f_true - f_ref).norm();
+                        fig.finger_estimate_vs_true_sum[i] +=
+                            (f_true - vec(s.force_mean_hand[i])).norm();
+                        fig.finger_ref_sum[i] += f_ref.norm();
+                    }
                 }
                 if put_down {
                     fig.put_down_min_margin = fig.put_down_min_margin.min(s.margin_min);
@@ -563,6 +571,14 @@ fn drive(
     let force_error_pct = mean_pct(fig.force_error_sum, fig.hold_samples);
     let estimate_error_pct = mean_pct(fig.estimate_error_sum, fig.hold_samples);
     let true_force_error_pct = mean_pct(fig.true_force_error_sum, fig.truth_samples);
+    // Per finger, relative to that finger's reference: where the true force's error lies.
+    let per_finger = |sums: &[f64; 4]| -> Vec<f64> {
+        (0..4)
+            .map(|i| 100.0 * sums[i] / fig.finger_ref_sum[i])
+            .collect()
+    };
+    let finger_true_error_pct = per_finger(&fig.finger_true_error_sum);
+    let finger_estimate_vs_true_pct = per_finger(&fig.finger_estimate_vs_true_sum);
     let mut checks = vec![
         ("the part was lifted off its seat", fig.lifted),
         (
@@ -608,6 +624,10 @@ fn drive(
         "force_error_pct": finite(force_error_pct),
         "estimate_error_pct": finite(estimate_error_pct),
         "true_force_error_pct": finite(true_force_error_pct),
+        "by_finger": {
+            "true_force_error_pct": finger_true_error_pct.iter().map(|v| finite(*v)).collect::<Vec<_>>(),
+            "estimate_vs_true_pct": finger_estimate_vs_true_pct.iter().map(|v| finite(*v)).collect::<Vec<_>>(),
+        },
         "min_margin": finite(fig.min_margin),
         "put_down_min_margin": finite(fig.put_down_min_margin),
         "max_slip_mm": fig.max_slip_mm,
@@ -634,6 +654,17 @@ fn drive(
         );
         println!(
             "  force error:     {force_error_pct:.2} % tracked (the internal part of |f̂ − f_ref| / |f_ref| in Hold); the whole estimate {estimate_error_pct:.2} %, the true force {true_force_error_pct:.2} %"
+        );
+        let pcts = |v: &[f64]| {
+            v.iter()
+                .map(|p| format!("{p:.1}"))
+                .collect::<Vec<_>>()
+                .join(" / ")
+        };
+        println!(
+            "  by finger:       true force {} %, estimate against the true force {} % (f0 / f1 / f2 / f3)",
+            pcts(&finger_true_error_pct),
+            pcts(&finger_estimate_vs_true_pct)
         );
         println!(
             "  least margin d:  {:.2} N while held ({:.2} N once the part is back on its seat, not judged)",

@@ -113,6 +113,10 @@ pub(super) struct Figures {
     pub(super) true_force_error_sum: f64,
     /// The Hold samples that had the simulator's truth.
     pub(super) truth_samples: u64,
+    /// Per finger, Σ over those samples of |f_true − f_ref|, |f_true − f̂| and |f_ref|, N.
+    pub(super) finger_true_error_sum: [f64; 4],
+    pub(super) finger_estimate_vs_true_sum: [f64; 4],
+    pub(super) finger_ref_sum: [f64; 4],
     pub(super) min_margin: f64,
     /// Least margin once the part is back on its seat (not judged), N.
     pub(super) put_down_min_margin: f64,
