@@ -76,21 +76,24 @@ fn unit5() -> impl Strategy<Value = [f64; 5]> {
     ]
 }
 
-/// ∂p/∂q of the pad point by central finite differences of the generic URDF chain (Σi0; mm/mm
-/// for q1 and q5, mm/rad for q2..q4).
-fn chain_jacobian(finger: usize, q: [f64; 5]) -> Mat3x5 {
-    let chain = &fixture().chains[finger];
+/// ∂x/∂q of a point x(q) (Σi0, mm) by central finite differences: mm/mm for q1 and q5,
+/// mm/rad for q2..q4.
+fn central_differences(q: [f64; 5], x: impl Fn([f64; 5]) -> Vector3<f64>) -> Mat3x5 {
     let h = 1e-5;
     let mut fd = Mat3x5::zeros();
     for k in 0..5 {
         let (mut qp, mut qm) = (q, q);
         qp[k] += h;
         qm[k] -= h;
-        let pp = pad_in_base(chain, finger, qp).translation.vector;
-        let pm = pad_in_base(chain, finger, qm).translation.vector;
-        fd.set_column(k, &((pp - pm) / (2.0 * h)));
+        fd.set_column(k, &((x(qp) - x(qm)) / (2.0 * h)));
     }
     fd
+}
+
+/// ∂p/∂q of the pad point by central finite differences of the generic URDF chain.
+fn chain_jacobian(finger: usize, q: [f64; 5]) -> Mat3x5 {
+    let chain = &fixture().chains[finger];
+    central_differences(q, |q| pad_in_base(chain, finger, q).translation.vector)
 }
 
 fn close(a: &Vec3, b: &Vector3<f64>, tol: f64) -> bool {
@@ -146,14 +149,7 @@ proptest! {
         let (c_base, j) = f.pad_point_and_jacobian(&FingerJoints::from_array(q), &c_pad);
         let at = |q: [f64; 5]| pad_in_base(&fx.chains[finger], finger, q) * nalgebra::Point3::from(c_pad);
         prop_assert!((at(q).coords - c_base).norm() < 1e-9);
-        let h = 1e-5;
-        let mut fd = Mat3x5::zeros();
-        for k in 0..5 {
-            let (mut qp, mut qm) = (q, q);
-            qp[k] += h;
-            qm[k] -= h;
-            fd.set_column(k, &((at(qp) - at(qm)) / (2.0 * h)));
-        }
+        let fd = central_differences(q, |q| at(q).coords);
         prop_assert!((j - fd).norm() < 1e-6, "J {j} vs FD {fd}");
     }
 
