@@ -81,6 +81,12 @@ pub enum LpOutcome {
     Infeasible,
 }
 
+/// Equilibration passes of the second solver (Clarabel's default: 10).
+const FALLBACK_EQUILIBRATE_MAX_ITER: u32 = 50;
+
+/// Static regularisation of the second solver's KKT system (Clarabel's default: 1e-8).
+const FALLBACK_STATIC_REGULARIZATION: f64 = 1e-7;
+
 /// True for the statuses a second solve for badly scaled data may mend.
 fn stalled(status: SolverStatus) -> bool {
     matches!(
@@ -287,8 +293,8 @@ impl GraspLp {
             None => {
                 let mut settings = self.settings.clone();
                 if fallback {
-                    settings.equilibrate_max_iter = 50;
-                    settings.static_regularization_constant = 1e-7;
+                    settings.equilibrate_max_iter = FALLBACK_EQUILIBRATE_MAX_ITER;
+                    settings.static_regularization_constant = FALLBACK_STATIC_REGULARIZATION;
                 }
                 let n = 3 * self.contacts + 1;
                 let m = self.b.len();
