@@ -22,7 +22,10 @@ time.sleep(1.0)
 c = ff.Client(prefix=P, client_id=77)
 c.acquire_lease()
 plan = c.plan("door_mirror")
-sim = subprocess.Popen([B, "sim", "--lockstep", "--prefix", P], cwd="/", stderr=subprocess.DEVNULL)
+# The part seated where the plan wants it (the arm brought the hand there).
+seat = ["--seat-position-mm", ",".join(map(repr, plan.object_position_mm)),
+        "--seat-rotation-wxyz", ",".join(map(repr, plan.object_rotation_wxyz))]
+sim = subprocess.Popen([B, "sim", "--lockstep", "--prefix", P] + seat, cwd="/", stderr=subprocess.DEVNULL)
 while c.state() is None: pass
 c.grasp(plan.plan_id)
 deadline = time.monotonic() + 120

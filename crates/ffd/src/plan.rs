@@ -166,6 +166,7 @@ pub fn evaluation_json(e: &Evaluation) -> Value {
     let d = e.disturbance.expect("a plan's evaluations are feasible");
     let pose = &e.config.pose;
     let rpy = pose.r_hm.euler_angles();
+    let q = nalgebra::UnitQuaternion::from_rotation_matrix(&pose.r_hm);
     json!({
         "d_min": e.v,
         "xi": d.xi,
@@ -174,6 +175,7 @@ pub fn evaluation_json(e: &Evaluation) -> Value {
         "q_s": pose.q_s_mm,
         "p_m": v3(&pose.p_m),
         "orientation_rpy_deg": [rpy.0.to_degrees(), rpy.1.to_degrees(), rpy.2.to_degrees()],
+        "rotation_wxyz": [q.w, q.i, q.j, q.k],
         "contacts_object": e.config.contacts.iter().map(|c| v3(&c.point)).collect::<Vec<_>>(),
         "normals_object": e.config.contacts.iter().map(|c| v3(&c.normal)).collect::<Vec<_>>(),
         "contacts_hand": e.contacts_hand.iter().map(v3).collect::<Vec<_>>(),

@@ -81,6 +81,7 @@ fn a_part_without_an_initial_grasp_is_planned_from_its_mesh_and_grasped() {
             cli["optimal"]["p_m"][k].as_f64().unwrap()
         );
     }
+    support::seat(&p, &plan);
     c.grasp(plan.plan_id).unwrap();
     let s = state_where(&c, Duration::from_secs(60), "Hold", |s| {
         s.phase == HOLD || s.phase == FAULT
@@ -101,6 +102,7 @@ fn a_recorded_grasp_replays_bit_for_bit_and_a_tampered_one_does_not() {
     c.acquire_lease().unwrap();
     let plan = c.plan(&PlanRequest::named("door_mirror").unwrap()).unwrap();
     assert!(plan.d_min > 10.0, "d_min {}", plan.d_min);
+    support::seat(&p, &plan);
     c.grasp(plan.plan_id).unwrap();
     // The grasp converges and holds.
     let s = state_where(&c, Duration::from_secs(60), "Hold", |s| {
@@ -337,6 +339,7 @@ fn a_killed_simulator_is_noticed_and_a_new_one_is_served() {
     let c = connect(&p, 3);
     c.acquire_lease().unwrap();
     let plan = c.plan(&PlanRequest::named("door_mirror").unwrap()).unwrap();
+    support::seat(&p, &plan);
     c.grasp(plan.plan_id).unwrap();
     let s = state_where(&c, Duration::from_secs(60), "Hold", |s| {
         s.phase == HOLD || s.phase == FAULT
@@ -355,6 +358,7 @@ fn a_killed_simulator_is_noticed_and_a_new_one_is_served() {
     state_where(&c, Duration::from_secs(30), "idle on the new bus", |s| {
         s.phase == IDLE
     });
+    support::seat(&p, &plan);
     c.grasp(plan.plan_id).unwrap();
     state_where(&c, Duration::from_secs(60), "a new grasp", |s| {
         s.phase >= PRESHAPE && s.phase != FAULT

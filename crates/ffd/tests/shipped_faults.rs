@@ -387,6 +387,7 @@ fn a_daemon_stalled_longer_than_the_resend_interval_does_not_fault_on_the_resent
     let c = support::connect(&prefix, 14);
     c.acquire_lease().unwrap();
     let plan = c.plan(&PlanRequest::named("door_mirror").unwrap()).unwrap();
+    support::seat(&prefix, &plan);
     c.grasp(plan.plan_id).unwrap();
     let s = state_where(&c, Duration::from_secs(60), "Hold", |s| {
         s.phase == HOLD || s.phase == FAULT
@@ -455,6 +456,7 @@ fn a_fault_campaign_of_random_kills_leaves_a_defined_state_and_replayable_record
             "/",
             &["client", "--prefix", &prefix, "watch", "--seconds", "30"],
         ));
+        support::seat(&prefix, &plan);
         c.grasp(plan.plan_id).unwrap();
         std::thread::sleep(delay);
         match victim {

@@ -414,6 +414,11 @@ impl Client {
         Ok(self.call(ClientRequest::GetStatistics)?.stats)
     }
 
+    /// The service prefix this client talks under.
+    pub fn prefix(&self) -> &str {
+        self.names.prefix()
+    }
+
     /// The newest hand state received since the last call, if any.
     pub fn state(&self) -> Result<Option<HandState>, ClientError> {
         let mut bad = self.bad_states.get();

@@ -621,8 +621,16 @@ pub mod sim_request_code {
     pub const CLEAR_FAULTS: u32 = 3;
     /// Report the simulator's times.
     pub const STATUS: u32 = 4;
+    /// Seat the part at its planned pose ([`SimRequest::position_mm`], `rotation_wxyz`, Σh):
+    /// the simulator puts it there composed with the world's seat error. Refused while a pad
+    /// touches the part or once the scenario runs.
+    pub const SEAT: u32 = 5;
+    /// Lockstep: run the bus up to bus time [`SimRequest::value`] s and hold there (the
+    /// cycle that reaches it is the last; requests are still served and the last feedback
+    /// re-sent while held). Refused on a real-time bus.
+    pub const RUN_UNTIL: u32 = 6;
     /// The largest code.
-    pub const MAX: u32 = STATUS;
+    pub const MAX: u32 = RUN_UNTIL;
 }
 
 /// Fault kinds of the simulator ([`SimRequest::fault_kind`], config `kind`).
@@ -656,8 +664,13 @@ pub struct SimRequest {
     pub axis: u32,
     /// INJECT_FAULT: how long, s (0: until cleared).
     pub duration_s: f64,
-    /// INJECT_FAULT: probability (DROP_FEEDBACK) or delay in ms (LATENCY_SPIKE).
+    /// INJECT_FAULT: probability (DROP_FEEDBACK) or delay in ms (LATENCY_SPIKE);
+    /// RUN_UNTIL: the bus time to hold at, s.
     pub value: f64,
+    /// SEAT: the part's planned origin in Σh, mm.
+    pub position_mm: [f64; 3],
+    /// SEAT: its planned rotation Σh ← object (w, x, y, z), unit.
+    pub rotation_wxyz: [f64; 4],
 }
 
 /// Simulator → requester.
@@ -679,6 +692,10 @@ pub struct SimResponse {
     pub scenario_time_s: f64,
     /// The scenario's length, s.
     pub scenario_length_s: f64,
+    /// 1 while a lockstep bus holds at its RUN_UNTIL time, else 0.
+    pub held: u32,
+    /// 1 once the part is seated in the hand (a configured pose or a SEAT), else 0.
+    pub seated: u32,
     /// Detail, UTF-8, NUL padded.
     pub message: [u8; MESSAGE_LEN],
 }
@@ -693,6 +710,8 @@ impl Default for SimResponse {
             sim_time_s: 0.0,
             scenario_time_s: 0.0,
             scenario_length_s: 0.0,
+            held: 0,
+            seated: 0,
             message: [0; MESSAGE_LEN],
         }
     }

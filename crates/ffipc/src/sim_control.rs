@@ -152,6 +152,7 @@ impl SimControl {
             axis,
             duration_s,
             value,
+            ..SimRequest::default()
         })
     }
 
@@ -160,6 +161,31 @@ impl SimControl {
         self.request(&SimRequest {
             version: WIRE_VERSION,
             code: sim_request_code::CLEAR_FAULTS,
+            ..SimRequest::default()
+        })
+    }
+
+    /// Seats the part at its planned pose in Σh (the simulator adds its world's seat error).
+    pub fn seat(
+        &self,
+        position_mm: [f64; 3],
+        rotation_wxyz: [f64; 4],
+    ) -> Result<SimResponse, ClientError> {
+        self.request(&SimRequest {
+            version: WIRE_VERSION,
+            code: sim_request_code::SEAT,
+            position_mm,
+            rotation_wxyz,
+            ..SimRequest::default()
+        })
+    }
+
+    /// Lockstep: lets the bus run up to bus time `until_s` and hold there.
+    pub fn run_until(&self, until_s: f64) -> Result<SimResponse, ClientError> {
+        self.request(&SimRequest {
+            version: WIRE_VERSION,
+            code: sim_request_code::RUN_UNTIL,
+            value: until_s,
             ..SimRequest::default()
         })
     }

@@ -643,6 +643,23 @@ impl SimRequest {
                 });
             }
         }
+        if self.code == sim_request_code::SEAT {
+            for (k, v) in self.position_mm.iter().enumerate() {
+                finite_within("position_mm", k, *v, 1.0e4)?;
+            }
+            unit_quaternion("rotation_wxyz", &self.rotation_wxyz)?;
+        }
+        if self.code == sim_request_code::RUN_UNTIL {
+            finite_within("value", 0, self.value, 1.0e6)?;
+            if self.value < 0.0 {
+                return Err(FrameError::OutOfRange {
+                    field: "value",
+                    index: 0,
+                    value: self.value,
+                    limit: 1.0e6,
+                });
+            }
+        }
         Ok(())
     }
 }

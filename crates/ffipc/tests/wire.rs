@@ -193,7 +193,9 @@ fn layouts() -> Vec<Layout> {
                 fault_kind,
                 axis,
                 duration_s,
-                value
+                value,
+                position_mm,
+                rotation_wxyz
             }),
         ),
         (
@@ -207,6 +209,8 @@ fn layouts() -> Vec<Layout> {
                 sim_time_s,
                 scenario_time_s,
                 scenario_length_s,
+                held,
+                seated,
                 message
             }),
         ),
@@ -652,6 +656,44 @@ fn responses_states_and_truth_are_checked_too() {
             field: "duration_s",
             ..
         })
+    ));
+    // SEAT: a finite position and a unit quaternion; RUN_UNTIL: a bus time ≥ 0.
+    let mut seat = SimRequest {
+        version: WIRE_VERSION,
+        code: sim_request_code::SEAT,
+        position_mm: [-30.0, 320.0, 5.0],
+        rotation_wxyz: [1.0, 0.0, 0.0, 0.0],
+        ..SimRequest::default()
+    };
+    assert_eq!(seat.validate(), Ok(()));
+    seat.rotation_wxyz = [0.0; 4];
+    assert!(matches!(
+        seat.validate(),
+        Err(FrameError::NotUnit {
+            field: "rotation_wxyz",
+            ..
+        })
+    ));
+    seat.rotation_wxyz = [1.0, 0.0, 0.0, 0.0];
+    seat.position_mm[1] = f64::NAN;
+    assert!(matches!(
+        seat.validate(),
+        Err(FrameError::NonFinite {
+            field: "position_mm",
+            index: 1
+        })
+    ));
+    let mut until = SimRequest {
+        version: WIRE_VERSION,
+        code: sim_request_code::RUN_UNTIL,
+        value: 2.5,
+        ..SimRequest::default()
+    };
+    assert_eq!(until.validate(), Ok(()));
+    until.value = -0.001;
+    assert!(matches!(
+        until.validate(),
+        Err(FrameError::OutOfRange { field: "value", .. })
     ));
 }
 

@@ -14,13 +14,15 @@ fn root(p: &str) -> String {
 fn cycle(c: &mut Criterion) {
     let object = ObjectModel::load(root("config/objects/door_mirror.toml")).unwrap();
     let hand = HandModel::default_hand();
-    let mut sim = Simulator::new(
-        &SimConfig::default(),
-        hand.clone(),
-        &object,
-        Scenario::builtin(),
-    )
-    .unwrap();
+    let start = object
+        .initial
+        .expect("the door mirror has an [initial] grasp");
+    // The part seated at its hand-written start's pose.
+    let mut config = SimConfig::default();
+    config.world.seat_position_mm = Some(start.pose.p_m.into());
+    let r = nalgebra::UnitQuaternion::from_rotation_matrix(&start.pose.r_hm);
+    config.world.seat_rotation_wxyz = [r.w, r.i, r.j, r.k];
+    let mut sim = Simulator::new(&config, hand.clone(), &object, Scenario::builtin()).unwrap();
     c.bench_function("sim cycle, free fingers", |b| {
         b.iter(|| {
             sim.advance();
@@ -28,14 +30,10 @@ fn cycle(c: &mut Criterion) {
         })
     });
     // Every pad 0.5 mm inside the part at Example 3's initial contacts, held in position.
-    let mut config = SimConfig::default();
     let mut command = BusCommand {
         version: WIRE_VERSION,
         ..BusCommand::default()
     };
-    let start = object
-        .initial
-        .expect("the door mirror has an [initial] grasp");
     for (i, contact) in start.contacts.iter().enumerate() {
         let f = hand.finger(i);
         let p_hand = start.pose.p_m + start.pose.r_hm * (contact.point + contact.normal * 0.5);

@@ -86,7 +86,13 @@ fn main() -> Result<(), String> {
     let object = ObjectModel::load(object_path).map_err(|e| e.to_string())?;
     let mesh = object.mesh.as_ref().ok_or("the part has no mesh")?;
     let vertices: Vec<PVec> = mesh.vertices().to_vec();
-    let body = Body::from_mesh(&vertices, mesh.indices(), object.mass_kg, object.mu)?;
+    let body = Body::from_mesh(
+        &vertices,
+        mesh.indices(),
+        object.mass_kg,
+        object.mu,
+        ffkin::Vec3::zeros(),
+    )?;
     let series = read_series(series_path)?;
 
     let mut q_plan = [[0.0; 5]; 4];
@@ -109,7 +115,7 @@ fn main() -> Result<(), String> {
         config.contact.clone(),
         body,
         q_plan,
-        (p_m, rotation),
+        Some((p_m, rotation)),
         g_plan,
     )
     .map_err(|e| e.to_string())?;

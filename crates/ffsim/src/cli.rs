@@ -57,10 +57,113 @@ pub struct Args {
     /// Lockstep: bus time at most this many times as fast as the wall clock (0: unbounded).
     #[arg(long)]
     pub max_speed: Option<f64>,
+    /// Lockstep: start held at bus time 0; the bus runs only as far as RUN_UNTIL requests
+    /// on <prefix>/sim/control let it (ffd demo's pacing).
+    #[arg(long)]
+    pub paused: bool,
+    /// The part's planned origin in the hand frame, mm (where the arm brought the hand to);
+    /// without it the part waits out of reach until a SEAT request on <prefix>/sim/control.
+    #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec::<3>)]
+    pub seat_position_mm: Option<[f64; 3]>,
+    /// The part's planned rotation, hand ← part, as a unit quaternion (with
+    /// --seat-position-mm; default the identity).
+    #[arg(long, value_name = "W,X,Y,Z", value_parser = parse_vec::<4>)]
+    pub seat_rotation_wxyz: Option<[f64; 4]>,
+    /// How the true world differs from the nominal one the daemon plans with.
+    #[command(flatten)]
+    pub world: WorldArgs,
     /// Run the bus loop on SCHED_FIFO at this priority (1..=99; root or RLIMIT_RTPRIO);
     /// 0 = the normal scheduler. Not permitted: a warning, and the normal scheduler.
     #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(i32).range(0..=99))]
     pub priority: i32,
+}
+
+/// The true world's deviations from the nominal part and drives (`[world]` of
+/// config/ffsim.toml; the same flags on `ffd sim`, `ffd demo`). The daemon plans and controls
+/// with the nominal values only.
+#[derive(clap::Args, Debug, Clone, Default, PartialEq)]
+pub struct WorldArgs {
+    /// The part's true origin less its planned one, hand frame, mm.
+    #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec::<3>, allow_hyphen_values = true)]
+    pub seat_error_mm: Option<[f64; 3]>,
+    /// The part's true rotation relative to the planned one about its planned origin,
+    /// degrees: RX about the hand's X, then RY about Y, then RZ about Z.
+    #[arg(long, value_name = "RX,RY,RZ", value_parser = parse_vec::<3>, allow_hyphen_values = true)]
+    pub seat_error_deg: Option<[f64; 3]>,
+    /// The true friction coefficient is the object file's × S.
+    #[arg(long, value_name = "S")]
+    pub mu_scale: Option<f64>,
+    /// Every joint's static, Coulomb and viscous friction × S.
+    #[arg(long, value_name = "S")]
+    pub friction_scale: Option<f64>,
+    /// The true mass is the object file's × S (the inertia with it).
+    #[arg(long, value_name = "S")]
+    pub mass_scale: Option<f64>,
+    /// The true centre of mass less the object file's, in the part's frame, mm.
+    #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec::<3>, allow_hyphen_values = true)]
+    pub com_error_mm: Option<[f64; 3]>,
+}
+
+impl WorldArgs {
+    /// Overrides the configuration's `[world]` with the flags given.
+    pub fn apply(&self, w: &mut crate::config::WorldConfig) {
+        if let Some(v) = self.seat_error_mm {
+            w.seat_error_mm = v;
+        }
+        if let Some(v) = self.seat_error_deg {
+            w.seat_error_deg = v;
+        }
+        if let Some(v) = self.mu_scale {
+            w.mu_scale = v;
+        }
+        if let Some(v) = self.friction_scale {
+            w.friction_scale = v;
+        }
+        if let Some(v) = self.mass_scale {
+            w.mass_scale = v;
+        }
+        if let Some(v) = self.com_error_mm {
+            w.com_error_mm = v;
+        }
+    }
+
+    /// The same flags for another process's command line (`ffd demo` → `ffd sim`).
+    pub fn to_args(&self) -> Vec<String> {
+        let join = |v: &[f64]| {
+            v.iter()
+                .map(|x| x.to_string())
+                .collect::<Vec<_>>()
+                .join(",")
+        };
+        let mut out = Vec::new();
+        let mut push = |flag: &str, value: Option<String>| {
+            if let Some(v) = value {
+                out.push(format!("--{flag}={v}"));
+            }
+        };
+        push("seat-error-mm", self.seat_error_mm.map(|v| join(&v)));
+        push("seat-error-deg", self.seat_error_deg.map(|v| join(&v)));
+        push("mu-scale", self.mu_scale.map(|v| v.to_string()));
+        push("friction-scale", self.friction_scale.map(|v| v.to_string()));
+        push("mass-scale", self.mass_scale.map(|v| v.to_string()));
+        push("com-error-mm", self.com_error_mm.map(|v| join(&v)));
+        out
+    }
+}
+
+/// `X,Y,...`: N comma-separated numbers.
+pub fn parse_vec<const N: usize>(s: &str) -> Result<[f64; N], String> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    if parts.len() != N {
+        return Err(format!("{s:?}: expected {N} comma-separated numbers"));
+    }
+    let mut out = [0.0; N];
+    for (o, p) in out.iter_mut().zip(&parts) {
+        *o = p
+            .parse::<f64>()
+            .map_err(|e| format!("{s:?}: {p:?} is not a number ({e})"))?;
+    }
+    Ok(out)
 }
 
 /// Runs the simulator as `ffsim` does.
@@ -140,6 +243,16 @@ fn configure(args: &Args) -> Result<SimConfig, String> {
     if let Some(d) = args.duration_s {
         c.duration_s = d;
     }
+    if args.paused {
+        c.bus.paused = true;
+    }
+    if let Some(p) = args.seat_position_mm {
+        c.world.seat_position_mm = Some(p);
+    }
+    if let Some(q) = args.seat_rotation_wxyz {
+        c.world.seat_rotation_wxyz = q;
+    }
+    args.world.apply(&mut c.world);
     for spec in &args.faults {
         let f = Fault::parse(spec)?;
         c.fault.push(crate::config::FaultConfig {

@@ -52,6 +52,10 @@ pub struct BusConfig {
     /// streaming the orientation, the daemon's gravity-following re-solves at 50 Hz — fall
     /// behind a bus that runs many times faster than real time.
     pub max_speed: f64,
+    /// Lockstep: start held at bus time 0; the bus then runs only as far as RUN_UNTIL
+    /// requests on `<prefix>/sim/control` let it (how `ffd demo` paces a lockstep pick so
+    /// that the arm's stream and every figure fall on the same cycles each run).
+    pub paused: bool,
 }
 
 impl Default for BusConfig {
@@ -62,6 +66,7 @@ impl Default for BusConfig {
             resend_s: 0.1,
             substeps: 4,
             max_speed: 0.0,
+            paused: false,
         }
     }
 }
@@ -176,6 +181,105 @@ impl Default for ContactConfig {
     }
 }
 
+/// `[world]`: where the part really lies and what it and the drives really are. The planner
+/// and the controller see only the nominal values (the object file's, the drives' of
+/// `[drives]`); these are the true world's deviations from them.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct WorldConfig {
+    /// The part's planned origin in Σh, mm (where the arm brought the hand to, eq. 51).
+    /// None: the part waits on a seat out of the hand's reach until a SEAT request gives
+    /// the planned pose.
+    pub seat_position_mm: Option<[f64; 3]>,
+    /// Its planned rotation Σh ← object (w, x, y, z), with `seat_position_mm`.
+    pub seat_rotation_wxyz: [f64; 4],
+    /// The part's true origin less its planned one, Σh, mm.
+    pub seat_error_mm: [f64; 3],
+    /// The part's true rotation relative to the planned one, about its planned origin: RX
+    /// about Σh's X, then RY about Y, then RZ about Z, degrees.
+    pub seat_error_deg: [f64; 3],
+    /// The true μ is the nominal one (the object file's, or `contact.mu`) × this.
+    pub mu_scale: f64,
+    /// Every joint's static, Coulomb and viscous friction × this.
+    pub friction_scale: f64,
+    /// The true mass is the object file's × this (the inertia scales with it).
+    pub mass_scale: f64,
+    /// The true centre of mass less the object file's, in the part's frame, mm.
+    pub com_error_mm: [f64; 3],
+}
+
+impl Default for WorldConfig {
+    fn default() -> Self {
+        Self {
+            seat_position_mm: None,
+            seat_rotation_wxyz: [1.0, 0.0, 0.0, 0.0],
+            seat_error_mm: [0.0; 3],
+            seat_error_deg: [0.0; 3],
+            mu_scale: 1.0,
+            friction_scale: 1.0,
+            mass_scale: 1.0,
+            com_error_mm: [0.0; 3],
+        }
+    }
+}
+
+impl WorldConfig {
+    /// The seat error as a pose: (Σh offset mm, rotation about the planned origin).
+    pub fn seat_error(&self) -> (ffkin::Vec3, nalgebra::UnitQuaternion<f64>) {
+        let [rx, ry, rz] = self.seat_error_deg.map(f64::to_radians);
+        (
+            ffkin::Vec3::from(self.seat_error_mm),
+            // from_euler_angles(roll, pitch, yaw) = Rz(yaw)·Ry(pitch)·Rx(roll): X first.
+            nalgebra::UnitQuaternion::from_euler_angles(rx, ry, rz),
+        )
+    }
+
+    /// Checks ranges: the scales positive, everything finite, the pose's rotation unit.
+    pub fn check(&self) -> Result<(), String> {
+        for (key, v) in [
+            ("world.mu_scale", self.mu_scale),
+            ("world.mass_scale", self.mass_scale),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(format!("{key} = {v} must be positive"));
+            }
+        }
+        if !(self.friction_scale.is_finite() && self.friction_scale >= 0.0) {
+            return Err(format!(
+                "world.friction_scale = {} must be finite and ≥ 0",
+                self.friction_scale
+            ));
+        }
+        for (key, v) in [
+            ("world.seat_error_mm", &self.seat_error_mm),
+            ("world.seat_error_deg", &self.seat_error_deg),
+            ("world.com_error_mm", &self.com_error_mm),
+        ] {
+            if let Some(k) = v.iter().position(|x| !(x.is_finite() && x.abs() <= 1000.0)) {
+                return Err(format!(
+                    "{key}[{k}] = {} must be finite, within ±1000",
+                    v[k]
+                ));
+            }
+        }
+        if let Some(p) = self.seat_position_mm {
+            if p.iter().any(|x| !(x.is_finite() && x.abs() <= 1.0e4)) {
+                return Err(format!(
+                    "world.seat_position_mm = {p:?} must be finite, within ±10 m"
+                ));
+            }
+        }
+        let q = self.seat_rotation_wxyz;
+        let norm = q.iter().map(|v| v * v).sum::<f64>().sqrt();
+        if norm.is_nan() || (norm - 1.0).abs() > 1e-6 {
+            return Err(format!(
+                "world.seat_rotation_wxyz = {q:?} must be a unit quaternion (norm {norm})"
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// One fault (`[[fault]]`, or `--fault kind,at=S,...`).
 #[derive(Clone, Debug, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -223,6 +327,8 @@ pub struct SimConfig {
     pub drives: DriveConfig,
     /// `[contact]`.
     pub contact: ContactConfig,
+    /// `[world]`.
+    pub world: WorldConfig,
     /// `[[fault]]`.
     pub fault: Vec<FaultConfig>,
 }
@@ -246,6 +352,7 @@ impl Default for SimConfig {
             bus: BusConfig::default(),
             drives: DriveConfig::default(),
             contact: ContactConfig::default(),
+            world: WorldConfig::default(),
             fault: Vec::new(),
         }
     }
@@ -388,6 +495,9 @@ impl SimConfig {
         {
             return err("initial_joints must be finite".into());
         }
+        self.world
+            .check()
+            .map_err(|what| ConfigError::new(name, what))?;
         for f in &self.fault {
             crate::faults::Fault::from_config(f).map_err(|what| ConfigError::new(name, what))?;
         }

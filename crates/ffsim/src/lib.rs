@@ -27,7 +27,7 @@ pub mod scenario;
 pub mod sim;
 pub mod world;
 
-pub use config::{BusMode, ConfigError, SimConfig};
+pub use config::{BusMode, ConfigError, SimConfig, WorldConfig};
 pub use scenario::Scenario;
 pub use sim::{Fate, SimError, Simulator};
 pub use world::World;

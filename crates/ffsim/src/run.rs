@@ -10,6 +10,9 @@ use ffipc::{
 use crate::config::{BusConfig, BusMode};
 use crate::sim::{Fate, Simulator};
 
+/// How often a held lockstep bus looks for requests.
+const HELD_POLL: Duration = Duration::from_micros(20);
+
 /// Counters of one run (printed at exit).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct RunStats {
@@ -121,9 +124,28 @@ fn serve_requests(ports: &Ports, sim: &mut Simulator) -> Result<(), IpcError> {
                     }
                 }
                 sim_request_code::CLEAR_FAULTS => sim.clear_faults(),
+                sim_request_code::SEAT => {
+                    let f = &req.frame;
+                    let [w, x, y, z] = f.rotation_wxyz;
+                    let rotation = nalgebra::UnitQuaternion::from_quaternion(
+                        nalgebra::Quaternion::new(w, x, y, z),
+                    );
+                    if let Err(e) = sim.seat((ffkin::Vec3::from(f.position_mm), rotation)) {
+                        resp.status = response_status::BAD_REQUEST;
+                        resp.message = fixed_str_lossy(&e.to_string());
+                    }
+                }
+                sim_request_code::RUN_UNTIL => {
+                    if let Err(e) = sim.run_until(req.frame.value) {
+                        resp.status = response_status::BAD_REQUEST;
+                        resp.message = fixed_str_lossy(&e.to_string());
+                    }
+                }
                 _ => {}
             },
         }
+        resp.held = u32::from(sim.held());
+        resp.seated = u32::from(sim.seated());
         resp.sim_time_s = sim.time_s();
         resp.scenario_running = u32::from(sim.scenario_time_s().is_some());
         resp.scenario_time_s = sim.scenario_time_s().unwrap_or(0.0);
@@ -181,6 +203,20 @@ pub fn run(
                     }
                 } else {
                     sim.command_missed();
+                }
+                // Held at a RUN_UNTIL time: serve requests (the next RUN_UNTIL among them)
+                // and keep the daemon's bus timeout fed with the last frame.
+                while sim.held() && !ffipc::termination_requested(&ports.node) {
+                    serve_requests(ports, sim)?;
+                    if last_sent.elapsed().as_secs_f64() >= resend_s {
+                        ports.bus.publish(&sim.last_feedback())?;
+                        ports.truth.publish(&sim.truth())?;
+                        last_sent = Instant::now();
+                    }
+                    std::thread::sleep(HELD_POLL);
+                }
+                if sim.held() {
+                    break;
                 }
                 sim.advance();
                 stats.cycles += 1;

@@ -73,14 +73,6 @@ pub enum SimError {
         /// The part's file.
         path: String,
     },
-    /// A part for which the planner finds no grasp: there is no pose to put it on its seat in.
-    #[error("{path}: no grasp to seat the part for: {what}")]
-    NoSeat {
-        /// The part's file.
-        path: String,
-        /// The planner's reason.
-        what: String,
-    },
     /// The mesh does not make a rigid body (mass properties).
     #[error("{path}: {what}")]
     Body {
@@ -130,25 +122,32 @@ pub struct Simulator {
     command_timeout_ns: u64,
     watchdog_effort_fraction: f64,
     last_feedback: BusFeedback,
+    /// Lockstep: the bus holds once its time reaches this, ns (RUN_UNTIL).
+    hold_at_ns: Option<u64>,
+    /// The seat error: Σh offset, mm, and rotation about the planned origin.
+    seat_error: (ffkin::Vec3, UnitQuaternion<f64>),
 }
 
-/// Where the part sits on its seat (hand frame): the pose of the plan the daemon makes for it
-/// (from its `[initial]` grasp, or synthesised from its mesh) — the arm is taken to have
-/// brought the hand there (eq. 51); the planner is deterministic, so both processes find the
-/// same pose.
-pub fn seat_pose(hand: &HandModel, object: &ObjectModel) -> Result<ffgrasp::ObjectPose, SimError> {
-    ffgrasp::Planner::new(hand, object, ffgrasp::PlannerSettings::default())
-        .plan()
-        .map(|plan| plan.optimal.config.pose)
-        .map_err(|e| SimError::NoSeat {
-            path: object.path.display().to_string(),
-            what: e.to_string(),
-        })
+/// Why a SEAT or RUN_UNTIL request is refused.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum RequestRefused {
+    /// A pad touches the part: moving it would put it inside a finger.
+    #[error("a pad touches the part: seat it before the approach")]
+    PadTouches,
+    /// The arm is moving the hand.
+    #[error("the scenario's motion has started: the part is seated before it")]
+    ScenarioRunning,
+    /// RUN_UNTIL on a real-time bus.
+    #[error("RUN_UNTIL needs a lockstep bus (ffsim --lockstep)")]
+    NotLockstep,
 }
 
 impl Simulator {
-    /// A simulator of `hand` and `object` on its seat (in [`seat_pose`]), the drives holding
-    /// the configured initial joints until the first command.
+    /// A simulator of `hand` and `object`, the drives holding the configured initial joints
+    /// until the first command. The part lies at `config.world`'s planned pose composed with
+    /// its seat error, or (no pose configured) waits out of reach for [`Simulator::seat`].
+    /// The true world is `config.world`'s: μ, joint friction, mass and centre of mass
+    /// deviate from the nominal values the daemon plans and controls with.
     pub fn new(
         config: &SimConfig,
         hand: HandModel,
@@ -160,24 +159,43 @@ impl Simulator {
             .mesh
             .as_ref()
             .ok_or_else(|| SimError::NoMesh { path: path() })?;
+        let w = &config.world;
         let vertices: Vec<PVec> = mesh.vertices().to_vec();
-        let body =
-            Body::from_mesh(&vertices, mesh.indices(), object.mass_kg, object.mu).map_err(|e| {
-                SimError::Body {
-                    path: path(),
-                    what: e.to_string(),
-                }
-            })?;
-        let seat = seat_pose(&hand, object)?;
-        let rotation = UnitQuaternion::from_rotation_matrix(&seat.r_hm);
+        let body = Body::from_mesh(
+            &vertices,
+            mesh.indices(),
+            object.mass_kg * w.mass_scale,
+            object.mu * w.mu_scale,
+            ffkin::Vec3::from(w.com_error_mm),
+        )
+        .map_err(|e| SimError::Body {
+            path: path(),
+            what: e.to_string(),
+        })?;
+        let mut drives = config.drives.clone();
+        for k in 0..5 {
+            drives.static_friction[k] *= w.friction_scale;
+            drives.coulomb_friction[k] *= w.friction_scale;
+            drives.viscous_friction[k] *= w.friction_scale;
+        }
+        let mut contact = config.contact.clone();
+        contact.mu *= w.mu_scale;
+        let seat_error = w.seat_error();
+        let planned = w.seat_position_mm.map(|p| {
+            let q = w.seat_rotation_wxyz;
+            (
+                ffkin::Vec3::from(p),
+                UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q[0], q[1], q[2], q[3])),
+            )
+        });
         let motion = scenario.at(0.0);
         let world = World::new(
             hand,
-            config.drives.clone(),
-            config.contact.clone(),
+            drives,
+            contact,
             body,
             config.initial_joints,
-            (seat.p_m, rotation),
+            planned.map(|p| compose(p, seat_error)),
             motion.gravity_hand_mps2,
         )?;
         let mut inputs = [[DriveInput::default(); 5]; 4];
@@ -220,6 +238,9 @@ impl Simulator {
             command_timeout_ns: (config.drives.command_timeout_s * 1e9) as u64,
             watchdog_effort_fraction: config.drives.watchdog_effort_fraction,
             last_feedback: BusFeedback::default(),
+            hold_at_ns: (config.bus.paused && config.bus.mode == crate::config::BusMode::Lockstep)
+                .then_some(0),
+            seat_error,
         };
         for (i, joint) in edge::drives() {
             sim.last_position[i][joint - 1] = sim.encoder(i, joint);
@@ -256,6 +277,41 @@ impl Simulator {
     /// Starts the scenario's motion now (a second start is ignored).
     pub fn start_scenario(&mut self) {
         self.scenario_start_ns.get_or_insert(self.time_ns);
+    }
+
+    /// Seats the part at its planned pose (origin in Σh, mm; Σh ← part) composed with the
+    /// world's seat error. Refused while a pad touches it or once the scenario runs.
+    pub fn seat(
+        &mut self,
+        planned: (ffkin::Vec3, UnitQuaternion<f64>),
+    ) -> Result<(), RequestRefused> {
+        if self.scenario_start_ns.is_some() {
+            return Err(RequestRefused::ScenarioRunning);
+        }
+        if self.world.pads.iter().any(|p| p.active) {
+            return Err(RequestRefused::PadTouches);
+        }
+        self.world.seat_part(compose(planned, self.seat_error));
+        Ok(())
+    }
+
+    /// True once the part is in the hand.
+    pub fn seated(&self) -> bool {
+        self.world.seated
+    }
+
+    /// Lockstep: the bus may run up to bus time `until_s` and holds there.
+    pub fn run_until(&mut self, until_s: f64) -> Result<(), RequestRefused> {
+        if !self.lockstep {
+            return Err(RequestRefused::NotLockstep);
+        }
+        self.hold_at_ns = Some((until_s * 1e9).round() as u64);
+        Ok(())
+    }
+
+    /// True while a lockstep bus holds at its RUN_UNTIL time (no cycle may run).
+    pub fn held(&self) -> bool {
+        self.hold_at_ns.is_some_and(|t| self.time_ns >= t)
     }
 
     /// Adds a fault starting now.
@@ -429,13 +485,13 @@ impl Simulator {
     /// The ground truth of the current state, tagged with the last feedback's sequence.
     pub fn truth(&self) -> SimTruth {
         let w = &self.world;
-        let q = w.object.rotation;
+        let (position, q) = w.part_pose();
         let mut truth = SimTruth {
             version: WIRE_VERSION,
             sequence: self.sequence,
             stamp_ns: self.time_ns,
             on_seat: u32::from(w.seat_force_n > 0.0),
-            object_position_mm: w.object.position_mm.into(),
+            object_position_mm: position.into(),
             object_rotation_wxyz: [q.w, q.i, q.j, q.k],
             gravity_hand_mps2: w.gravity_hand_mps2.into(),
             ..SimTruth::default()
@@ -453,4 +509,13 @@ impl Simulator {
         truth.applied_effort = edge::per_axis(&w.fingers.each_ref().map(|f| f.effort));
         truth
     }
+}
+
+/// The true pose of a part planned at `planned` (origin, Σh ← part) with the seat error
+/// `(offset, rotation)` in Σh: rotated about its planned origin, then offset.
+pub fn compose(
+    planned: (ffkin::Vec3, UnitQuaternion<f64>),
+    error: (ffkin::Vec3, UnitQuaternion<f64>),
+) -> (ffkin::Vec3, UnitQuaternion<f64>) {
+    (planned.0 + error.0, error.1 * planned.1)
 }

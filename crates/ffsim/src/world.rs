@@ -26,6 +26,10 @@ use parry3d_f64::shape::{TriMesh, TriMeshFlags};
 use crate::config::{ContactConfig, DriveConfig};
 use crate::sim::SimError;
 
+/// Where an unseated part waits: on a seat this far below the palm along gravity, mm, out of
+/// every finger's reach.
+pub const PARKED_MM: f64 = 2000.0;
+
 /// How far beyond the surface a pad sample is looked up, mm (a sample farther away touches
 /// nothing and costs only the bounding-volume test).
 const SEARCH_DISTANCE_MM: f64 = 5.0;
@@ -56,21 +60,29 @@ pub struct Body {
     pub mu: f64,
     /// Least principal inertia over the mass, mm².
     pub gyration_radius2_mm2: f64,
+    /// The true centre of mass in the part's frame (the object file's frame, whose origin is
+    /// its nominal centre of mass), mm: the body's own frame is the part's shifted by it.
+    pub com_offset_mm: Vec3,
 }
 
 impl Body {
-    /// A body from a closed, outward-oriented mesh (object frame at its centre of mass) and
-    /// a mass: the inertia is the mesh's (uniform density) scaled to the mass.
+    /// A body from a closed, outward-oriented mesh (object frame at its nominal centre of
+    /// mass), a mass and where the true centre of mass lies in that frame (`com_offset_mm`,
+    /// zero for the nominal part): the inertia is the mesh's (uniform density) scaled to the
+    /// mass, about the true centre of mass.
     pub fn from_mesh(
         vertices: &[PVec],
         indices: &[[u32; 3]],
         mass_kg: f64,
         mu: f64,
+        com_offset_mm: Vec3,
     ) -> Result<Self, String> {
-        let mesh = TriMesh::with_flags(vertices.to_vec(), indices.to_vec(), TriMeshFlags::ORIENTED)
+        let shift = PVec::new(com_offset_mm.x, com_offset_mm.y, com_offset_mm.z);
+        let vertices: Vec<PVec> = vertices.iter().map(|v| *v - shift).collect();
+        let mesh = TriMesh::with_flags(vertices.clone(), indices.to_vec(), TriMeshFlags::ORIENTED)
             .map_err(|e| format!("object mesh: {e:?}"))?;
         let props =
-            parry3d_f64::mass_properties::MassProperties::from_trimesh(1.0, vertices, indices);
+            parry3d_f64::mass_properties::MassProperties::from_trimesh(1.0, &vertices, indices);
         let volume = props.mass();
         if !(volume.is_finite() && volume > 0.0) {
             return Err(format!(
@@ -94,6 +106,7 @@ impl Body {
             mesh,
             mu,
             gyration_radius2_mm2: least / mass_kg,
+            com_offset_mm,
         })
     }
 }
@@ -187,22 +200,25 @@ pub struct World {
     pub seat_force_n: f64,
     /// Gravity minus the hand's acceleration, Σh, m/s².
     pub gravity_hand_mps2: Vec3,
+    /// The part is in the hand (seated at a pose); false: it waits on a seat out of reach.
+    pub seated: bool,
     /// Pressure sample points of each pad, in its 5th frame (mm, on Z5 = 0).
     samples: [Vec<Vec3>; 4],
     effort_limit: [f64; 5],
 }
 
 impl World {
-    /// A world with the fingers at `joints` and the object resting on its seat at `pose`
-    /// (Σh ← object) under `gravity_hand_mps2`. The pads are the hand's pad boxes
-    /// ([`ffkin::PadBox`]); a hand without them is [`SimError::NoPad`].
+    /// A world with the fingers at `joints` and the part resting on its seat at `pose` (its
+    /// frame's origin and Σh ← part; `None`: on a seat [`PARKED_MM`] below the palm, out of
+    /// the hand's reach, until [`World::seat_part`]) under `gravity_hand_mps2`. The pads are
+    /// the hand's pad boxes ([`ffkin::PadBox`]); a hand without them is [`SimError::NoPad`].
     pub fn new(
         hand: HandModel,
         drives: DriveConfig,
         contact: ContactConfig,
         body: Body,
         joints: [[f64; 5]; 4],
-        pose: (Vec3, UnitQuaternion<f64>),
+        pose: Option<(Vec3, UnitQuaternion<f64>)>,
         gravity_hand_mps2: Vec3,
     ) -> Result<Self, SimError> {
         let [nx, ny] = contact.pad_samples;
@@ -228,8 +244,6 @@ impl World {
                 .collect();
         }
         let down = gravity_hand_mps2.try_normalize(1e-12).unwrap_or(Vec3::y());
-        // Start at the seat's static sag so that nothing moves at t = 0.
-        let sag = body.mass_kg * gravity_hand_mps2.norm() / contact.seat_stiffness_n_per_mm;
         let effort_limit = std::array::from_fn(|k| drives.effort_limit(k));
         let mut fingers = [FingerBody::default(); 4];
         for (i, f) in fingers.iter_mut().enumerate() {
@@ -238,30 +252,70 @@ impl World {
                 f.q[0] = 0.0;
             }
         }
-        Ok(Self {
+        let mut world = Self {
             hand,
             drives,
             contact,
             fingers,
             object: ObjectState {
-                position_mm: pose.0 + down * sag,
+                position_mm: Vec3::zeros(),
                 velocity: Vec3::zeros(),
-                rotation: pose.1,
+                rotation: UnitQuaternion::identity(),
                 angular_velocity: Vec3::zeros(),
             },
             pads: [PadContact::default(); 4],
             seat: Seat {
-                rest_position_mm: pose.0,
-                rest_rotation: pose.1,
+                rest_position_mm: Vec3::zeros(),
+                rest_rotation: UnitQuaternion::identity(),
                 down,
                 offset_mm: 0.0,
             },
             seat_force_n: 0.0,
             gravity_hand_mps2,
+            seated: false,
             body,
             samples,
             effort_limit,
-        })
+        };
+        match pose {
+            Some(p) => world.seat_part(p),
+            None => {
+                world.seat_part((down * PARKED_MM, UnitQuaternion::identity()));
+                world.seated = false;
+            }
+        }
+        Ok(world)
+    }
+
+    /// Puts the part at rest on its seat at `pose` (its frame's origin in Σh and Σh ← part):
+    /// the seat's rest is set below it by its static sag, so that the part lies exactly at
+    /// `pose` and nothing moves. The pads' contacts start afresh.
+    pub fn seat_part(&mut self, pose: (Vec3, UnitQuaternion<f64>)) {
+        let (p, r) = pose;
+        let body_origin = p + r * self.body.com_offset_mm;
+        let sag = self.body.mass_kg * self.gravity_hand_mps2.norm()
+            / self.contact.seat_stiffness_n_per_mm;
+        self.object = ObjectState {
+            position_mm: body_origin,
+            velocity: Vec3::zeros(),
+            rotation: r,
+            angular_velocity: Vec3::zeros(),
+        };
+        self.seat.rest_position_mm = body_origin - self.seat.down * sag;
+        self.seat.rest_rotation = r;
+        self.seat.offset_mm = 0.0;
+        self.pads = [PadContact::default(); 4];
+        self.seated = true;
+    }
+
+    /// The part's pose: its frame's origin (the nominal centre of mass) in Σh, mm, and
+    /// Σh ← part.
+    pub fn part_pose(&self) -> (Vec3, UnitQuaternion<f64>) {
+        let o = &self.object;
+        (
+            o.position_mm - o.rotation * self.body.com_offset_mm,
+            o.rotation,
+        )
     }
 
     /// The hand model.

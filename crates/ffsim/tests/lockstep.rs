@@ -236,3 +236,144 @@ fn a_4_khz_bus_stamps_every_250_us() {
         (1, 250_000)
     );
 }
+
+/// The door mirror's hand-written start pose, as a `[world]` planned pose.
+fn planned(config: &mut SimConfig) -> (ffkin::Vec3, nalgebra::UnitQuaternion<f64>) {
+    let object = ObjectModel::load(root("config/objects/door_mirror.toml")).unwrap();
+    let pose = object.initial.unwrap().pose;
+    let r = nalgebra::UnitQuaternion::from_rotation_matrix(&pose.r_hm);
+    config.world.seat_position_mm = Some(pose.p_m.into());
+    config.world.seat_rotation_wxyz = [r.w, r.i, r.j, r.k];
+    (pose.p_m, r)
+}
+
+fn truth_pose(sim: &Simulator) -> (ffkin::Vec3, nalgebra::UnitQuaternion<f64>) {
+    let t = sim.truth();
+    let [w, x, y, z] = t.object_rotation_wxyz;
+    (
+        ffkin::Vec3::from(t.object_position_mm),
+        nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z)),
+    )
+}
+
+#[test]
+fn the_part_lies_at_its_planned_pose_composed_with_the_seat_error() {
+    // Nominal: exactly the planned pose, at rest (the seat's sag is below it).
+    let mut config = SimConfig::default();
+    let (p, r) = planned(&mut config);
+    let mut sim = simulator(&config);
+    assert!(sim.seated());
+    for _ in 0..500 {
+        sim.advance();
+    }
+    let (tp, tr) = truth_pose(&sim);
+    assert!((tp - p).norm() < 1e-9, "{tp} vs {p}");
+    assert!(tr.angle_to(&r) < 1e-12);
+    // With an error: offset in Σh, rotated about the planned origin (X, then Y, then Z); a
+    // centre of mass off the nominal one and another mass do not move the part's frame.
+    config.world.seat_error_mm = [2.0, -1.5, 3.0];
+    config.world.seat_error_deg = [1.0, -2.0, 3.0];
+    config.world.com_error_mm = [4.0, -3.0, 2.0];
+    config.world.mass_scale = 1.1;
+    let mut sim = simulator(&config);
+    for _ in 0..500 {
+        sim.advance();
+    }
+    let (tp, tr) = truth_pose(&sim);
+    assert!((tp - (p + ffkin::Vec3::new(2.0, -1.5, 3.0))).norm() < 1e-9);
+    let deg = f64::to_radians;
+    let error = nalgebra::UnitQuaternion::from_axis_angle(&ffkin::Vec3::z_axis(), deg(3.0))
+        * nalgebra::UnitQuaternion::from_axis_angle(&ffkin::Vec3::y_axis(), deg(-2.0))
+        * nalgebra::UnitQuaternion::from_axis_angle(&ffkin::Vec3::x_axis(), deg(1.0));
+    assert!(tr.angle_to(&(error * r)) < 1e-12);
+    // The body's centre of mass is the true one, and its mass the true mass.
+    let o = sim.world().object;
+    let com = tp + tr * ffkin::Vec3::new(4.0, -3.0, 2.0);
+    assert!((o.position_mm - com).norm() < 1e-9);
+    let nominal = ObjectModel::load(root("config/objects/door_mirror.toml")).unwrap();
+    assert!((sim.world().body().mass_kg - 1.1 * nominal.mass_kg).abs() < 1e-12);
+}
+
+#[test]
+fn an_unseated_part_waits_out_of_reach_and_a_seat_puts_it_in_the_hand() {
+    let mut config = SimConfig::default();
+    let (p, r) = planned(&mut config);
+    config.world.seat_position_mm = None;
+    config.world.seat_error_mm = [0.0, 0.0, -2.0];
+    let mut sim = simulator(&config);
+    assert!(!sim.seated());
+    assert!(
+        (truth_pose(&sim).0 - p).norm() > 1000.0,
+        "out of every finger's reach"
+    );
+    sim.seat((p, r)).unwrap();
+    assert!(sim.seated());
+    sim.advance();
+    assert!((truth_pose(&sim).0 - (p - ffkin::Vec3::new(0.0, 0.0, 2.0))).norm() < 1e-9);
+    // Once the arm moves, the part is in the hand: no second seat.
+    sim.start_scenario();
+    assert!(sim.seat((p, r)).is_err());
+    // RUN_UNTIL needs a lockstep bus; on one it holds the bus at that time.
+    assert!(sim.run_until(1.0).is_err());
+    config.bus.mode = ffsim::BusMode::Lockstep;
+    let mut sim = simulator(&config);
+    sim.run_until(0.005).unwrap();
+    assert!(!sim.held());
+    for _ in 0..5 {
+        sim.advance();
+    }
+    assert!(sim.held());
+}
+
+/// The q2 drive of finger 2 moved at a constant speed by its position servo: the effort it
+/// measures carries the joint's friction.
+fn effort_moving_q2(friction_scale: f64) -> f64 {
+    let mut config = SimConfig::default();
+    config.world.friction_scale = friction_scale;
+    config.drives.effort_noise = [0.0; 5];
+    let mut sim = simulator(&config);
+    let axis = ffipc::axis_index(2, 2).unwrap();
+    let q0 = sim.feedback().axes[axis].position;
+    let mut c = BusCommand {
+        version: WIRE_VERSION,
+        ..BusCommand::default()
+    };
+    let mut effort = 0.0;
+    for n in 0..600u32 {
+        for (a, cmd) in c.axes.iter_mut().enumerate() {
+            let (i, joint) = ffipc::axis_joint(a).unwrap();
+            *cmd = AxisCommand {
+                mode: axis_mode::POSITION,
+                position: config.initial_joints[i][joint - 1],
+                ..AxisCommand::default()
+            };
+        }
+        // 0.2 rad/s.
+        c.axes[axis].position = q0 + 0.2e-3 * f64::from(n);
+        sim.apply(&c);
+        sim.advance();
+        let fb = sim.feedback();
+        if n >= 400 {
+            effort += fb.axes[axis].effort / 200.0;
+        }
+    }
+    effort
+}
+
+#[test]
+fn joint_friction_scales_in_a_moving_joints_effort() {
+    let d = ffsim::config::DriveConfig::default();
+    // Coulomb + viscous at 0.2 rad/s, in N·mm.
+    let friction = d.coulomb_friction[1] + d.viscous_friction[1] * 0.2;
+    let e1 = effort_moving_q2(1.0);
+    let e2 = effort_moving_q2(2.0);
+    let e0 = effort_moving_q2(0.0);
+    // Each step of the scale adds the joint's friction to what the drive gives (within the
+    // servo's lag: the speed it holds is not exactly the commanded one).
+    for (a, b) in [(e0, e1), (e1, e2)] {
+        assert!(
+            ((b - a).abs() - friction).abs() < 0.2 * friction,
+            "{e0} {e1} {e2} N·mm against {friction}"
+        );
+    }
+}

@@ -14,7 +14,7 @@ const DT: f64 = 0.25e-3;
 /// A 148 × 80 × 60 mm box of `mass_kg` with friction `mu`.
 fn box_body(mass_kg: f64, mu: f64) -> Body {
     let (v, i) = Cuboid::new(parry3d_f64::math::Vector::new(HALF_X, 40.0, 30.0)).to_trimesh();
-    Body::from_mesh(&v, &i, mass_kg, mu).unwrap()
+    Body::from_mesh(&v, &i, mass_kg, mu, Vec3::zeros()).unwrap()
 }
 
 fn no_joint_friction() -> DriveConfig {
@@ -73,7 +73,7 @@ fn a_free_object_falls_with_g() {
         ContactConfig::default(),
         box_body(1.0, 1.0),
         open(),
-        (CENTRE, UnitQuaternion::identity()),
+        Some((CENTRE, UnitQuaternion::identity())),
         g,
     )
     .expect("the shipped hand has pads");
@@ -124,7 +124,7 @@ fn squeeze_and_load(load_factor: f64) -> (f64, f64, f64) {
         ContactConfig::default(),
         box_body(mass, mu),
         joints,
-        (CENTRE, UnitQuaternion::identity()),
+        Some((CENTRE, UnitQuaternion::identity())),
         Vec3::zeros(),
     )
     .expect("the shipped hand has pads");
@@ -198,7 +198,7 @@ fn pad_force_equals_joint_torques_through_the_jacobian_at_equilibrium() {
         contact,
         box_body(1.0, 1.0),
         joints,
-        (CENTRE, UnitQuaternion::identity()),
+        Some((CENTRE, UnitQuaternion::identity())),
         Vec3::new(0.0, 9.81, 0.0),
     )
     .expect("the shipped hand has pads");
@@ -264,7 +264,7 @@ fn a_passive_contact_does_not_gain_energy() {
         ContactConfig::default(),
         box_body(1.0, 1.0),
         joints,
-        (CENTRE, UnitQuaternion::identity()),
+        Some((CENTRE, UnitQuaternion::identity())),
         Vec3::zeros(),
     )
     .expect("the shipped hand has pads");
@@ -315,7 +315,7 @@ fn torque_saturates_at_the_limit() {
         ContactConfig::default(),
         box_body(1.0, 1.0),
         joints,
-        (CENTRE, UnitQuaternion::identity()),
+        Some((CENTRE, UnitQuaternion::identity())),
         Vec3::new(0.0, 9.81, 0.0),
     )
     .expect("the shipped hand has pads");

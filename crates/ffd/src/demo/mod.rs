@@ -4,6 +4,7 @@
 //! part (the simulator's scenario), holds, puts it back and releases, and sums up.
 
 mod children;
+mod pacer;
 mod progress;
 
 use std::io::Write;
@@ -14,6 +15,7 @@ use clap::Args;
 use ffipc::{Client, HandState, PlanRequest, ServiceNames, SimControl, SimTruth, TruthSubscriber};
 
 use children::{Children, spawn};
+use pacer::Pacer;
 use progress::{Figures, Progress, Step, norm, stamp_s};
 
 use crate::{CliError, print_json};
@@ -26,8 +28,11 @@ pub struct DemoArgs {
     #[arg(long)]
     json: bool,
     /// Write the daemon's MCAP recording here (default: a file in the temporary directory).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "no_recording")]
     recording: Option<PathBuf>,
+    /// Record nothing (the pick benchmark's trials).
+    #[arg(long)]
+    no_recording: bool,
     /// The arm's motion (TOML, as config/scenarios/pick_rotate_bank.toml; default built in).
     #[arg(long)]
     scenario: Option<PathBuf>,
@@ -38,13 +43,13 @@ pub struct DemoArgs {
     /// summary then says which phase it ended and why.
     #[arg(long = "fault", value_name = "SPEC")]
     faults: Vec<String>,
-    /// Run the bus in lockstep (deterministic, as fast as the machine allows) instead of
-    /// real time.
+    /// Run the bus in lockstep instead of real time: deterministic at any speed (the demo
+    /// holds the bus every 10 ms of bus time to sample it and to act as the arm, and the
+    /// daemon's re-solves for gravity fall on bus time), on the normal scheduler.
     #[arg(long)]
     lockstep: bool,
-    /// Lockstep: bus time at most this many times as fast as the wall clock (0: unbounded).
-    /// The arm's orientation stream and the daemon's 50 Hz gravity-following re-solves live
-    /// on the wall clock; a bus many times faster than real time leaves them behind.
+    /// Lockstep: bus time at most this many times as fast as the wall clock (0: as fast as
+    /// the machine allows).
     #[arg(long, default_value_t = 2.0)]
     max_speed: f64,
     /// Service prefix (default: a private one per run).
@@ -67,6 +72,9 @@ pub struct DemoArgs {
     /// it in Foxglove: Open connection, Foxglove WebSocket; docs/foxglove.md).
     #[arg(long, value_name = "ADDR")]
     foxglove: Option<String>,
+    /// How the true world differs from the plan's (passed to the simulator).
+    #[command(flatten)]
+    world: ffsim::cli::WorldArgs,
 }
 
 /// Bus time between two lines of `--truth`, s.
@@ -174,13 +182,21 @@ pub fn run(args: DemoArgs) -> Result<(), CliError> {
             "ffd demo: the live 3D view is on ws://{addr} (Foxglove: Open connection, Foxglove WebSocket)"
         );
     }
-    text += &format!(
-        "[recording]\npath = {:?}\n",
-        recording.display().to_string()
-    );
+    if !args.no_recording {
+        text += &format!(
+            "[recording]\npath = {:?}\n",
+            recording.display().to_string()
+        );
+    }
     // SCHED_FIFO for the RT threads of the daemon and the simulator where the user may have
     // it (root, or RLIMIT_RTPRIO); the summary says which they got.
-    let sim_priority = ffipc::sched::fifo_priority_allowed().min(DEMO_RT_PRIORITY);
+    // A lockstep bus has no deadline: its threads stay on the normal scheduler, where they
+    // leave the planner its share of the cores.
+    let sim_priority = if args.lockstep {
+        0
+    } else {
+        ffipc::sched::fifo_priority_allowed().min(DEMO_RT_PRIORITY)
+    };
     if sim_priority > 0 {
         text += &format!("[rt]\npriority = {sim_priority}\n");
     }
@@ -197,9 +213,10 @@ pub fn run(args: DemoArgs) -> Result<(), CliError> {
         sim_args.extend(["--scenario".into(), s.display().to_string()]);
     }
     if args.lockstep {
-        sim_args.push("--lockstep".into());
+        sim_args.extend(["--lockstep".into(), "--paused".into()]);
         sim_args.extend(["--max-speed".into(), args.max_speed.to_string()]);
     }
+    sim_args.extend(args.world.to_args());
     sim_args.extend(["--priority".into(), sim_priority.to_string()]);
     for f in &args.faults {
         sim_args.extend(["--fault".into(), f.clone()]);
@@ -299,11 +316,20 @@ fn drive(
             }
         );
     }
+    let mut pacer = if args.lockstep {
+        Pacer::Lockstep { next_step: 0 }
+    } else {
+        Pacer::Free
+    };
     client.acquire_lease().map_err(|e| fail(e.to_string()))?;
-    let first = client
-        .wait_state(Duration::from_secs(10))
-        .map_err(|e| fail(e.to_string()))?;
+    let first = match pacer.first(&client).map_err(fail)? {
+        Some(s) => s,
+        None => client
+            .wait_state(Duration::from_secs(10))
+            .map_err(|e| fail(e.to_string()))?,
+    };
     progress.begin("plan", stamp_s(&first));
+    // On a lockstep bus the bus stands still while PLAN is in flight.
     let t_plan = Instant::now();
     let plan = client
         .plan(&PlanRequest::named(object).map_err(|e| fail(e.to_string()))?)
@@ -311,10 +337,16 @@ fn drive(
     let plan_ms = t_plan.elapsed().as_secs_f64() * 1e3;
     if !args.json {
         println!(
-            "             plan {}: d_min {:.2} N, ξ {:.1} N, ξ_eq {:.1} N, q_s ({:.1}, {:.1}) mm ({plan_ms:.0} ms)",
+            "             plan {}: d_min {:.2} N, ξ {:.1} N, ξ_eq {:.1} N, q_s ({:.1}, {:.1}) mm (PLAN's round trip {plan_ms:.0} ms)",
             plan.plan_id, plan.d_min, plan.xi, plan.xi_eq, plan.q_s_mm[0], plan.q_s_mm[1]
         );
     }
+    // The arm brings the hand to the plan's pose (eq. 51): the part lies there in the world
+    // as well as the world's seat error lets it.
+    let planned_pose = pose_json(plan.object_position_mm, plan.object_rotation_wxyz);
+    sim.seat(plan.object_position_mm, plan.object_rotation_wxyz)
+        .map_err(|e| fail(format!("the simulator could not seat the part: {e}")))?;
+    let mut true_pose_at_approach = serde_json::Value::Null;
     client
         .grasp(plan.plan_id)
         .map_err(|e| fail(e.to_string()))?;
@@ -327,12 +359,14 @@ fn drive(
     let mut last_phase = u32::MAX;
     let mut hold_since: Option<f64> = None;
     let mut hold_pose: Option<[f64; 3]> = None;
+    let mut hold_rotation: Option<[f64; 4]> = None;
     let mut slip_at_hold: Option<[f64; 4]> = None;
     let mut scenario_started = false;
     let mut segment = usize::MAX;
     let mut released = false;
     let mut sent_gravity = [f64::NAN; 3];
-    let mut last_orientation = Instant::now();
+    // Bus time of the last orientation sent, s.
+    let mut last_orientation_s = f64::NEG_INFINITY;
     let mut truth_log = match &args.truth {
         Some(path) => Some(std::io::BufWriter::new(
             std::fs::File::create(path)
@@ -353,14 +387,22 @@ fn drive(
             outcome = Err(format!("gave up after {} s", args.timeout_s));
             break;
         }
-        let Ok(s) = client.wait_state(Duration::from_secs(5)) else {
-            outcome = Err("the daemon stopped publishing its state".into());
-            break;
+        let s = match pacer.next(&client, &sim, &truth, fig.last_truth, &mut bad) {
+            Ok((s, tr)) => {
+                fig.last_truth = tr;
+                s
+            }
+            Err(e) => {
+                outcome = Err(e);
+                break;
+            }
         };
-        if let Ok(Some(t)) = truth.latest(&mut bad) {
-            fig.last_truth = Some(t);
-        }
         let t = stamp_s(&s);
+        if s.phase == ffipc::phase::APPROACH && true_pose_at_approach.is_null() {
+            if let Some(tr) = &fig.last_truth {
+                true_pose_at_approach = pose_json(tr.object_position_mm, tr.object_rotation_wxyz);
+            }
+        }
         if args.verbose && t >= next_report {
             next_report = t + 0.5;
             let tr = fig.last_truth.unwrap_or_default();
@@ -474,6 +516,17 @@ fn drive(
                     fig.max_drift_mm =
                         fig.max_drift_mm
                             .max(norm([p[0] - p0[0], p[1] - p0[1], p[2] - p0[2]]));
+                    // The part's rotation in the hand since it settled, degrees.
+                    let quat = |q: [f64; 4]| {
+                        nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+                            q[0], q[1], q[2], q[3],
+                        ))
+                    };
+                    let r = tr.object_rotation_wxyz;
+                    let r0 = *hold_rotation.get_or_insert(r);
+                    fig.max_rotation_deg = fig
+                        .max_rotation_deg
+                        .max(quat(r).angle_to(&quat(r0)).to_degrees());
                     // Slip of the held part: the sliding at each pad since the grasp settled
                     // (a pad may slide a little while it makes contact; that is reported
                     // apart, as `contact_slip_mm`).
@@ -514,12 +567,10 @@ fn drive(
                     g[1] - sent_gravity[1],
                     g[2] - sent_gravity[2],
                 ]);
-                if (moved.is_nan() || moved >= 0.01)
-                    && last_orientation.elapsed() > Duration::from_millis(5)
-                {
+                if (moved.is_nan() || moved >= 0.01) && t - last_orientation_s >= 0.005 {
                     client.set_orientation(g).map_err(|e| fail(e.to_string()))?;
                     sent_gravity = g;
-                    last_orientation = Instant::now();
+                    last_orientation_s = t;
                 }
             }
             if ts >= st.scenario_length_s + 0.5 {
@@ -553,6 +604,11 @@ fn drive(
         log.flush()
             .map_err(|e| fail(format!("cannot write the truth log: {e}")))?;
     }
+    // A held lockstep bus runs on, so that the daemon's stop can carry its safe state to
+    // the drives.
+    if args.lockstep {
+        let _ = sim.run_until(1.0e6);
+    }
     // Stop the daemon first: the recording is finished on SIGTERM.
     let serve_status = children.stop("serve");
     children.stop("sim");
@@ -568,6 +624,8 @@ fn drive(
             f64::NAN
         }
     };
+    // A pick that never settled in Hold has no Hold figures: null in the JSON, "—" here.
+    let reached_hold = fig.hold_samples > 0;
     let force_error_pct = mean_pct(fig.force_error_sum, fig.hold_samples);
     let estimate_error_pct = mean_pct(fig.estimate_error_sum, fig.hold_samples);
     let true_force_error_pct = mean_pct(fig.true_force_error_sum, fig.truth_samples);
@@ -579,33 +637,39 @@ fn drive(
     };
     let finger_true_error_pct = per_finger(&fig.finger_true_error_sum);
     let finger_estimate_vs_true_pct = per_finger(&fig.finger_estimate_vs_true_sum);
-    let mut checks = vec![
-        ("the part was lifted off its seat", fig.lifted),
+    let held = |ok: bool| reached_hold.then_some(ok);
+    // Each check: passed, failed, or not reached (None: the pick ended before it could run).
+    let mut checks: Vec<(&str, Option<bool>)> = vec![
+        ("the part was lifted off its seat", Some(fig.lifted)),
         (
             "force tracking error in Hold under 10 %",
-            force_error_pct < 10.0,
+            held(force_error_pct < 10.0),
         ),
-        ("slip of the held part under 1 mm", fig.max_slip_mm < 1.0),
+        (
+            "slip of the held part under 1 mm",
+            held(fig.max_slip_mm < 1.0),
+        ),
         (
             "the held part stays within 5 mm of where it settled in the hand",
-            fig.max_drift_mm < MAX_DRIFT_MM,
+            held(fig.max_drift_mm < MAX_DRIFT_MM),
         ),
         (
             "every estimated force inside its polyhedron while held (least margin ≥ 0)",
-            fig.min_margin >= 0.0,
+            fig.min_margin.is_finite().then_some(fig.min_margin >= 0.0),
         ),
         (
             "the daemon stopped cleanly",
-            serve_status.is_some_and(|s| s.success()),
+            Some(serve_status.is_some_and(|s| s.success())),
         ),
     ];
     if args.lockstep {
         checks.push((
             "no deadline miss (lockstep)",
-            last.stats.deadline_misses == 0,
+            Some(last.stats.deadline_misses == 0),
         ));
     }
-    let success = outcome.is_ok() && checks.iter().all(|(_, ok)| *ok);
+    let success = outcome.is_ok() && checks.iter().all(|(_, ok)| *ok == Some(true));
+    let pick = pick_outcome(&outcome, &checks, &progress.steps, success);
     let finite = |v: f64| {
         if v.is_finite() {
             serde_json::json!(v)
@@ -613,51 +677,90 @@ fn drive(
             serde_json::Value::Null
         }
     };
+    let hold_figure = |v: f64| {
+        if reached_hold {
+            finite(v)
+        } else {
+            serde_json::Value::Null
+        }
+    };
+    let w = args.world.clone();
+    let world = serde_json::json!({
+        "seat_error_mm": w.seat_error_mm.unwrap_or([0.0; 3]),
+        "seat_error_deg": w.seat_error_deg.unwrap_or([0.0; 3]),
+        "mu_scale": w.mu_scale.unwrap_or(1.0),
+        "friction_scale": w.friction_scale.unwrap_or(1.0),
+        "mass_scale": w.mass_scale.unwrap_or(1.0),
+        "com_error_mm": w.com_error_mm.unwrap_or([0.0; 3]),
+    });
+    let hold_start_s = hold_since;
     let summary = serde_json::json!({
         "success": success,
+        "outcome": pick,
         "error": outcome.as_ref().err(),
-        "failed_checks": checks.iter().filter(|(_, ok)| !ok).map(|(n, _)| *n).collect::<Vec<_>>(),
+        "failed_checks": checks.iter().filter(|(_, ok)| *ok == Some(false)).map(|(n, _)| *n).collect::<Vec<_>>(),
+        "not_reached_checks": checks.iter().filter(|(_, ok)| ok.is_none()).map(|(n, _)| *n).collect::<Vec<_>>(),
         "phases": progress.steps.iter().map(Step::json).collect::<Vec<_>>(),
         "margin_covers": MARGIN_COVERS,
         "scheduler": {"daemon": scheduler_name(last.stats.rt_priority), "simulator": scheduler_name(u64::try_from(sim_priority).unwrap_or(0))},
-        "plan": {"plan_id": plan.plan_id, "d_min": plan.d_min, "xi": plan.xi, "xi_eq": plan.xi_eq, "q_s": plan.q_s_mm, "plan_ms": plan_ms},
-        "force_error_pct": finite(force_error_pct),
-        "estimate_error_pct": finite(estimate_error_pct),
-        "true_force_error_pct": finite(true_force_error_pct),
+        "plan": {"plan_id": plan.plan_id, "d_min": plan.d_min, "xi": plan.xi, "xi_eq": plan.xi_eq, "q_s": plan.q_s_mm},
+        "planned_pose": planned_pose,
+        "true_pose_at_approach": true_pose_at_approach,
+        "world": world,
+        "hold_start_s": hold_start_s,
+        "force_error_pct": hold_figure(force_error_pct),
+        "estimate_error_pct": hold_figure(estimate_error_pct),
+        "true_force_error_pct": hold_figure(true_force_error_pct),
         "by_finger": {
-            "true_force_error_pct": finger_true_error_pct.iter().map(|v| finite(*v)).collect::<Vec<_>>(),
-            "estimate_vs_true_pct": finger_estimate_vs_true_pct.iter().map(|v| finite(*v)).collect::<Vec<_>>(),
+            "true_force_error_pct": finger_true_error_pct.iter().map(|v| hold_figure(*v)).collect::<Vec<_>>(),
+            "estimate_vs_true_pct": finger_estimate_vs_true_pct.iter().map(|v| hold_figure(*v)).collect::<Vec<_>>(),
         },
         "min_margin": finite(fig.min_margin),
         "put_down_min_margin": finite(fig.put_down_min_margin),
-        "max_slip_mm": fig.max_slip_mm,
-        "contact_slip_mm": fig.contact_slip_mm,
-        "max_object_drift_mm": fig.max_drift_mm,
+        "max_slip_mm": hold_figure(fig.max_slip_mm),
+        "contact_slip_mm": hold_figure(fig.contact_slip_mm),
+        "max_object_drift_mm": hold_figure(fig.max_drift_mm),
+        "max_object_rotation_deg": hold_figure(fig.max_rotation_deg),
         "lifted": fig.lifted,
         "deadline_misses": last.stats.deadline_misses,
         "stale_frames": last.stats.stale_frames,
         "bad_frames": last.stats.bad_frames,
         "replans": last.stats.replans,
-        "max_cycle_us": last.stats.max_cycle_ns as f64 * 1e-3,
         "cycles": last.stats.cycles,
         "bus": if args.lockstep { "lockstep" } else { "real-time" },
-        "wall_s": wall.elapsed().as_secs_f64(),
-        "recording": recording.display().to_string(),
+        "recording": (!args.no_recording).then(|| recording.display().to_string()),
+        // What depends on the wall clock, apart: the rest of a lockstep pick is the same
+        // every run.
+        "timing": {
+            "plan_round_trip_ms": plan_ms,
+            "wall_s": wall.elapsed().as_secs_f64(),
+            "max_cycle_us": last.stats.max_cycle_ns as f64 * 1e-3,
+        },
     });
     if args.json {
         print_json(&summary)?;
     } else {
+        let or_dash = |v: f64, digits: usize| {
+            if reached_hold && v.is_finite() {
+                format!("{v:.digits$}")
+            } else {
+                "—".to_string()
+            }
+        };
         println!("summary:");
         println!(
-            "  plan:            d_min {:.2} N, ξ {:.1} N, ξ_eq {:.1} N",
+            "  plan:            d_min {:.2} N, ξ {:.1} N, ξ_eq {:.1} N (PLAN's round trip {plan_ms:.0} ms)",
             plan.d_min, plan.xi, plan.xi_eq
         );
         println!(
-            "  force error:     {force_error_pct:.2} % tracked (the internal part of |f̂ − f_ref| / |f_ref| in Hold); the whole estimate {estimate_error_pct:.2} %, the true force {true_force_error_pct:.2} %"
+            "  force error:     {} % tracked (the internal part of |f̂ − f_ref| / |f_ref| in Hold); the whole estimate {} %, the true force {} %",
+            or_dash(force_error_pct, 2),
+            or_dash(estimate_error_pct, 2),
+            or_dash(true_force_error_pct, 2)
         );
         let pcts = |v: &[f64]| {
             v.iter()
-                .map(|p| format!("{p:.1}"))
+                .map(|p| or_dash(*p, 1))
                 .collect::<Vec<_>>()
                 .join(" / ")
         };
@@ -666,13 +769,24 @@ fn drive(
             pcts(&finger_true_error_pct),
             pcts(&finger_estimate_vs_true_pct)
         );
+        let margin = |v: f64| {
+            if v.is_finite() {
+                format!("{v:.2}")
+            } else {
+                "—".into()
+            }
+        };
         println!(
-            "  least margin d:  {:.2} N while held ({:.2} N once the part is back on its seat, not judged)",
-            fig.min_margin, fig.put_down_min_margin
+            "  least margin d:  {} N while held ({} N once the part is back on its seat, not judged)",
+            margin(fig.min_margin),
+            margin(fig.put_down_min_margin)
         );
         println!(
-            "  slip:            {:.3} mm at the pads while held (simulator truth; {:.2} mm while making contact); object drift {:.2} mm",
-            fig.max_slip_mm, fig.contact_slip_mm, fig.max_drift_mm
+            "  slip:            {} mm at the pads while held (simulator truth; {} mm while making contact); object drift {} mm, {} °",
+            or_dash(fig.max_slip_mm, 3),
+            or_dash(fig.contact_slip_mm, 2),
+            or_dash(fig.max_drift_mm, 2),
+            or_dash(fig.max_rotation_deg, 2)
         );
         println!(
             "  loop:            {} cycles, {} deadline misses, {} stale frames, {} force re-solves, max cycle {:.1} µs",
@@ -694,9 +808,17 @@ fn drive(
                 step.fault.as_ref().map_or(String::new(), |f| f.to_string())
             );
         }
-        println!("  recording:       {}", recording.display());
+        if !args.no_recording {
+            println!("  recording:       {}", recording.display());
+        }
         for (name, ok) in &checks {
-            println!("  {} {name}", if *ok { "✓" } else { "✗" });
+            let mark = match ok {
+                Some(true) => "✓",
+                Some(false) => "✗",
+                None => "–",
+            };
+            let note = if ok.is_none() { " (not reached)" } else { "" };
+            println!("  {mark} {name}{note}");
         }
         println!("{}", if success { "success" } else { "FAILED" });
     }
@@ -705,4 +827,39 @@ fn drive(
         (Ok(()), false) => Err(CliError::domain("demo failed: see the checks above")),
         (Ok(()), true) => Ok(()),
     }
+}
+
+/// A pose as the JSON gives it: `{position_mm, rotation_wxyz}` in the hand frame.
+fn pose_json(position_mm: [f64; 3], rotation_wxyz: [f64; 4]) -> serde_json::Value {
+    serde_json::json!({"position_mm": position_mm, "rotation_wxyz": rotation_wxyz})
+}
+
+/// How the pick ended: "held", or the phase it failed in and why.
+fn pick_outcome(
+    outcome: &Result<(), String>,
+    checks: &[(&str, Option<bool>)],
+    steps: &[Step],
+    success: bool,
+) -> serde_json::Value {
+    if success {
+        return serde_json::json!("held");
+    }
+    // A fault names its step and the controller's reason.
+    if let Some(step) = steps.iter().rev().find(|s| s.fault.is_some()) {
+        let reason = step
+            .fault
+            .as_ref()
+            .and_then(|f| f["reason"].as_str())
+            .unwrap_or("fault");
+        return serde_json::json!({"phase": step.name, "reason": reason});
+    }
+    let phase = steps.last().map_or("plan", |s| s.name.as_str());
+    if let Err(e) = outcome {
+        return serde_json::json!({"phase": phase, "reason": e});
+    }
+    let failed = checks
+        .iter()
+        .find(|(_, ok)| *ok == Some(false))
+        .map_or("failed", |(n, _)| *n);
+    serde_json::json!({"phase": "hold", "reason": failed})
 }

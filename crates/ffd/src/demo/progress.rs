@@ -123,6 +123,8 @@ pub(super) struct Figures {
     pub(super) max_slip_mm: f64,
     pub(super) contact_slip_mm: f64,
     pub(super) max_drift_mm: f64,
+    /// The held part's largest rotation in the hand from where it settled, degrees.
+    pub(super) max_rotation_deg: f64,
     pub(super) lifted: bool,
     pub(super) last_state: Option<HandState>,
     pub(super) last_truth: Option<SimTruth>,

@@ -67,6 +67,9 @@ pub struct SharedCounters {
     pub snapshot_wanted: AtomicBool,
     /// Ticks the live view's ring had no room for (its thread behind).
     pub live_drops: AtomicU64,
+    /// Lockstep: the planner has answered every due re-solve of a cycle stamped below this
+    /// (ns; the RT thread waits for it).
+    pub resolved_stamp: AtomicU64,
 }
 
 /// Controls of an in-process daemon (`ffd bench-loop`): when to stop, and when the loop's
@@ -274,6 +277,7 @@ pub fn run_until(daemon: Daemon, owner: InProcess<'_>) -> Result<ServeReport, Da
     // The RT thread's state for the control and planner threads: 64 cycles of slack.
     let (control_status_tx, control_status_rx) = rtrb::RingBuffer::<HandState>::new(64);
     let (planner_status_tx, planner_status_rx) = rtrb::RingBuffer::<HandState>::new(64);
+    let (due_tx, due_rx) = rtrb::RingBuffer::<HandState>::new(4);
     let (job_tx, job_rx) = mpsc::channel::<PlannerJob>();
     let (done_tx, done_rx) = mpsc::channel::<PlanDone>();
     let (plan_log_tx, plan_log_rx) = mpsc::channel::<PlanLog>();
@@ -324,6 +328,11 @@ pub fn run_until(daemon: Daemon, owner: InProcess<'_>) -> Result<ServeReport, Da
                             last_command: None,
                             command_sequence: 0,
                             pending: None,
+                            lockstep_due: due_tx,
+                            resolve_period_ns: ((1e9 / cfg.planner.replan_hz).round() as u64)
+                                .max(1),
+                            next_resolve_ns: 0,
+                            awaiting_resolve: None,
                         };
                         let r = rt.run(&stop);
                         finished.store(true, Ordering::Release);
@@ -360,6 +369,7 @@ pub fn run_until(daemon: Daemon, owner: InProcess<'_>) -> Result<ServeReport, Da
                 let stop = stop.clone();
                 let cfg = cfg.clone();
                 let hand = &daemon.hand;
+                let counters = counters.clone();
                 std::thread::Builder::new()
                     .name("ffd-planner".into())
                     .spawn_scoped(scope, move || {
@@ -367,6 +377,8 @@ pub fn run_until(daemon: Daemon, owner: InProcess<'_>) -> Result<ServeReport, Da
                             hand,
                             cfg: &cfg,
                             status: planner_status_rx,
+                            lockstep_due: due_rx,
+                            counters: &counters,
                             jobs: job_rx,
                             done: done_tx,
                             to_rt: plan_tx,

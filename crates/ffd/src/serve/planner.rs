@@ -172,15 +172,117 @@ pub(super) fn plan_object(
 }
 
 /// The planner thread: ffgrasp's plan for each PLAN, and while a grasp is held the force
-/// LP re-solved with its contacts fixed whenever gravity turns.
+/// LP re-solved with its contacts fixed whenever gravity turns — on a real-time bus every
+/// `replan_hz` of the wall clock, on a lockstep bus at the bus times the RT thread hands it
+/// (`lockstep_due`), the RT thread waiting for the answer: the re-solves then fall on the same
+/// cycles every run, however loaded the machine.
 pub(super) struct PlannerThread<'a> {
     pub hand: &'a HandModel,
     pub cfg: &'a DaemonConfig,
     /// The RT thread's latest state, in process.
     pub status: rtrb::Consumer<HandState>,
+    /// Lockstep: the states of the cycles whose re-solve is due (the RT thread waits for
+    /// `SharedCounters::resolved_stamp` to pass each one's stamp).
+    pub lockstep_due: rtrb::Consumer<HandState>,
+    pub counters: &'a super::SharedCounters,
     pub jobs: mpsc::Receiver<PlannerJob>,
     pub done: mpsc::Sender<PlanDone>,
     pub to_rt: rtrb::Producer<RtMessage>,
+}
+
+/// How often the planner looks for a lockstep cycle's re-solve once it has seen one.
+const LOCKSTEP_POLL: Duration = Duration::from_micros(50);
+
+/// The planner's state between jobs: the plan executed, the gravity it follows, the solver.
+struct Follower<'a> {
+    hand: &'a HandModel,
+    cfg: &'a DaemonConfig,
+    done: mpsc::Sender<PlanDone>,
+    min_angle: f64,
+    gravity: Vec3,
+    active: Option<Arc<ExecutablePlan>>,
+    solver: Option<(usize, GraspSolver)>,
+    solved_for: Option<Vec3>,
+}
+
+impl Follower<'_> {
+    fn job(&mut self, job: PlannerJob) {
+        match job {
+            PlannerJob::Plan {
+                plan_id,
+                object,
+                pose,
+                full_pose,
+            } => {
+                let result = plan_object(
+                    self.hand,
+                    &self.cfg.objects,
+                    plan_id,
+                    &object,
+                    pose,
+                    full_pose,
+                )
+                .map(Arc::new);
+                let _ = self.done.send(PlanDone { plan_id, result });
+            }
+            PlannerJob::Activate(p) => {
+                self.active = p;
+                self.solved_for = None;
+            }
+            PlannerJob::Gravity(g) => self.gravity = Vec3::from(g),
+        }
+    }
+
+    /// The force LP at `gravity` for the active plan while `latest` holds it, if gravity
+    /// turned since the last solve: its forces and ξ to the RT thread.
+    fn follow(&mut self, latest: &HandState, gravity: Vec3, to_rt: &mut rtrb::Producer<RtMessage>) {
+        let Some(plan) = &self.active else {
+            return;
+        };
+        let holding = latest.plan_id == plan.plan_id
+            && (latest.phase == ffipc::phase::SQUEEZE || latest.phase == ffipc::phase::HOLD);
+        let min_angle = self.min_angle;
+        let turned = self.solved_for.is_none_or(|g: Vec3| {
+            let c = g.dot(&gravity) / (g.norm() * gravity.norm()).max(1e-12);
+            c.clamp(-1.0, 1.0).acos() > min_angle
+                || (g.norm() - gravity.norm()).abs() > 0.01 * g.norm().max(1e-9)
+        });
+        if !holding || !turned {
+            return;
+        }
+        let s = match &mut self.solver {
+            Some((k, s)) if *k == plan.edges => s,
+            _ => {
+                let Ok(settings) = GraspSettings::builder().edges(plan.edges).build() else {
+                    return;
+                };
+                &mut self
+                    .solver
+                    .insert((plan.edges, GraspSolver::new(settings)))
+                    .1
+            }
+        };
+        let problem = GraspProblem {
+            mass_kg: plan.mass_kg,
+            gravity_mps2: gravity,
+            com: plan.com,
+            contacts: &plan.contacts,
+        };
+        if let Ok(sol) = s.solve(&problem) {
+            if sol.status != ffgrasp::GraspStatus::Infeasible {
+                let mut forces = [Vec3::zeros(); 4];
+                forces.copy_from_slice(sol.forces());
+                let xi = sol.disturbance.map_or(0.0, |d| d.xi);
+                if to_rt
+                    .push(RtMessage::Request(Request::UpdateForces(forces)))
+                    .is_ok()
+                {
+                    let _ = to_rt.push(RtMessage::Xi(xi));
+                    self.solved_for = Some(gravity);
+                }
+            }
+        }
+    }
 }
 
 impl PlannerThread<'_> {
@@ -190,88 +292,62 @@ impl PlannerThread<'_> {
             hand,
             cfg,
             mut status,
+            mut lockstep_due,
+            counters,
             jobs,
             done,
             mut to_rt,
         } = self;
         let period = Duration::from_secs_f64(1.0 / cfg.planner.replan_hz);
-        let min_angle = cfg.planner.replan_min_angle_deg.to_radians();
-        let mut gravity = Vec3::from(cfg.gravity_hand_mps2);
-        let mut active: Option<Arc<ExecutablePlan>> = None;
-        let mut solver: Option<(usize, GraspSolver)> = None;
-        let mut solved_for: Option<Vec3> = None;
+        let mut f = Follower {
+            hand,
+            cfg,
+            done,
+            min_angle: cfg.planner.replan_min_angle_deg.to_radians(),
+            gravity: Vec3::from(cfg.gravity_hand_mps2),
+            active: None,
+            solver: None,
+            solved_for: None,
+        };
         let mut latest = HandState::default();
         let mut next = Instant::now();
+        let mut lockstep = false;
         while !stop.load(Ordering::Acquire) {
-            let wait = next.saturating_duration_since(Instant::now());
+            // Lockstep: each due cycle's re-solve, with every job sent before it (the
+            // client's GRASP, a new gravity: they were answered before the bus went on) and
+            // the gravity that cycle ran with.
+            while let Ok(state) = lockstep_due.pop() {
+                lockstep = true;
+                while let Ok(job) = jobs.try_recv() {
+                    f.job(job);
+                }
+                f.follow(&state, Vec3::from(state.gravity_hand_mps2), &mut to_rt);
+                counters
+                    .resolved_stamp
+                    .store(state.stamp_ns + 1, Ordering::Release);
+            }
+            let wait = if lockstep {
+                LOCKSTEP_POLL
+            } else {
+                next.saturating_duration_since(Instant::now())
+            };
             match jobs.recv_timeout(wait) {
-                Ok(PlannerJob::Plan {
-                    plan_id,
-                    object,
-                    pose,
-                    full_pose,
-                }) => {
-                    let result = plan_object(hand, &cfg.objects, plan_id, &object, pose, full_pose)
-                        .map(Arc::new);
-                    let _ = done.send(PlanDone { plan_id, result });
-                    continue;
-                }
-                Ok(PlannerJob::Activate(p)) => {
-                    active = p;
-                    solved_for = None;
-                    continue;
-                }
-                Ok(PlannerJob::Gravity(g)) => {
-                    gravity = Vec3::from(g);
+                Ok(job) => {
+                    f.job(job);
                     continue;
                 }
                 Err(mpsc::RecvTimeoutError::Timeout) => {}
                 Err(mpsc::RecvTimeoutError::Disconnected) => break,
             }
+            if lockstep {
+                // Keep the ring of states empty: the due ring carries what counts.
+                super::control::newest(&mut status, &mut latest);
+                continue;
+            }
             next = Instant::now() + period;
             super::control::newest(&mut status, &mut latest);
-            let Some(plan) = &active else {
-                continue;
-            };
-            let holding = latest.plan_id == plan.plan_id
-                && (latest.phase == ffipc::phase::SQUEEZE || latest.phase == ffipc::phase::HOLD);
-            let turned = solved_for.is_none_or(|g: Vec3| {
-                let c = g.dot(&gravity) / (g.norm() * gravity.norm()).max(1e-12);
-                c.clamp(-1.0, 1.0).acos() > min_angle
-                    || (g.norm() - gravity.norm()).abs() > 0.01 * g.norm().max(1e-9)
-            });
-            if !holding || !turned {
-                continue;
-            }
-            let s = match &mut solver {
-                Some((k, s)) if *k == plan.edges => s,
-                _ => {
-                    let Ok(settings) = GraspSettings::builder().edges(plan.edges).build() else {
-                        continue;
-                    };
-                    &mut solver.insert((plan.edges, GraspSolver::new(settings))).1
-                }
-            };
-            let problem = GraspProblem {
-                mass_kg: plan.mass_kg,
-                gravity_mps2: gravity,
-                com: plan.com,
-                contacts: &plan.contacts,
-            };
-            if let Ok(sol) = s.solve(&problem) {
-                if sol.status != ffgrasp::GraspStatus::Infeasible {
-                    let mut forces = [Vec3::zeros(); 4];
-                    forces.copy_from_slice(sol.forces());
-                    let xi = sol.disturbance.map_or(0.0, |d| d.xi);
-                    if to_rt
-                        .push(RtMessage::Request(Request::UpdateForces(forces)))
-                        .is_ok()
-                    {
-                        let _ = to_rt.push(RtMessage::Xi(xi));
-                        solved_for = Some(gravity);
-                    }
-                }
-            }
+            let gravity = f.gravity;
+            f.follow(&latest, gravity, &mut to_rt);
         }
     }
 }

@@ -77,7 +77,20 @@ pub(super) struct Rt {
     pub(super) last_command: Option<BusCommand>,
     pub(super) command_sequence: u64,
     pub(super) pending: Option<Request>,
+    /// Lockstep: the planner's ring of cycles whose force re-solve is due.
+    pub(super) lockstep_due: rtrb::Producer<HandState>,
+    /// Lockstep: bus time between two re-solves, ns (`[planner] replan_hz`).
+    pub(super) resolve_period_ns: u64,
+    /// Lockstep: the bus stamp from which the next re-solve is due, ns.
+    pub(super) next_resolve_ns: u64,
+    /// Lockstep: the planner's answer awaited before the next tick
+    /// (`SharedCounters::resolved_stamp` at least this).
+    pub(super) awaiting_resolve: Option<u64>,
 }
+
+/// The longest a lockstep tick waits for the planner's re-solve (a planner busy with a long
+/// PLAN of another client's): then it goes on without, as a real-time bus would.
+const LOCKSTEP_RESOLVE_WAIT: Duration = Duration::from_secs(10);
 
 impl Rt {
     pub(super) fn run(&mut self, stop: &AtomicBool) -> Result<(), DaemonError> {
@@ -93,6 +106,8 @@ impl Rt {
                 }
             }
             if let Some(since) = stopping_since {
+                // The planner stops too: a lockstep tick waits for it no more.
+                self.awaiting_resolve = None;
                 // 100 more cycles carry the safe state to the drives; a bus that never spoke,
                 // or is silent once the safe state's tick ran, has nobody to carry it to.
                 let ran = self.stats.cycles > since;
@@ -217,6 +232,20 @@ impl Rt {
         }
     }
 
+    /// Lockstep: waits (sleeping) for the planner's answer to the last due re-solve, so that
+    /// its forces reach the controller on the same tick every run.
+    fn await_resolve(&mut self) {
+        let Some(want) = self.awaiting_resolve.take() else {
+            return;
+        };
+        let start = Instant::now();
+        while self.counters.resolved_stamp.load(Ordering::Acquire) < want
+            && start.elapsed() < LOCKSTEP_RESOLVE_WAIT
+        {
+            std::thread::sleep(Duration::from_micros(20));
+        }
+    }
+
     /// One control cycle on `frame`.
     fn cycle(&mut self, frame: &BusFeedback, received: Instant, flags: TickFlags) {
         if self.counters.restart_timing.load(Ordering::Relaxed)
@@ -224,6 +253,7 @@ impl Rt {
         {
             self.timing.clear();
         }
+        self.await_resolve();
         self.drain_inbox();
         let request = self.pending.take().unwrap_or(Request::None);
         let inputs = ffctl::Inputs {
@@ -284,6 +314,18 @@ impl Rt {
             // A full ring: that thread has not looked for a while; it reads the newest it
             // finds when it does (a few cycles old at worst, as over shared memory).
             let _ = out.push(state);
+        }
+        if !flags.bus_silent
+            && frame.bus_status & bus_status::LOCKSTEP != 0
+            && frame.stamp_ns >= self.next_resolve_ns
+        {
+            // A lockstep bus: the re-solve for gravity is due by bus time; its forces apply
+            // from the next tick, which waits for them.
+            self.next_resolve_ns =
+                (frame.stamp_ns / self.resolve_period_ns + 1) * self.resolve_period_ns;
+            if self.lockstep_due.push(state).is_ok() {
+                self.awaiting_resolve = Some(frame.stamp_ns + 1);
+            }
         }
         self.counters
             .cycles

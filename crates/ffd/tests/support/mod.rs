@@ -83,10 +83,21 @@ pub fn grasp_to(client: &Client, phase: u32) -> ffipc::HandState {
     let plan = client
         .plan(&ffipc::PlanRequest::named("door_mirror").unwrap())
         .unwrap();
+    seat(client.prefix(), &plan);
     client.grasp(plan.plan_id).unwrap();
     state_where(client, Duration::from_secs(120), "the phase", |s| {
         s.phase >= phase || s.phase == FAULT
     })
+}
+
+/// The arm's part of a pick on the simulator under `prefix`: the part seated where PLAN's
+/// answer `plan` puts it (the simulator adds its world's seat error).
+pub fn seat(prefix: &str, plan: &ffipc::ControlResponse) {
+    let (node, _) = ffipc::node(&unique("seat"), ffipc::Signals::Leave).unwrap();
+    let names = ffipc::ServiceNames::new(prefix).unwrap();
+    let sim = ffipc::SimControl::connect(&node, &names, Duration::from_secs(5)).unwrap();
+    sim.seat(plan.object_position_mm, plan.object_rotation_wxyz)
+        .unwrap();
 }
 
 /// The fault a stall of this shared 2-core machine causes, not the fault a test is about:

@@ -1,0 +1,132 @@
+//! Picks in a world that is not the plan (`ffd demo --lockstep --max-speed 0` with the
+//! simulator's deviations): the seat error reaches the physics exactly, a slippery part fails
+//! with its phase and reason, and a lockstep pick is the same on every run however loaded the
+//! machine is. One test, so that its runs do not compete for the two cores (but for the load it
+//! makes on purpose); each demo uses a private prefix and stops its children on every exit path.
+
+use std::process::Command;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+
+/// `ffd demo --json --lockstep --max-speed 0 --no-recording EXTRA` from `/`: its summary.
+fn pick(extra: &[&str]) -> serde_json::Value {
+    let out = Command::new(env!("CARGO_BIN_EXE_ffd"))
+        .current_dir("/")
+        .args([
+            "demo",
+            "--json",
+            "--lockstep",
+            "--max-speed",
+            "0",
+            "--no-recording",
+        ])
+        .args(extra)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let j: serde_json::Value = serde_json::from_str(stdout.lines().last().unwrap_or(""))
+        .unwrap_or_else(|e| {
+            panic!(
+                "not JSON ({e}): {stdout}\n{}",
+                String::from_utf8_lossy(&out.stderr)
+            )
+        });
+    assert_eq!(out.status.success(), j["success"] == true);
+    j
+}
+
+fn pose(j: &serde_json::Value) -> (Vector3<f64>, UnitQuaternion<f64>) {
+    let v = |k: usize| j["position_mm"][k].as_f64().unwrap();
+    let q = |k: usize| j["rotation_wxyz"][k].as_f64().unwrap();
+    (
+        Vector3::new(v(0), v(1), v(2)),
+        UnitQuaternion::from_quaternion(Quaternion::new(q(0), q(1), q(2), q(3))),
+    )
+}
+
+/// Two busy threads for as long as the guard lives.
+struct Load(Arc<AtomicBool>, Vec<std::thread::JoinHandle<()>>);
+
+impl Load {
+    fn start() -> Self {
+        let stop = Arc::new(AtomicBool::new(false));
+        let threads = (0..2)
+            .map(|_| {
+                let stop = stop.clone();
+                std::thread::spawn(move || {
+                    let mut x = 0u64;
+                    while !stop.load(Ordering::Relaxed) {
+                        x = std::hint::black_box(
+                            x.wrapping_mul(6364136223846793005).wrapping_add(1),
+                        );
+                    }
+                })
+            })
+            .collect();
+        Load(stop, threads)
+    }
+}
+
+impl Drop for Load {
+    fn drop(&mut self) {
+        self.0.store(true, Ordering::Relaxed);
+        for t in self.1.drain(..) {
+            let _ = t.join();
+        }
+    }
+}
+
+#[test]
+fn the_world_is_not_the_plan() {
+    // 1. The seat error reaches the physics: at the start of Approach the part lies at the
+    //    planned pose offset in the hand frame and rotated about its planned origin (X, then
+    //    Y, then Z), exactly.
+    let j = pick(&["--seat-error-mm=1.5,-2,0.5", "--seat-error-deg=1,-2,3"]);
+    assert_eq!(
+        j["world"]["seat_error_mm"],
+        serde_json::json!([1.5, -2.0, 0.5])
+    );
+    let (p, r) = pose(&j["planned_pose"]);
+    let (tp, tr) = pose(&j["true_pose_at_approach"]);
+    assert!(
+        (tp - (p + Vector3::new(1.5, -2.0, 0.5))).norm() < 1e-6,
+        "{j:#}"
+    );
+    let error = UnitQuaternion::from_euler_angles(
+        1f64.to_radians(),
+        (-2f64).to_radians(),
+        3f64.to_radians(),
+    );
+    assert!(tr.angle_to(&(error * r)) < 1e-9, "{j:#}");
+    // Every failure carries its phase and reason.
+    if j["success"] != true {
+        assert!(j["outcome"]["phase"].is_string() && j["outcome"]["reason"].is_string());
+    }
+
+    // 2. μ × 0.3: the lifted door mirror slips or the controller faults, and says where and why.
+    let slippery = pick(&["--mu-scale", "0.3"]);
+    assert_eq!(slippery["success"], false, "{slippery:#}");
+    let outcome = &slippery["outcome"];
+    assert!(
+        outcome["phase"].is_string() && outcome["reason"].is_string(),
+        "{slippery:#}"
+    );
+
+    // 3. Deterministic at any speed: the same summary, but for the wall-clock figures under
+    //    `timing`, on a loaded machine.
+    let nominal = {
+        let _load = Load::start();
+        let a = pick(&[]);
+        let b = pick(&[]);
+        (a, b)
+    };
+    let (mut a, mut b) = nominal;
+    assert_eq!(a["success"], true, "{a:#}");
+    assert_eq!(a["outcome"], "held");
+    assert!(a["timing"]["wall_s"].as_f64().unwrap() > 0.0);
+    a.as_object_mut().unwrap().remove("timing");
+    b.as_object_mut().unwrap().remove("timing");
+    assert_eq!(a, b, "two lockstep picks differ");
+}
