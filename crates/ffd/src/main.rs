@@ -13,6 +13,7 @@ use clap::{Parser, Subcommand};
 
 mod args;
 mod bench_loop;
+mod bench_picks;
 mod catalogue;
 mod client_cmd;
 mod demo;
@@ -78,6 +79,11 @@ enum Command {
     /// and a histogram of the period error and of the feedback → command latency, by the
     /// daemon's clock (optionally on SCHED_FIFO and under competing load).
     BenchLoop(bench_loop::BenchLoopArgs),
+    /// How often a pick succeeds in a world that is not the plan: parts × seeded trials of
+    /// the lockstep demo, each with the part's seat, μ, joint friction and mass drawn from
+    /// stated ranges; the success rate and the failures by phase and reason per part (a
+    /// table, --json, --svg). The same seed gives the same JSON.
+    BenchPicks(bench_picks::BenchPicksArgs),
 }
 
 /// `ffd serve`.
@@ -214,6 +220,7 @@ fn main() -> ExitCode {
         Command::Demo(args) => demo::run(args),
         Command::Replay(args) => replay::run(args),
         Command::BenchLoop(args) => bench_loop::run(args),
+        Command::BenchPicks(args) => bench_picks::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -51,13 +51,20 @@ mod late_commands {
         )
         .unwrap();
         let object = ObjectModel::load(root.join("config/objects/door_mirror.toml")).unwrap();
-        // The scenario's arm motion does not start (nobody asks): the hand holds still.
-        let sim = Simulator::new(
+        // The scenario's arm motion does not start (nobody asks): the hand holds still. The
+        // part lies where the plan wants it (the arm brought the hand there).
+        let mut sim = Simulator::new(
             &SimConfig::default(),
             hand.clone(),
             &object,
             Scenario::builtin(),
         )
+        .unwrap();
+        let [w, x, y, z] = plan.response.object_rotation_wxyz;
+        sim.seat((
+            Vec3::from(plan.response.object_position_mm),
+            nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z)),
+        ))
         .unwrap();
         let ctl = Controller::new(&hand, ControllerConfig::default()).unwrap();
         (sim, ctl, Request::Grasp(plan.target))

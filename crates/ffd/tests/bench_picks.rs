@@ -1,0 +1,78 @@
+//! `ffd bench-picks` end to end: two parts (the door mirror by name, the catalogue's clip by
+//! file) × two perturbed trials, twice with the same seed. The JSON is the same both times but
+//! for `timing`, the door mirror is held, every failure names its phase and reason, and the SVG
+//! draws both parts. Run from `/`, so nothing is found relative to the repository.
+
+mod support;
+
+use std::process::Command;
+
+fn bench(svg: &std::path::Path) -> serde_json::Value {
+    let clip = support::shipped("config/catalogue/clip.toml");
+    let out = Command::new(support::FFD)
+        .current_dir("/")
+        .args(["bench-picks", "door_mirror"])
+        .arg(&clip)
+        .args(["--trials", "2", "--seed", "3", "--jobs", "2", "--json", "--svg"])
+        .arg(svg)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    serde_json::from_str(stdout.lines().last().unwrap()).unwrap()
+}
+
+fn strip_timing(v: &mut serde_json::Value) {
+    if let Some(o) = v.as_object_mut() {
+        o.remove("timing");
+        for (_, x) in o.iter_mut() {
+            strip_timing(x);
+        }
+    } else if let Some(a) = v.as_array_mut() {
+        a.iter_mut().for_each(strip_timing);
+    }
+}
+
+#[test]
+fn the_same_seed_gives_the_same_benchmark_and_every_failure_is_named() {
+    let dir = support::tempdir("bench_picks");
+    let svg = dir.join("picks.svg");
+    let mut a = bench(&svg);
+    let parts = a["parts"].as_array().unwrap();
+    assert_eq!(parts.len(), 2, "{a:#}");
+    assert_eq!(parts[0]["part"], "door_mirror");
+    assert_eq!(parts[1]["part"], "clip");
+    for p in parts {
+        let trials = p["trials"].as_u64().unwrap();
+        let failed: u64 = p["failures"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|f| {
+                assert!(f["phase"].is_string() && f["reason"].is_string(), "{f:#}");
+                f["count"].as_u64().unwrap()
+            })
+            .sum();
+        assert_eq!(
+            p["succeeded"].as_u64().unwrap() + failed,
+            trials,
+            "{p:#}"
+        );
+        for t in p["trials_detail"].as_array().unwrap() {
+            assert!(t["world"]["mu_scale"].as_f64().unwrap() >= 0.8);
+            assert!(t["timing"]["wall_s"].as_f64().unwrap() > 0.0);
+        }
+    }
+    assert!(parts[0]["succeeded"].as_u64().unwrap() >= 1, "{a:#}");
+    let picture = std::fs::read_to_string(&svg).unwrap();
+    assert!(picture.contains("door_mirror") && picture.contains("clip"));
+    let mut b = bench(&svg);
+    strip_timing(&mut a);
+    strip_timing(&mut b);
+    assert_eq!(a, b, "the same seed gave another benchmark");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
