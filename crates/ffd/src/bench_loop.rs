@@ -220,6 +220,19 @@ fn hold_and_measure<'s>(
     let plan = client
         .plan(&PlanRequest::named("door_mirror").map_err(|e| fail(e.to_string()))?)
         .map_err(|e| fail(e.to_string()))?;
+    // The arm's part: the part seated where the plan wants it.
+    let (node, _) = ffipc::node(&format!("{prefix}_arm"), ffipc::Signals::Leave)
+        .map_err(|e| fail(e.to_string()))?;
+    let names = ffipc::ServiceNames::new(prefix).map_err(|e| fail(e.to_string()))?;
+    let sim = ffipc::SimControl::connect_within(
+        &node,
+        &names,
+        Duration::from_secs(5),
+        Duration::from_secs(30),
+    )
+    .map_err(|e| fail(format!("the simulator's control: {e}")))?;
+    sim.seat(plan.object_position_mm, plan.object_rotation_wxyz)
+        .map_err(|e| fail(format!("the simulator could not seat the part: {e}")))?;
     client
         .grasp(plan.plan_id)
         .map_err(|e| fail(e.to_string()))?;

@@ -227,8 +227,9 @@ fn refusal(exe: &Path, part: &Part) -> Result<Option<String>, CliError> {
     }
 }
 
-/// One trial: the demo's summary, or why it gave none.
-fn trial(exe: &Path, args: &BenchPicksArgs, part: &Part, world: &World) -> Value {
+/// One trial: the demo's summary, or why it gave none. The trial's seed seeds the
+/// simulator's effort noise too, so that nominal trials differ in their noise.
+fn trial(exe: &Path, args: &BenchPicksArgs, part: &Part, seed: u64, world: &World) -> Value {
     let out = Command::new(exe)
         .args([
             "demo",
@@ -242,6 +243,7 @@ fn trial(exe: &Path, args: &BenchPicksArgs, part: &Part, world: &World) -> Value
             "--timeout-s",
             &args.trial_timeout_s.to_string(),
         ])
+        .arg(format!("--sim-seed={seed}"))
         .args(world.flags())
         .output();
     let fail =
@@ -269,8 +271,8 @@ fn trial(exe: &Path, args: &BenchPicksArgs, part: &Part, world: &World) -> Value
 }
 
 /// A trial's entry in the JSON: its seed, its world, its outcome and figures (null where the
-/// pick did not reach them), the wall clock's apart.
-fn trial_json(seed: u64, world: &World, demo: &Value) -> Value {
+/// pick did not reach them), the wall clock's apart (the demo's, and the trial's own).
+fn trial_json(seed: u64, world: &World, demo: &Value, wall_s: f64) -> Value {
     json!({
         "seed": seed,
         "world": world.json(),
@@ -282,7 +284,7 @@ fn trial_json(seed: u64, world: &World, demo: &Value) -> Value {
         "max_object_drift_mm": demo["max_object_drift_mm"],
         "max_object_rotation_deg": demo["max_object_rotation_deg"],
         "max_slip_mm": demo["max_slip_mm"],
-        "timing": demo["timing"],
+        "timing": {"wall_s": wall_s, "demo": demo["timing"]},
     })
 }
 
@@ -402,8 +404,8 @@ pub fn run(args: BenchPicksArgs) -> Result<(), CliError> {
                     };
                     let part = &parts[*k];
                     let start = Instant::now();
-                    let demo = trial(&exe, &args, part, world);
-                    let t = trial_json(*seed, world, &demo);
+                    let demo = trial(&exe, &args, part, *seed, world);
+                    let t = trial_json(*seed, world, &demo, start.elapsed().as_secs_f64());
                     let done = finished.fetch_add(1, Ordering::Relaxed) + 1;
                     let outcome = match &t["outcome"] {
                         Value::String(s) => s.clone(),

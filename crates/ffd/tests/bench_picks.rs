@@ -13,7 +13,9 @@ fn bench(svg: &std::path::Path) -> serde_json::Value {
         .current_dir("/")
         .args(["bench-picks", "door_mirror"])
         .arg(&clip)
-        .args(["--trials", "2", "--seed", "3", "--jobs", "2", "--json", "--svg"])
+        .args([
+            "--trials", "2", "--seed", "3", "--jobs", "2", "--json", "--svg",
+        ])
         .arg(svg)
         .output()
         .unwrap();
@@ -57,11 +59,7 @@ fn the_same_seed_gives_the_same_benchmark_and_every_failure_is_named() {
                 f["count"].as_u64().unwrap()
             })
             .sum();
-        assert_eq!(
-            p["succeeded"].as_u64().unwrap() + failed,
-            trials,
-            "{p:#}"
-        );
+        assert_eq!(p["succeeded"].as_u64().unwrap() + failed, trials, "{p:#}");
         for t in p["trials_detail"].as_array().unwrap() {
             assert!(t["world"]["mu_scale"].as_f64().unwrap() >= 0.8);
             assert!(t["timing"]["wall_s"].as_f64().unwrap() > 0.0);

@@ -103,6 +103,23 @@ impl SimControl {
         })
     }
 
+    /// As [`SimControl::connect`], retrying for up to `within` while the simulator starts.
+    pub fn connect_within(
+        node: &Node<Transport>,
+        names: &ServiceNames,
+        timeout: Duration,
+        within: Duration,
+    ) -> Result<Self, IpcError> {
+        let start = std::time::Instant::now();
+        loop {
+            match Self::connect(node, names, timeout) {
+                Ok(s) => return Ok(s),
+                Err(e) if start.elapsed() >= within => return Err(e),
+                Err(_) => std::thread::sleep(Duration::from_millis(20)),
+            }
+        }
+    }
+
     /// Sends a request and waits for the answer (the simulator answers once per bus cycle;
     /// in lockstep only while the bus advances).
     pub fn request(&self, request: &SimRequest) -> Result<SimResponse, ClientError> {

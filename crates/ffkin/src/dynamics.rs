@@ -43,13 +43,40 @@ fn point_jacobian(axes: &[(Vec3, Vec3, bool); 5], c: &Vec3, moved: usize) -> Mat
     j
 }
 
+/// The pad of one configuration, its link frames evaluated once: the points of the pad and
+/// their Jacobians from it (a simulator's pressure samples, many per pad and step).
+#[derive(Clone, Copy, Debug)]
+pub struct PadJacobians {
+    /// The pad frame's origin p in Σi0, mm.
+    origin: Vec3,
+    /// Σi0 ← pad frame (X5, Y5, Z5).
+    rotation: crate::math::Mat3,
+    axes: [(Vec3, Vec3, bool); 5],
+}
+
+impl PadJacobians {
+    /// The point `point_pad` (mm, pad frame) in Σi0 and its Jacobian ∂c/∂q (3×5).
+    pub fn point_and_jacobian(&self, point_pad: &Vec3) -> (Vec3, Mat3x5) {
+        let c = self.origin + self.rotation * point_pad;
+        (c, point_jacobian(&self.axes, &c, 5))
+    }
+}
+
 impl Finger {
+    /// The pad at `q`, for [`PadJacobians::point_and_jacobian`] of any number of its points.
+    pub fn pad_jacobians(&self, q: &FingerJoints) -> PadJacobians {
+        let fr = self.link_frames(q);
+        PadJacobians {
+            origin: fr.p,
+            rotation: fr.r5,
+            axes: joint_axes(self, &fr),
+        }
+    }
+
     /// The point `point_pad` (mm, in the pad frame X5, Y5, Z5) in Σi0 and its Jacobian
     /// ∂c/∂q (3×5): for a contact at c the joints feel τ = Jᵀf (eq. 18 at c instead of p).
     pub fn pad_point_and_jacobian(&self, q: &FingerJoints, point_pad: &Vec3) -> (Vec3, Mat3x5) {
-        let fr = self.link_frames(q);
-        let c = fr.p + fr.r5 * point_pad;
-        (c, point_jacobian(&joint_axes(self, &fr), &c, 5))
+        self.pad_jacobians(q).point_and_jacobian(point_pad)
     }
 
     /// Joint-space mass matrix M(q) of links 1..5 as point masses at their centres of mass:

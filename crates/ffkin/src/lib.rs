@@ -44,7 +44,7 @@ pub mod reach;
 pub mod statics;
 pub mod urdf;
 
-pub use dynamics::Mat5;
+pub use dynamics::{Mat5, PadJacobians};
 pub use error::ModelError;
 pub use fk::PadPose;
 pub use ik::{IK_LIMIT_TOL, IkError, IkSolutions};

@@ -363,8 +363,10 @@ impl World {
             let mut normal = Vec3::zeros();
             let mut forces = [0.0; 5];
             let mut pad_force = Vec3::zeros();
+            // The link frames once per pad, not once per sample.
+            let pad_kin = finger.pad_jacobians(&q);
             for s in &self.samples[i] {
-                let (c_base, j) = finger.pad_point_and_jacobian(&q, s);
+                let (c_base, j) = pad_kin.point_and_jacobian(s);
                 let c_hand = finger.point_to_hand(&c_base);
                 let c_obj = r_obj.inverse() * (c_hand - o.position_mm);
                 let Some(proj) = self.body.mesh.project_local_point_with_max_dist(
@@ -430,7 +432,7 @@ impl World {
             let a_obj = o.position_mm + r_obj * pad.anchor_object;
             let delta = a_pad - a_obj;
             let delta_t = delta - n * delta.dot(&n);
-            let (_, j) = finger.pad_point_and_jacobian(&q, &pad_point(&centre));
+            let (_, j) = pad_kin.point_and_jacobian(&pad_point(&centre));
             let v_pad = r_bh * (j * qd);
             let v_obj = o.velocity + o.angular_velocity.cross(&(centre - o.position_mm));
             let v_rel = v_pad - v_obj;

@@ -72,6 +72,9 @@ pub struct DemoArgs {
     /// it in Foxglove: Open connection, Foxglove WebSocket; docs/foxglove.md).
     #[arg(long, value_name = "ADDR")]
     foxglove: Option<String>,
+    /// Seed of the simulator's effort noise (as `ffd sim --seed`).
+    #[arg(long)]
+    sim_seed: Option<u64>,
     /// How the true world differs from the plan's (passed to the simulator).
     #[command(flatten)]
     world: ffsim::cli::WorldArgs,
@@ -217,6 +220,9 @@ pub fn run(args: DemoArgs) -> Result<(), CliError> {
         sim_args.extend(["--max-speed".into(), args.max_speed.to_string()]);
     }
     sim_args.extend(args.world.to_args());
+    if let Some(seed) = args.sim_seed {
+        sim_args.extend(["--seed".into(), seed.to_string()]);
+    }
     sim_args.extend(["--priority".into(), sim_priority.to_string()]);
     for f in &args.faults {
         sim_args.extend(["--fault".into(), f.clone()]);
@@ -290,17 +296,13 @@ fn drive(
         .plan_timeout(Duration::from_secs(120))
         .connect_within(Duration::from_secs(30))
         .map_err(|e| fail(format!("the daemon did not come up: {e}")))?;
-    let sim = loop {
-        match SimControl::connect(&node, &names, Duration::from_secs(5)) {
-            Ok(s) => break s,
-            Err(e) => {
-                if Instant::now() > wall + Duration::from_secs(30) {
-                    return Err(fail(format!("the simulator did not come up: {e}")));
-                }
-                std::thread::sleep(Duration::from_millis(50));
-            }
-        }
-    };
+    let sim = SimControl::connect_within(
+        &node,
+        &names,
+        Duration::from_secs(5),
+        Duration::from_secs(30),
+    )
+    .map_err(|e| fail(format!("the simulator did not come up: {e}")))?;
     let truth = TruthSubscriber::new(&node, &names).map_err(|e| fail(e.to_string()))?;
     let mut progress = Progress {
         steps: Vec::new(),
@@ -316,13 +318,14 @@ fn drive(
             }
         );
     }
+    let mut bad = 0u64;
     let mut pacer = if args.lockstep {
         Pacer::Lockstep { next_step: 0 }
     } else {
         Pacer::Free
     };
     client.acquire_lease().map_err(|e| fail(e.to_string()))?;
-    let first = match pacer.first(&client).map_err(fail)? {
+    let first = match pacer.first(&client, &sim, &truth, &mut bad).map_err(fail)? {
         Some(s) => s,
         None => client
             .wait_state(Duration::from_secs(10))
@@ -355,7 +358,6 @@ fn drive(
         put_down_min_margin: f64::INFINITY,
         ..Figures::default()
     };
-    let mut bad = 0u64;
     let mut last_phase = u32::MAX;
     let mut hold_since: Option<f64> = None;
     let mut hold_pose: Option<[f64; 3]> = None;
@@ -540,11 +542,20 @@ fn drive(
         }
         // Converged and settled: the arm starts moving.
         if !scenario_started && hold_since.is_some_and(|h| t - h > 1.5) {
-            sim.start_scenario().map_err(|e| fail(e.to_string()))?;
+            if let Err(e) = sim.start_scenario() {
+                outcome = Err(format!("the simulator did not start the motion: {e}"));
+                break;
+            }
             scenario_started = true;
         }
         if scenario_started && !released {
-            let st = sim.status().map_err(|e| fail(e.to_string()))?;
+            let st = match sim.status() {
+                Ok(st) => st,
+                Err(e) => {
+                    outcome = Err(format!("the simulator did not answer: {e}"));
+                    break;
+                }
+            };
             let ts = st.scenario_time_s;
             scenario_s = Some(ts);
             if let Some(k) = SEGMENTS.iter().position(|(_, a, b)| ts >= *a && ts < *b) {
@@ -568,14 +579,20 @@ fn drive(
                     g[2] - sent_gravity[2],
                 ]);
                 if (moved.is_nan() || moved >= 0.01) && t - last_orientation_s >= 0.005 {
-                    client.set_orientation(g).map_err(|e| fail(e.to_string()))?;
+                    if let Err(e) = client.set_orientation(g) {
+                        outcome = Err(format!("the daemon refused the orientation: {e}"));
+                        break;
+                    }
                     sent_gravity = g;
                     last_orientation_s = t;
                 }
             }
             if ts >= st.scenario_length_s + 0.5 {
                 progress.begin("release", t);
-                client.release().map_err(|e| fail(e.to_string()))?;
+                if let Err(e) = client.release() {
+                    outcome = Err(format!("the daemon refused the release: {e}"));
+                    break;
+                }
                 released = true;
             }
             if s.phase != ffipc::phase::HOLD {

@@ -65,16 +65,22 @@ impl Pacer {
         }
     }
 
-    /// Before the first sample of a lockstep pick: the state of bus time 0, where the paused
-    /// bus holds (`None` on a real-time bus: nothing to wait for).
-    pub(super) fn first(&self, client: &Client) -> Result<Option<HandState>, String> {
+    /// Before the first sample of a lockstep pick: the state of the first hold, where the
+    /// bus stands while the demo plans (`None` on a real-time bus: nothing to wait for). The
+    /// state of bus time 0, where the paused bus starts, may have reached the client before it
+    /// subscribed: the first hold is one step on.
+    pub(super) fn first(
+        &mut self,
+        client: &Client,
+        sim: &SimControl,
+        truth: &TruthSubscriber,
+        bad: &mut u64,
+    ) -> Result<Option<HandState>, String> {
         match self {
             Pacer::Free => Ok(None),
-            Pacer::Lockstep { .. } => {
-                wait_stamp(0, || client.state().ok().flatten().map(|s| (s.stamp_ns, s)))
-                    .map(Some)
-                    .ok_or_else(|| "the daemon published no state".to_string())
-            }
+            Pacer::Lockstep { .. } => self
+                .next(client, sim, truth, None, bad)
+                .map(|(s, _)| Some(s)),
         }
     }
 }

@@ -333,6 +333,7 @@ pub fn run_until(daemon: Daemon, owner: InProcess<'_>) -> Result<ServeReport, Da
                                 .max(1),
                             next_resolve_ns: 0,
                             awaiting_resolve: None,
+                            stop: stop.clone(),
                         };
                         let r = rt.run(&stop);
                         finished.store(true, Ordering::Release);

@@ -349,5 +349,7 @@ impl PlannerThread<'_> {
             let gravity = f.gravity;
             f.follow(&latest, gravity, &mut to_rt);
         }
+        // Stopped: no lockstep tick waits for this thread any more.
+        counters.resolved_stamp.store(u64::MAX, Ordering::Release);
     }
 }

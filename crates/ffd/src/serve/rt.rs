@@ -86,6 +86,8 @@ pub(super) struct Rt {
     /// Lockstep: the planner's answer awaited before the next tick
     /// (`SharedCounters::resolved_stamp` at least this).
     pub(super) awaiting_resolve: Option<u64>,
+    /// The daemon's stop (the planner stops with it: no answer is awaited then).
+    pub(super) stop: Arc<AtomicBool>,
 }
 
 /// The longest a lockstep tick waits for the planner's re-solve (a planner busy with a long
@@ -241,6 +243,7 @@ impl Rt {
         let start = Instant::now();
         while self.counters.resolved_stamp.load(Ordering::Acquire) < want
             && start.elapsed() < LOCKSTEP_RESOLVE_WAIT
+            && !self.stop.load(Ordering::Acquire)
         {
             std::thread::sleep(Duration::from_micros(20));
         }

@@ -95,7 +95,13 @@ pub fn grasp_to(client: &Client, phase: u32) -> ffipc::HandState {
 pub fn seat(prefix: &str, plan: &ffipc::ControlResponse) {
     let (node, _) = ffipc::node(&unique("seat"), ffipc::Signals::Leave).unwrap();
     let names = ffipc::ServiceNames::new(prefix).unwrap();
-    let sim = ffipc::SimControl::connect(&node, &names, Duration::from_secs(5)).unwrap();
+    let sim = ffipc::SimControl::connect_within(
+        &node,
+        &names,
+        Duration::from_secs(5),
+        Duration::from_secs(30),
+    )
+    .unwrap();
     sim.seat(plan.object_position_mm, plan.object_rotation_wxyz)
         .unwrap();
 }
