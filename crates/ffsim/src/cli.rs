@@ -63,11 +63,11 @@ pub struct Args {
     pub paused: bool,
     /// The part's planned origin in the hand frame, mm (where the arm brought the hand to);
     /// without it the part waits out of reach until a SEAT request on <prefix>/sim/control.
-    #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec::<3>)]
+    #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec::<3>, allow_hyphen_values = true)]
     pub seat_position_mm: Option<[f64; 3]>,
     /// The part's planned rotation, hand ← part, as a unit quaternion (with
     /// --seat-position-mm; default the identity).
-    #[arg(long, value_name = "W,X,Y,Z", value_parser = parse_vec::<4>)]
+    #[arg(long, value_name = "W,X,Y,Z", value_parser = parse_vec::<4>, allow_hyphen_values = true)]
     pub seat_rotation_wxyz: Option<[f64; 4]>,
     /// How the true world differs from the nominal one the daemon plans with.
     #[command(flatten)]
@@ -91,13 +91,13 @@ pub struct WorldArgs {
     #[arg(long, value_name = "RX,RY,RZ", value_parser = parse_vec::<3>, allow_hyphen_values = true)]
     pub seat_error_deg: Option<[f64; 3]>,
     /// The true friction coefficient is the object file's × S.
-    #[arg(long, value_name = "S")]
+    #[arg(long, value_name = "S", allow_hyphen_values = true)]
     pub mu_scale: Option<f64>,
     /// Every joint's static, Coulomb and viscous friction × S.
-    #[arg(long, value_name = "S")]
+    #[arg(long, value_name = "S", allow_hyphen_values = true)]
     pub friction_scale: Option<f64>,
     /// The true mass is the object file's × S (the inertia with it).
-    #[arg(long, value_name = "S")]
+    #[arg(long, value_name = "S", allow_hyphen_values = true)]
     pub mass_scale: Option<f64>,
     /// The true centre of mass less the object file's, in the part's frame, mm.
     #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec::<3>, allow_hyphen_values = true)]

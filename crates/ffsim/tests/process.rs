@@ -255,6 +255,14 @@ fn help_and_bad_configurations() {
         "--scenario",
         "--prefix",
         "--rate-hz",
+        "--paused",
+        "--seat-position-mm",
+        "--seat-error-mm",
+        "--seat-error-deg",
+        "--mu-scale",
+        "--friction-scale",
+        "--mass-scale",
+        "--com-error-mm",
     ] {
         assert!(help.contains(flag), "--help lacks {flag}");
     }
@@ -290,6 +298,20 @@ fn help_and_bad_configurations() {
         ),
         (vec!["--rate-hz", "99999"], "rate_hz"),
         (vec!["--fault", "dead_motor,axis=40"], "0..18"),
+        // The true world's deviations: each refused with its key.
+        (vec!["--mu-scale", "-1"], "world.mu_scale"),
+        (vec!["--mass-scale", "0"], "world.mass_scale"),
+        (vec!["--friction-scale", "NaN"], "world.friction_scale"),
+        (vec!["--seat-error-deg", "0,1e9,0"], "world.seat_error_deg"),
+        (
+            vec![
+                "--seat-position-mm",
+                "0,300,50",
+                "--seat-rotation-wxyz",
+                "1,1,0,0",
+            ],
+            "unit quaternion",
+        ),
         (
             vec!["--object", "/nonexistent/part.toml"],
             "/nonexistent/part.toml",
