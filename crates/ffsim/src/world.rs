@@ -338,18 +338,24 @@ impl World {
     }
 
     /// The pad contact model at the current state: sample pressures, stick–slip friction
-    /// (the new anchors are returned, committed by [`World::step`]).
-    fn contacts(&self) -> ContactEval {
+    /// (the new anchors are returned, committed by [`World::step`]). For a step of `dt`, each
+    /// of the four pads' normal and tangential damping is bounded by an eighth of what the
+    /// part's mass integrates stably (c ≤ m / dt in all, as the seat's): a light part (the
+    /// 33 g clip) held by four pads at the shipped damping diverged in Squeeze. `None`: the
+    /// configured damping (the energy, which does not depend on it).
+    fn contacts(&self, dt: Option<f64>) -> ContactEval {
         let mut out = ContactEval {
             pads: self.pads,
             ..ContactEval::default()
         };
         let c = &self.contact;
+        let bound = dt.map_or(f64::INFINITY, |dt| self.body.mass_kg / (8.0 * 1000.0 * dt));
         let n_samples = (c.pad_samples[0] * c.pad_samples[1]) as f64;
         let (k_s, d_s) = (
             c.normal_stiffness_n_per_mm / n_samples,
-            c.normal_damping_ns_per_mm / n_samples,
+            c.normal_damping_ns_per_mm.min(bound) / n_samples,
         );
+        let d_t = c.tangential_damping_ns_per_mm.min(bound);
         let mu = if c.mu > 0.0 { c.mu } else { self.body.mu };
         let o = &self.object;
         let r_obj = o.rotation.to_rotation_matrix();
@@ -438,7 +444,7 @@ impl World {
             let v_rel = v_pad - v_obj;
             let v_t = v_rel - n * v_rel.dot(&n);
             let k_t = c.tangential_stiffness_n_per_mm;
-            let mut f_t = delta_t * k_t + v_t * c.tangential_damping_ns_per_mm;
+            let mut f_t = delta_t * k_t + v_t * d_t;
             let limit = mu * f_n_total;
             pad.slipping = false;
             if f_t.norm() > limit {
@@ -466,8 +472,11 @@ impl World {
         out
     }
 
-    /// Seat force and moment on the object, and whether it touches.
-    fn seat_force(&self) -> (Vec3, Vec3, f64) {
+    /// Seat force and moment on the object, and whether it touches. The seat's damping is
+    /// bounded by what a step of `dt` integrates stably for the part's mass (c ≤ m / dt, in
+    /// the units of [`World::step`]): explicit damping past 2 m / dt grows instead of decays,
+    /// and the 33 g clip at the shipped 0.5 N·s/mm was kicked off its seat within 40 ms.
+    fn seat_force(&self, dt: f64) -> (Vec3, Vec3, f64) {
         let s = &self.seat;
         let c = &self.contact;
         let o = &self.object;
@@ -477,7 +486,10 @@ impl World {
         if h <= 0.0 {
             return (Vec3::zeros(), Vec3::zeros(), 0.0);
         }
-        let (k, damping) = (c.seat_stiffness_n_per_mm, c.seat_damping_ns_per_mm);
+        let k = c.seat_stiffness_n_per_mm;
+        let damping = c
+            .seat_damping_ns_per_mm
+            .min(self.body.mass_kg / (1000.0 * dt));
         let f_up = (k * h + damping * o.velocity.dot(&s.down)).max(0.0);
         let lateral = d - s.down * h;
         let v_lat = o.velocity - s.down * o.velocity.dot(&s.down);
@@ -492,7 +504,7 @@ impl World {
 
     /// Advances the world by `dt` seconds with the drives' set-points.
     pub fn step(&mut self, inputs: &[[DriveInput; 5]; 4], dt: f64) {
-        let eval = self.contacts();
+        let eval = self.contacts(Some(dt));
         let d = &self.drives;
         for (i, finger_inputs) in inputs.iter().enumerate() {
             let finger = self.hand.finger(i);
@@ -582,7 +594,7 @@ impl World {
             }
         }
         // The object.
-        let (f_seat, m_seat, seat_n) = self.seat_force();
+        let (f_seat, m_seat, seat_n) = self.seat_force(dt);
         let o = &mut self.object;
         let b = &self.body;
         let force = self.gravity_hand_mps2 * b.mass_kg + eval.object_force + f_seat;
@@ -629,7 +641,7 @@ impl World {
         e += 0.5 * b.mass_kg * o.velocity.norm_squared() / 1000.0;
         e += 0.5 * (o.angular_velocity.transpose() * i_w * o.angular_velocity)[0] / 1000.0;
         e -= b.mass_kg * self.gravity_hand_mps2.dot(&o.position_mm);
-        e += self.contacts().energy;
+        e += self.contacts(None).energy;
         let s = &self.seat;
         let d = o.position_mm - (s.rest_position_mm + s.down * s.offset_mm);
         let h = d.dot(&s.down);

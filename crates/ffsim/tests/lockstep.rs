@@ -377,3 +377,35 @@ fn joint_friction_scales_in_a_moving_joints_effort() {
         );
     }
 }
+
+#[test]
+fn a_light_part_rests_on_its_seat() {
+    // The catalogue's 33 g clip: the seat's damping must stay stable for its mass (at the
+    // shipped 0.5 N·s/mm, explicit damping kicked it off the seat within 40 ms).
+    let object = ObjectModel::load(root("config/catalogue/clip.toml")).unwrap();
+    assert!(object.mass_kg < 0.05);
+    let mut config = SimConfig::default();
+    config.world.seat_position_mm = Some([9.88, 299.49, 47.82]);
+    config.world.seat_rotation_wxyz = [
+        std::f64::consts::FRAC_1_SQRT_2,
+        -std::f64::consts::FRAC_1_SQRT_2,
+        0.0,
+        0.0,
+    ];
+    config.world.seat_error_deg = [1.7, 1.3, 2.2];
+    let mut sim = Simulator::new(
+        &config,
+        HandModel::default_hand(),
+        &object,
+        Scenario::builtin(),
+    )
+    .unwrap();
+    let (p0, r0) = truth_pose(&sim);
+    for _ in 0..1000 {
+        sim.advance();
+    }
+    let (p, r) = truth_pose(&sim);
+    assert_eq!(sim.truth().on_seat, 1);
+    assert!((p - p0).norm() < 1e-6, "moved {}", (p - p0).norm());
+    assert!(r.angle_to(&r0) < 1e-9);
+}

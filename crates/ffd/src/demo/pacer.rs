@@ -56,10 +56,20 @@ impl Pacer {
                     client.state().ok().flatten().map(|s| (s.stamp_ns, s))
                 })
                 .ok_or("the daemon stopped publishing its state")?;
+                let before = *bad;
                 let t = wait_stamp(until_ns, || {
                     truth.latest(bad).ok().flatten().map(|t| (t.stamp_ns, t))
                 })
-                .ok_or("the simulator stopped publishing its truth")?;
+                .ok_or_else(|| {
+                    if *bad > before {
+                        format!(
+                            "the simulator's truth failed validation ({} frames): its physics diverged",
+                            *bad - before
+                        )
+                    } else {
+                        "the simulator stopped publishing its truth".to_string()
+                    }
+                })?;
                 Ok((s, Some(t)))
             }
         }
