@@ -63,6 +63,9 @@ pub struct Body {
     /// The true centre of mass in the part's frame (the object file's frame, whose origin is
     /// its nominal centre of mass), mm: the body's own frame is the part's shifted by it.
     pub com_offset_mm: Vec3,
+    /// The farthest surface point from the centre of mass, mm (the longest lever a pad or the
+    /// seat can turn the part with).
+    pub radius_mm: f64,
 }
 
 impl Body {
@@ -107,6 +110,10 @@ impl Body {
             mu,
             gyration_radius2_mm2: least / mass_kg,
             com_offset_mm,
+            radius_mm: vertices
+                .iter()
+                .map(|v| (v.x * v.x + v.y * v.y + v.z * v.z).sqrt())
+                .fold(0.0, f64::max),
         })
     }
 }
@@ -502,8 +509,30 @@ impl World {
         (force, moment, f_up)
     }
 
-    /// Advances the world by `dt` seconds with the drives' set-points.
+    /// The longest step the part's springs integrate stably, s: half a radian of the fastest
+    /// mode its pads and seat can give it, ω² = k·(1000 / m)·max(1, r² / r_g²) with k the
+    /// four pads' normal and tangential stiffness and the seat's, r its radius and r_g its
+    /// least radius of gyration (a turn about the least axis through the longest lever). A
+    /// light, small part (the 33 g clip) needs several steps where the door mirror needs one.
+    pub fn stable_step_s(&self) -> f64 {
+        let c = &self.contact;
+        let k = 4.0 * (c.normal_stiffness_n_per_mm + c.tangential_stiffness_n_per_mm)
+            + c.seat_stiffness_n_per_mm;
+        let b = &self.body;
+        let lever2 = (b.radius_mm * b.radius_mm / b.gyration_radius2_mm2).max(1.0);
+        0.5 / (k * 1000.0 / b.mass_kg * lever2).sqrt()
+    }
+
+    /// Advances the world by `dt` seconds with the drives' set-points, in as many equal steps
+    /// as [`World::stable_step_s`] needs.
     pub fn step(&mut self, inputs: &[[DriveInput; 5]; 4], dt: f64) {
+        let n = (dt / self.stable_step_s()).ceil().max(1.0) as usize;
+        for _ in 0..n {
+            self.step_once(inputs, dt / n as f64);
+        }
+    }
+
+    fn step_once(&mut self, inputs: &[[DriveInput; 5]; 4], dt: f64) {
         let eval = self.contacts(Some(dt));
         let d = &self.drives;
         for (i, finger_inputs) in inputs.iter().enumerate() {

@@ -379,6 +379,30 @@ fn joint_friction_scales_in_a_moving_joints_effort() {
 }
 
 #[test]
+fn a_light_small_part_is_integrated_in_shorter_steps() {
+    // The door mirror's physics is one step per substep, as it always was; the 33 g clip's
+    // fastest mode (its pads and seat, turning it by its 37 mm radius) needs five.
+    let step = |path: &str| {
+        let object = ObjectModel::load(root(path)).unwrap();
+        let mut config = SimConfig::default();
+        config.world.seat_position_mm = Some([0.0, 300.0, 50.0]);
+        Simulator::new(
+            &config,
+            HandModel::default_hand(),
+            &object,
+            Scenario::builtin(),
+        )
+        .unwrap()
+        .world()
+        .stable_step_s()
+    };
+    let substep = 1.0 / SimConfig::default().bus.rate_hz / 4.0;
+    assert!(step("config/objects/door_mirror.toml") > substep);
+    let clip = step("config/catalogue/clip.toml");
+    assert!(clip < substep / 4.0 && clip > substep / 5.0, "{clip}");
+}
+
+#[test]
 fn a_light_part_rests_on_its_seat() {
     // The catalogue's 33 g clip: the seat's damping must stay stable for its mass (at the
     // shipped 0.5 N·s/mm, explicit damping kicked it off the seat within 40 ms).

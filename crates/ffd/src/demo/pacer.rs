@@ -62,10 +62,7 @@ impl Pacer {
                 })
                 .ok_or_else(|| {
                     if *bad > before {
-                        format!(
-                            "the simulator's truth failed validation ({} frames): its physics diverged",
-                            *bad - before
-                        )
+                        "the simulator's truth failed validation: its physics diverged".to_string()
                     } else {
                         "the simulator stopped publishing its truth".to_string()
                     }
