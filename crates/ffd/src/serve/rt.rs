@@ -247,6 +247,8 @@ impl Rt {
         {
             std::thread::sleep(Duration::from_micros(20));
         }
+        // The wait was the daemon's, not the bus's silence: the bus timeout runs from now.
+        self.last_event = Some(Instant::now());
     }
 
     /// One control cycle on `frame`.
@@ -318,8 +320,11 @@ impl Rt {
             // finds when it does (a few cycles old at worst, as over shared memory).
             let _ = out.push(state);
         }
+        // Only while a grasp is squeezed or held: the planner re-solves nothing else, and a
+        // PLAN in flight then does not stall the bus.
         if !flags.bus_silent
             && frame.bus_status & bus_status::LOCKSTEP != 0
+            && matches!(status.phase, Phase::Squeeze | Phase::Hold)
             && frame.stamp_ns >= self.next_resolve_ns
         {
             // A lockstep bus: the re-solve for gravity is due by bus time; its forces apply
