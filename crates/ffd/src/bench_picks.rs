@@ -12,10 +12,12 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 use clap::Args;
+use ffsim::WorldConfig;
 use ffsim::cli::parse_vec;
 use ffsim::sim::SplitMix64;
 use serde_json::{Value, json};
 
+use crate::demo::world_json;
 use crate::svg::Svg;
 use crate::{CliError, print_json};
 
@@ -73,70 +75,31 @@ struct Part {
     label: String,
 }
 
-/// A trial's drawn world.
-#[derive(Clone, Debug)]
-struct World {
-    seat_error_mm: [f64; 3],
-    seat_error_deg: [f64; 3],
-    mu_scale: f64,
-    friction_scale: f64,
-    mass_scale: f64,
-    com_error_mm: [f64; 3],
+/// A trial's world: its deviations drawn from the ranges (the simulator's own `[world]`).
+fn draw_world(args: &BenchPicksArgs, rng: &mut SplitMix64) -> WorldConfig {
+    let mut u = |lo: f64, hi: f64| lo + (hi - lo) * rng.uniform();
+    WorldConfig {
+        seat_error_mm: std::array::from_fn(|_| u(-args.seat_mm, args.seat_mm)),
+        seat_error_deg: std::array::from_fn(|_| u(-args.seat_deg, args.seat_deg)),
+        mu_scale: u(args.mu_range[0], args.mu_range[1]),
+        friction_scale: u(args.friction_range[0], args.friction_range[1]),
+        mass_scale: u(args.mass_range[0], args.mass_range[1]),
+        com_error_mm: std::array::from_fn(|_| u(-args.com_mm, args.com_mm)),
+        ..WorldConfig::default()
+    }
 }
 
-impl World {
-    fn draw(args: &BenchPicksArgs, rng: &mut SplitMix64) -> Self {
-        let mut u = |lo: f64, hi: f64| lo + (hi - lo) * rng.uniform();
-        let seat_error_mm = std::array::from_fn(|_| u(-args.seat_mm, args.seat_mm));
-        let seat_error_deg = std::array::from_fn(|_| u(-args.seat_deg, args.seat_deg));
-        let mu_scale = u(args.mu_range[0], args.mu_range[1]);
-        let friction_scale = u(args.friction_range[0], args.friction_range[1]);
-        let mass_scale = u(args.mass_range[0], args.mass_range[1]);
-        let com_error_mm = std::array::from_fn(|_| u(-args.com_mm, args.com_mm));
-        Self {
-            seat_error_mm,
-            seat_error_deg,
-            mu_scale,
-            friction_scale,
-            mass_scale,
-            com_error_mm,
-        }
-    }
-
-    fn nominal() -> Self {
-        Self {
-            seat_error_mm: [0.0; 3],
-            seat_error_deg: [0.0; 3],
-            mu_scale: 1.0,
-            friction_scale: 1.0,
-            mass_scale: 1.0,
-            com_error_mm: [0.0; 3],
-        }
-    }
-
-    /// The demo's flags for this world (round-tripping numbers: `{}` of an f64 is exact).
-    fn flags(&self) -> Vec<String> {
-        let v = |a: &[f64]| a.iter().map(f64::to_string).collect::<Vec<_>>().join(",");
-        vec![
-            format!("--seat-error-mm={}", v(&self.seat_error_mm)),
-            format!("--seat-error-deg={}", v(&self.seat_error_deg)),
-            format!("--mu-scale={}", self.mu_scale),
-            format!("--friction-scale={}", self.friction_scale),
-            format!("--mass-scale={}", self.mass_scale),
-            format!("--com-error-mm={}", v(&self.com_error_mm)),
-        ]
-    }
-
-    fn json(&self) -> Value {
-        json!({
-            "seat_error_mm": self.seat_error_mm,
-            "seat_error_deg": self.seat_error_deg,
-            "mu_scale": self.mu_scale,
-            "friction_scale": self.friction_scale,
-            "mass_scale": self.mass_scale,
-            "com_error_mm": self.com_error_mm,
-        })
-    }
+/// The demo's flags for a world (round-tripping numbers: `{}` of an f64 is exact).
+fn flags(w: &WorldConfig) -> Vec<String> {
+    let v = |a: &[f64]| a.iter().map(f64::to_string).collect::<Vec<_>>().join(",");
+    vec![
+        format!("--seat-error-mm={}", v(&w.seat_error_mm)),
+        format!("--seat-error-deg={}", v(&w.seat_error_deg)),
+        format!("--mu-scale={}", w.mu_scale),
+        format!("--friction-scale={}", w.friction_scale),
+        format!("--mass-scale={}", w.mass_scale),
+        format!("--com-error-mm={}", v(&w.com_error_mm)),
+    ]
 }
 
 /// FNV-1a of a part's label: each part draws its own trials from the seed.
@@ -229,7 +192,7 @@ fn refusal(exe: &Path, part: &Part) -> Result<Option<String>, CliError> {
 
 /// One trial: the demo's summary, or why it gave none. The trial's seed seeds the
 /// simulator's effort noise too, so that nominal trials differ in their noise.
-fn trial(exe: &Path, args: &BenchPicksArgs, part: &Part, seed: u64, world: &World) -> Value {
+fn trial(exe: &Path, args: &BenchPicksArgs, part: &Part, seed: u64, world: &WorldConfig) -> Value {
     let out = Command::new(exe)
         .args([
             "demo",
@@ -244,7 +207,7 @@ fn trial(exe: &Path, args: &BenchPicksArgs, part: &Part, seed: u64, world: &Worl
             &args.trial_timeout_s.to_string(),
         ])
         .arg(format!("--sim-seed={seed}"))
-        .args(world.flags())
+        .args(flags(world))
         .output();
     let fail =
         |reason: String| json!({"success": false, "outcome": {"phase": "demo", "reason": reason}});
@@ -272,10 +235,10 @@ fn trial(exe: &Path, args: &BenchPicksArgs, part: &Part, seed: u64, world: &Worl
 
 /// A trial's entry in the JSON: its seed, its world, its outcome and figures (null where the
 /// pick did not reach them), the wall clock's apart (the demo's, and the trial's own).
-fn trial_json(seed: u64, world: &World, demo: &Value, wall_s: f64) -> Value {
+fn trial_json(seed: u64, world: &WorldConfig, demo: &Value, wall_s: f64) -> Value {
     json!({
         "seed": seed,
-        "world": world.json(),
+        "world": world_json(world),
         "outcome": demo["outcome"],
         "time_to_hold_s": demo["hold_start_s"],
         "min_margin": demo["min_margin"],
@@ -375,7 +338,7 @@ pub fn run(args: BenchPicksArgs) -> Result<(), CliError> {
         refusals.push(refusal(&exe, p)?);
     }
     // Every trial's seed and world, drawn before any runs (so --jobs changes nothing).
-    let mut jobs: Vec<(usize, u64, World)> = Vec::new();
+    let mut jobs: Vec<(usize, u64, WorldConfig)> = Vec::new();
     for (k, p) in parts.iter().enumerate() {
         if refusals[k].is_some() {
             continue;
@@ -384,9 +347,9 @@ pub fn run(args: BenchPicksArgs) -> Result<(), CliError> {
         for _ in 0..args.trials {
             let seed = rng.next_u64();
             let world = if args.nominal {
-                World::nominal()
+                WorldConfig::default()
             } else {
-                World::draw(&args, &mut SplitMix64::new(seed))
+                draw_world(&args, &mut SplitMix64::new(seed))
             };
             jobs.push((k, seed, world));
         }

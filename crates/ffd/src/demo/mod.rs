@@ -701,15 +701,9 @@ fn drive(
             serde_json::Value::Null
         }
     };
-    let w = args.world.clone();
-    let world = serde_json::json!({
-        "seat_error_mm": w.seat_error_mm.unwrap_or([0.0; 3]),
-        "seat_error_deg": w.seat_error_deg.unwrap_or([0.0; 3]),
-        "mu_scale": w.mu_scale.unwrap_or(1.0),
-        "friction_scale": w.friction_scale.unwrap_or(1.0),
-        "mass_scale": w.mass_scale.unwrap_or(1.0),
-        "com_error_mm": w.com_error_mm.unwrap_or([0.0; 3]),
-    });
+    let mut given = ffsim::WorldConfig::default();
+    args.world.apply(&mut given);
+    let world = world_json(&given);
     let hold_start_s = hold_since;
     let summary = serde_json::json!({
         "success": success,
@@ -879,4 +873,16 @@ fn pick_outcome(
         .find(|(_, ok)| *ok == Some(false))
         .map_or("failed", |(n, _)| *n);
     serde_json::json!({"phase": "hold", "reason": failed})
+}
+
+/// The true world's deviations as the JSON gives them (`world`).
+pub fn world_json(w: &ffsim::WorldConfig) -> serde_json::Value {
+    serde_json::json!({
+        "seat_error_mm": w.seat_error_mm,
+        "seat_error_deg": w.seat_error_deg,
+        "mu_scale": w.mu_scale,
+        "friction_scale": w.friction_scale,
+        "mass_scale": w.mass_scale,
+        "com_error_mm": w.com_error_mm,
+    })
 }
