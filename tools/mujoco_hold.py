@@ -39,7 +39,8 @@ The contact model (docs/mujoco.md says why):
     damped; solimp (0.95, 0.99, 0.001).
   * MuJoCo collides meshes by their convex hulls, and a part need not be convex (the door
     mirror is 7.4 mm off its hull in places). So the part collides through one convex patch
-    per planned contact: the hull of the mesh's vertices within 15 mm of the contact (reported
+    per planned contact: the hull of the mesh's vertices within 15 mm of the contact and of
+    the same vertices 2 mm towards the centre of mass (a flat face's are coplanar) (reported
     as `patch_concavity_mm`, the largest gap between a patch's vertices and its hull). Finger
     links therefore meet the part only near the contacts.
   * Joint dynamics from config/ffsim.toml (one source with the simulator): the drives'
@@ -67,6 +68,7 @@ HOLD_S = 2.0
 # smoothstep): the simulation starts with the pads just touching and no force anywhere.
 RAMP_S = 0.3
 PATCH_RADIUS_MM = 15.0
+PATCH_SHELL_MM = 2.0
 RESOLVE_EVERY_S = 0.1
 # The 2 s hold (the issue's bounds): the part within 2 mm / 2 deg of its planned pose, no pad
 # slipping 1 mm on it, all four pads touching.
@@ -227,10 +229,14 @@ def build_model(urdf, sim_cfg, part, plan, mu, verts_obj_mm, faces):
         near = verts_obj_mm[np.linalg.norm(verts_obj_mm - c, axis=1) < PATCH_RADIUS_MM]
         if len(near) < 4:
             raise InputError(f"the mesh has fewer than 4 vertices within {PATCH_RADIUS_MM} mm of contact {i}")
-        hull = ConvexHull(near)
+        # The same points 2 mm towards the centre of mass too: on a flat face the vertices
+        # near a contact are coplanar, a hull with no volume (Qhull: "initial simplex is flat").
+        inward = -c / max(np.linalg.norm(c), 1e-9) * PATCH_SHELL_MM
+        pts = np.concatenate([near, near + inward])
+        hull = ConvexHull(pts)
         concavity.append(float(-(hull.equations[:, :3] @ near.T + hull.equations[:, 3:4]).max(axis=0).min()))
         mesh = spec.add_mesh(name=f"patch{i}")
-        mesh.uservert = (near[hull.vertices] * MM).flatten().tolist()
+        mesh.uservert = (pts[hull.vertices] * MM).flatten().tolist()
         geom = body.add_geom(name=f"part_patch{i}", type=mujoco.mjtGeom.mjGEOM_MESH, meshname=f"patch{i}")
         geom.contype, geom.conaffinity = 0, 1
         geom.friction = [mu, 0.0, 0.0]

@@ -3,7 +3,7 @@
 
     tools/test_mujoco_hold.py FFD
 
-For each part in config/objects/: `ffd plan` makes the plan, tools/mujoco_hold.py holds it for
+For each part in config/objects/ and a plain box (crates/ffd/tests/fixtures): `ffd plan` makes the plan, tools/mujoco_hold.py holds it for
 2 s and through the demo's arm motion. Judged: the pad faces of the URDF meet the planned
 contacts in MuJoCo within 0.5 mm; the part held, within 2 mm and 2 deg of its planned pose,
 no pad slipping 1 mm; MuJoCo's contact forces in equilibrium with the weight and within the
@@ -71,6 +71,8 @@ def main():
     check_urdf_in_mujoco()
     parts = sorted(glob.glob(os.path.join(ROOT, "config/objects/*.toml")))
     assert len(parts) >= 3, parts
+    # A plain box meshed at 5 mm: flat faces, whose points near a contact are coplanar.
+    parts.append(os.path.join(ROOT, "crates/ffd/tests/fixtures/box_100x70x50.toml"))
     for toml in parts:
         check_part(ffd, toml)
 

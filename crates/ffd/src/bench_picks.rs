@@ -66,6 +66,15 @@ pub struct BenchPicksArgs {
     /// Give up on a trial after this much wall time, s.
     #[arg(long, default_value_t = 300.0)]
     trial_timeout_s: f64,
+    /// The simulator's physics for every trial: ffsim's own, or MuJoCo's (needs a Python with
+    /// the mujoco package, docs/mujoco.md).
+    #[arg(long, value_enum, default_value_t = ffsim::PhysicsKind::Ffsim)]
+    physics: ffsim::PhysicsKind,
+    /// A report of the same parts, trials and seed on the other physics (`--json` output):
+    /// each trial whose outcome differs there is named, in the table and under
+    /// `disagreements` in the JSON.
+    #[arg(long, value_name = "REPORT.json")]
+    compare: Option<PathBuf>,
 }
 
 /// One part to pick: how the demo names it, and its label.
@@ -201,6 +210,8 @@ fn trial(exe: &Path, args: &BenchPicksArgs, part: &Part, seed: u64, world: &Worl
             "--max-speed",
             "0",
             "--no-recording",
+            "--physics",
+            crate::demo::physics_name(args.physics),
             "--object",
             &part.spec,
             "--timeout-s",
@@ -370,14 +381,7 @@ pub fn run(args: BenchPicksArgs) -> Result<(), CliError> {
                     let demo = trial(&exe, &args, part, *seed, world);
                     let t = trial_json(*seed, world, &demo, start.elapsed().as_secs_f64());
                     let done = finished.fetch_add(1, Ordering::Relaxed) + 1;
-                    let outcome = match &t["outcome"] {
-                        Value::String(s) => s.clone(),
-                        o => format!(
-                            "{}: {}",
-                            o["phase"].as_str().unwrap_or("?"),
-                            o["reason"].as_str().unwrap_or("?")
-                        ),
-                    };
+                    let outcome = outcome_line(&t["outcome"]);
                     eprintln!(
                         "ffd bench-picks: {done}/{} {} (seed {seed:#x}): {outcome} ({:.1} s)",
                         jobs.len(),
@@ -414,10 +418,14 @@ pub fn run(args: BenchPicksArgs) -> Result<(), CliError> {
             "mass": args.mass_range,
             "com_mm": args.com_mm,
         },
-        "physics": "ffsim",
+        "physics": crate::demo::physics_name(args.physics),
         "parts": summaries,
         "timing": {"wall_s": wall.elapsed().as_secs_f64(), "jobs": args.jobs},
     });
+    let mut report = report;
+    if let Some(path) = &args.compare {
+        compare(&mut report, path)?;
+    }
     if let Some(path) = &args.svg {
         std::fs::write(path, draw(&report))
             .map_err(|e| CliError::input(format!("{}: {e}", path.display())))?;
@@ -428,6 +436,67 @@ pub fn run(args: BenchPicksArgs) -> Result<(), CliError> {
         print_table(&report);
         Ok(())
     }
+}
+
+/// A trial's outcome in one line ("held", or "phase: reason").
+fn outcome_line(o: &Value) -> String {
+    match o {
+        Value::String(s) => s.clone(),
+        o => format!(
+            "{}: {}",
+            o["phase"].as_str().unwrap_or("?"),
+            o["reason"].as_str().unwrap_or("?")
+        ),
+    }
+}
+
+/// Marks each trial whose outcome differs in `other` (a report on the other physics with the
+/// same parts and seed): per part, `disagreements` lists the trial's seed and both outcomes.
+fn compare(report: &mut Value, other: &Path) -> Result<(), CliError> {
+    let text = std::fs::read_to_string(other)
+        .map_err(|e| CliError::input(format!("{}: {e}", other.display())))?;
+    let other: Value = text
+        .lines()
+        .rev()
+        .find_map(|l| serde_json::from_str(l).ok())
+        .ok_or_else(|| {
+            CliError::input(format!(
+                "{}: no bench-picks JSON report in it",
+                text.lines().next().unwrap_or("the file")
+            ))
+        })?;
+    if other["seed"] != report["seed"] || other["nominal"] != report["nominal"] {
+        return Err(CliError::input(
+            "--compare: that report has another seed or --nominal setting: its trials are \
+             other worlds",
+        ));
+    }
+    let other_physics = other["physics"].as_str().unwrap_or("?").to_string();
+    for part in report["parts"].as_array_mut().into_iter().flatten() {
+        let theirs = other["parts"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .find(|p| p["part"] == part["part"]);
+        let mut disagreements = Vec::new();
+        let mut compared = 0;
+        for t in part["trials_detail"].as_array().into_iter().flatten() {
+            let Some(o) = theirs
+                .and_then(|p| p["trials_detail"].as_array())
+                .and_then(|ts| ts.iter().find(|o| o["seed"] == t["seed"]))
+            else {
+                continue;
+            };
+            compared += 1;
+            let (a, b) = (outcome_line(&t["outcome"]), outcome_line(&o["outcome"]));
+            if a != b {
+                disagreements.push(json!({"seed": t["seed"], "outcome": a, "other": b}));
+            }
+        }
+        part["compared_with"] = json!({"physics": other_physics, "trials": compared});
+        part["disagreements"] = json!(disagreements);
+    }
+    Ok(())
 }
 
 fn dash(v: &Value, digits: usize) -> String {
@@ -482,6 +551,21 @@ fn print_table(report: &Value) {
                 fl["reason"].as_str().unwrap_or("?")
             );
         }
+        if let Some(other) = p["compared_with"]["physics"].as_str() {
+            let d = p["disagreements"].as_array().map_or(0, Vec::len);
+            println!(
+                "    {d} of {} trials end otherwise on {other}",
+                p["compared_with"]["trials"]
+            );
+            for t in p["disagreements"].as_array().into_iter().flatten() {
+                println!(
+                    "      seed {}: {} here, {} on {other}",
+                    t["seed"],
+                    t["outcome"].as_str().unwrap_or("?"),
+                    t["other"].as_str().unwrap_or("?")
+                );
+            }
+        }
     }
     println!(
         "(drift mm and rotation ° of the part in the hand while held, slip mm at the pads: the most over the trials that reached Hold; least d: the least live margin while held, N)"
@@ -517,7 +601,8 @@ fn draw(report: &Value) -> String {
         "start",
         "black",
         &format!(
-            "ffd bench-picks: held picks per part ({} trials each, seed {}{})",
+            "ffd bench-picks: held picks per part on {} ({} trials each, seed {}{})",
+            report["physics"].as_str().unwrap_or("?"),
             report["trials_per_part"],
             report["seed"],
             if report["nominal"] == true {

@@ -1,7 +1,8 @@
 //! `ffd bench-picks` end to end: two parts (the door mirror by name, the catalogue's clip by
 //! file) × two perturbed trials, twice with the same seed. The JSON is the same both times but
 //! for `timing`, the door mirror is held, every failure names its phase and reason, and the SVG
-//! draws both parts. Run from `/`, so nothing is found relative to the repository.
+//! draws both parts. And one nominal pick of the door mirror on MuJoCo, compared with the
+//! same trial on ffsim. Run from `/`, so nothing is found relative to the repository.
 
 mod support;
 
@@ -72,5 +73,53 @@ fn the_same_seed_gives_the_same_benchmark_and_every_failure_is_named() {
     strip_timing(&mut a);
     strip_timing(&mut b);
     assert_eq!(a, b, "the same seed gave another benchmark");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// `ffd bench-picks door_mirror --nominal --trials 1 --json EXTRA` from `/`.
+fn nominal_mirror(extra: &[&str]) -> serde_json::Value {
+    let out = Command::new(support::FFD)
+        .current_dir("/")
+        .args([
+            "bench-picks",
+            "door_mirror",
+            "--nominal",
+            "--trials",
+            "1",
+            "--seed",
+            "3",
+            "--json",
+        ])
+        .args(extra)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    serde_json::from_str(stdout.lines().last().unwrap()).unwrap()
+}
+
+#[test]
+fn a_nominal_pick_on_mujoco_is_held_and_agrees_with_ffsim() {
+    let dir = support::tempdir("bench_picks_mujoco");
+    let on_ffsim = dir.join("ffsim.json");
+    let ffsim = nominal_mirror(&[]);
+    assert_eq!(ffsim["physics"], "ffsim");
+    std::fs::write(&on_ffsim, ffsim.to_string()).unwrap();
+    let mujoco = nominal_mirror(&[
+        "--physics",
+        "mujoco",
+        "--compare",
+        on_ffsim.to_str().unwrap(),
+    ]);
+    assert_eq!(mujoco["physics"], "mujoco");
+    let part = &mujoco["parts"][0];
+    assert_eq!(part["succeeded"], 1, "{mujoco:#}");
+    assert_eq!(part["compared_with"]["physics"], "ffsim");
+    assert_eq!(part["compared_with"]["trials"], 1);
+    assert_eq!(part["disagreements"], serde_json::json!([]), "{mujoco:#}");
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -25,7 +25,7 @@ fn cycle(c: &mut Criterion) {
     let mut sim = Simulator::new(&config, hand.clone(), &object, Scenario::builtin()).unwrap();
     c.bench_function("sim cycle, free fingers", |b| {
         b.iter(|| {
-            sim.advance();
+            sim.advance().unwrap();
             sim.feedback()
         })
     });
@@ -61,7 +61,7 @@ fn cycle(c: &mut Criterion) {
     let mut sim = Simulator::new(&config, hand, &object, Scenario::builtin()).unwrap();
     sim.apply(&command);
     for _ in 0..50 {
-        sim.advance();
+        sim.advance().unwrap();
     }
     assert_eq!(
         sim.truth().contact_mask,
@@ -70,7 +70,7 @@ fn cycle(c: &mut Criterion) {
     );
     c.bench_function("sim cycle, four pads in contact", |b| {
         b.iter(|| {
-            sim.advance();
+            sim.advance().unwrap();
             sim.feedback()
         })
     });

@@ -5,7 +5,7 @@ use std::process::ExitCode;
 
 use clap::Parser;
 
-use crate::config::{BusMode, SimConfig};
+use crate::config::{BusMode, PhysicsKind, SimConfig};
 use crate::faults::Fault;
 use crate::{Scenario, Simulator};
 
@@ -72,6 +72,11 @@ pub struct Args {
     /// How the true world differs from the nominal one the daemon plans with.
     #[command(flatten)]
     pub world: WorldArgs,
+    /// The physics under the bus: ffsim's own, or MuJoCo's in a Python child process (the
+    /// `mujoco` and `numpy` packages; `[mujoco] python` or FFHAND_PYTHON names the
+    /// interpreter; docs/mujoco.md).
+    #[arg(long, value_enum)]
+    pub physics: Option<PhysicsKind>,
     /// Run the bus loop on SCHED_FIFO at this priority (1..=99; root or RLIMIT_RTPRIO);
     /// 0 = the normal scheduler. Not permitted: a warning, and the normal scheduler.
     #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(i32).range(0..=99))]
@@ -253,6 +258,9 @@ fn configure(args: &Args) -> Result<SimConfig, String> {
         c.world.seat_rotation_wxyz = q;
     }
     args.world.apply(&mut c.world);
+    if let Some(p) = args.physics {
+        c.physics = p;
+    }
     for spec in &args.faults {
         let f = Fault::parse(spec)?;
         c.fault.push(crate::config::FaultConfig {
@@ -268,10 +276,13 @@ fn configure(args: &Args) -> Result<SimConfig, String> {
 }
 
 fn build(c: &SimConfig) -> Result<Simulator, String> {
-    let hand = if c.hand.as_os_str().is_empty() {
-        ffkin::HandModel::default_hand()
+    let (hand, urdf) = if c.hand.as_os_str().is_empty() {
+        (ffkin::HandModel::default_hand(), None)
     } else {
-        ffkin::HandModel::from_urdf_file(&c.hand).map_err(|e| e.to_string())?
+        let text = std::fs::read_to_string(&c.hand)
+            .map_err(|e| format!("{}: cannot read: {e}", c.hand.display()))?;
+        let hand = ffkin::HandModel::from_urdf_file(&c.hand).map_err(|e| e.to_string())?;
+        (hand, Some(text))
     };
     let object = ffgrasp::ObjectModel::resolve(&c.object.to_string_lossy(), None)
         .map_err(|e| e.to_string())?;
@@ -280,12 +291,21 @@ fn build(c: &SimConfig) -> Result<Simulator, String> {
     } else {
         Scenario::load(&c.scenario).map_err(|e| e.to_string())?
     };
-    Simulator::new(c, hand, &object, scenario).map_err(|e| e.to_string())
+    Simulator::with_urdf(c, hand, urdf.as_deref(), &object, scenario).map_err(|e| e.to_string())
 }
 
 fn serve(c: &SimConfig, ports: &crate::run::Ports, mut sim: Simulator) -> Result<(), String> {
+    let physics = match sim.physics() {
+        crate::physics::Physics::Ffsim(_) => "ffsim's physics".to_string(),
+        crate::physics::Physics::Mujoco(w) => format!(
+            "MuJoCo {} (the part in {} convex patches, steps of {} ms)",
+            w.version,
+            w.patches,
+            c.mujoco.timestep_s * 1e3
+        ),
+    };
     eprintln!(
-        "ffsim: {} bus at {} Hz under prefix {:?}, object {}",
+        "ffsim: {} bus at {} Hz under prefix {:?}, object {}, on {physics}",
         match c.bus.mode {
             BusMode::Lockstep => "lockstep",
             BusMode::Realtime => "real-time",

@@ -35,6 +35,101 @@ pub enum BusMode {
     Lockstep,
 }
 
+/// Which physics the bus runs on.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum PhysicsKind {
+    /// ffsim's own world (`world.rs`): in process, deterministic.
+    #[default]
+    Ffsim,
+    /// MuJoCo, in a Python child process (`[mujoco]`; docs/mujoco.md).
+    Mujoco,
+}
+
+/// `[mujoco]`: the MuJoCo physics (`physics = "mujoco"`).
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MujocoConfig {
+    /// The Python interpreter with the `mujoco` and `numpy` packages; empty: `$FFHAND_PYTHON`,
+    /// else `~/.cache/ffhand/venv/bin/python` where `.ci/run` makes one, else `python3`.
+    pub python: String,
+    /// MuJoCo's time step, s (a bus cycle is as many steps as fit in it).
+    pub timestep_s: f64,
+    /// Edge of the grid cells that cut the part's surface into convex patches, mm.
+    pub patch_mm: f64,
+    /// Thickness of each patch below the surface, mm.
+    pub shell_mm: f64,
+    /// Contact `solref` of the pads on the part: time constant s, damping ratio.
+    pub solref: [f64; 2],
+    /// Contact `solimp`.
+    pub solimp: [f64; 5],
+    /// `solref` of the seat's weld (the fixture holding the part until the lift).
+    pub seat_solref: [f64; 2],
+    /// `impratio` (elliptic cones): how much stiffer friction is than the normal.
+    pub impratio: f64,
+    /// `noslip_iterations`: post-solve iterations that stop a sticking contact creeping.
+    pub noslip_iterations: u32,
+    /// A pad slips while its contact slides faster than this, mm/s.
+    pub slip_speed_mm_s: f64,
+    /// MuJoCo's arena for constraints, MB (a part that meets the hand at many patches needs
+    /// more).
+    pub memory_mb: u32,
+}
+
+impl Default for MujocoConfig {
+    fn default() -> Self {
+        Self {
+            python: String::new(),
+            timestep_s: 0.001,
+            patch_mm: 10.0,
+            shell_mm: 2.0,
+            solref: [0.004, 1.0],
+            solimp: [0.95, 0.99, 0.001, 0.5, 2.0],
+            seat_solref: [0.01, 1.0],
+            impratio: 10.0,
+            noslip_iterations: 30,
+            slip_speed_mm_s: 1.0,
+            memory_mb: 64,
+        }
+    }
+}
+
+impl MujocoConfig {
+    fn check(&self) -> Result<(), String> {
+        let positive = |key: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(format!("mujoco.{key} = {v} must be positive"))
+            }
+        };
+        if !(1e-5..=0.01).contains(&self.timestep_s) {
+            return Err(format!(
+                "mujoco.timestep_s = {} is outside 1e-5..=0.01",
+                self.timestep_s
+            ));
+        }
+        positive("patch_mm", self.patch_mm)?;
+        positive("shell_mm", self.shell_mm)?;
+        positive("impratio", self.impratio)?;
+        positive("slip_speed_mm_s", self.slip_speed_mm_s)?;
+        if !(1..=4096).contains(&self.memory_mb) {
+            return Err(format!(
+                "mujoco.memory_mb = {} is outside 1..=4096",
+                self.memory_mb
+            ));
+        }
+        for (key, v) in [("solref", &self.solref), ("seat_solref", &self.seat_solref)] {
+            positive(&format!("{key}[0]"), v[0])?;
+            positive(&format!("{key}[1]"), v[1])?;
+        }
+        if self.solimp.iter().any(|v| !v.is_finite()) {
+            return Err("mujoco.solimp must be finite".into());
+        }
+        Ok(())
+    }
+}
+
 /// `[bus]`.
 #[derive(Clone, Debug, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -331,6 +426,10 @@ pub struct SimConfig {
     pub world: WorldConfig,
     /// `[[fault]]`.
     pub fault: Vec<FaultConfig>,
+    /// The physics: "ffsim" (its own) or "mujoco".
+    pub physics: PhysicsKind,
+    /// `[mujoco]`.
+    pub mujoco: MujocoConfig,
 }
 
 impl Default for SimConfig {
@@ -354,6 +453,8 @@ impl Default for SimConfig {
             contact: ContactConfig::default(),
             world: WorldConfig::default(),
             fault: Vec::new(),
+            physics: PhysicsKind::Ffsim,
+            mujoco: MujocoConfig::default(),
         }
     }
 }
@@ -496,6 +597,9 @@ impl SimConfig {
             return err("initial_joints must be finite".into());
         }
         self.world
+            .check()
+            .map_err(|what| ConfigError::new(name, what))?;
+        self.mujoco
             .check()
             .map_err(|what| ConfigError::new(name, what))?;
         for f in &self.fault {

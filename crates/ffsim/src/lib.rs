@@ -10,7 +10,9 @@
 //!
 //! | module | what |
 //! |---|---|
-//! | [`world`] | the physics |
+//! | [`world`] | ffsim's own physics |
+//! | [`mujoco`] | MuJoCo's physics, in a Python child process |
+//! | [`physics`] | the physics under the bus: one of the two |
 //! | [`sim`] | bus cycles, sensors, faults, scenario: the deterministic core |
 //! | [`scenario`] | the arm's motion as gravity in Σh and the seat offset |
 //! | [`faults`] | fault injection |
@@ -22,12 +24,14 @@ pub mod cli;
 pub mod config;
 pub mod edge;
 pub mod faults;
+pub mod mujoco;
+pub mod physics;
 pub mod run;
 pub mod scenario;
 pub mod sim;
 pub mod world;
 
-pub use config::{BusMode, ConfigError, SimConfig, WorldConfig};
+pub use config::{BusMode, ConfigError, MujocoConfig, PhysicsKind, SimConfig, WorldConfig};
 pub use scenario::Scenario;
 pub use sim::{Fate, SimError, Simulator};
 pub use world::World;

@@ -8,7 +8,19 @@ use ffipc::{
 };
 
 use crate::config::{BusConfig, BusMode};
+use crate::mujoco::MujocoError;
 use crate::sim::{Fate, Simulator};
+
+/// Why a run ended early.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// Shared memory.
+    #[error(transparent)]
+    Ipc(#[from] IpcError),
+    /// The MuJoCo physics failed (its process ended, or its step diverged).
+    #[error(transparent)]
+    Physics(#[from] MujocoError),
+}
 
 /// How often a held lockstep bus looks for requests.
 const HELD_POLL: Duration = Duration::from_micros(20);
@@ -161,7 +173,7 @@ pub fn run(
     sim: &mut Simulator,
     bus: &BusConfig,
     duration_s: f64,
-) -> Result<RunStats, IpcError> {
+) -> Result<RunStats, RunError> {
     let resend_s = bus.resend_s;
     let mut stats = RunStats::default();
     let period = Duration::from_nanos(sim.period_ns());
@@ -199,7 +211,7 @@ pub fn run(
                         // A signal woke the wait (SIGCONT after SIGSTOP, too): the loop's
                         // own check of the termination request decides whether to stop.
                         Err(IpcError::Interrupted) => continue,
-                        Err(e) => return Err(e),
+                        Err(e) => return Err(e.into()),
                     }
                 } else {
                     sim.command_missed();
@@ -218,7 +230,7 @@ pub fn run(
                 if sim.held() {
                     break;
                 }
-                sim.advance();
+                sim.advance()?;
                 stats.cycles += 1;
                 if bus.max_speed > 0.0 {
                     // No faster than max_speed × the wall clock.
@@ -266,7 +278,7 @@ pub fn run(
                     stats.missed_commands += 1;
                 }
                 fresh = false;
-                sim.advance();
+                sim.advance()?;
                 stats.cycles += 1;
                 publish(ports, sim, &mut stats, true)?;
                 stats.longest_cycle_us = stats

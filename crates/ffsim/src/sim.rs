@@ -11,11 +11,13 @@ use ffkin::HandModel;
 use nalgebra::UnitQuaternion;
 use parry3d_f64::math::Vector as PVec;
 
-use crate::config::SimConfig;
+use crate::config::{PhysicsKind, SimConfig};
 use crate::edge::{self, PerJoint};
 use crate::faults::{Fault, Faults};
+use crate::mujoco::{MujocoError, MujocoModel, MujocoWorld};
+use crate::physics::Physics;
 use crate::scenario::Scenario;
-use crate::world::{Body, DriveInput, World};
+use crate::world::{Body, DriveInput, PARKED_MM, World};
 
 /// SplitMix64: a small, seedable, portable generator (the noise must not depend on a crate's
 /// version).
@@ -84,6 +86,9 @@ pub enum SimError {
     /// A configured fault is malformed.
     #[error("{0}")]
     Fault(String),
+    /// The MuJoCo physics cannot start or failed.
+    #[error(transparent)]
+    Mujoco(#[from] MujocoError),
     /// The hand URDF has no pad box on a finger, so there is no surface to press the part with.
     #[error(
         "the hand URDF has no pad box on finger {finger}: add \
@@ -97,9 +102,13 @@ pub enum SimError {
 }
 
 /// The simulator.
-#[derive(Clone, Debug)]
+#[derive(Debug)]
 pub struct Simulator {
-    world: World,
+    world: Physics,
+    /// Joint effort limits q1..q5 (N, N·mm): the motors through their gears (§2.1).
+    effort_limit: [f64; 5],
+    /// Gravity minus the hand's acceleration, Σh, m/s² (the scenario's, at the last cycle).
+    gravity_hand_mps2: ffkin::Vec3,
     faults: Faults,
     scenario: Scenario,
     scenario_start_ns: Option<u64>,
@@ -129,7 +138,7 @@ pub struct Simulator {
 }
 
 /// Why a SEAT or RUN_UNTIL request is refused.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum RequestRefused {
     /// A pad touches the part: moving it would put it inside a finger.
     #[error("a pad touches the part: seat it before the approach")]
@@ -140,6 +149,9 @@ pub enum RequestRefused {
     /// RUN_UNTIL on a real-time bus.
     #[error("RUN_UNTIL needs a lockstep bus (ffsim --lockstep)")]
     NotLockstep,
+    /// The physics failed to seat it (MuJoCo's process).
+    #[error(transparent)]
+    Physics(MujocoError),
 }
 
 impl Simulator {
@@ -147,10 +159,23 @@ impl Simulator {
     /// until the first command. The part lies at `config.world`'s planned pose composed with
     /// its seat error, or (no pose configured) waits out of reach for [`Simulator::seat`].
     /// The true world is `config.world`'s: μ, joint friction, mass and centre of mass
-    /// deviate from the nominal values the daemon plans and controls with.
+    /// deviate from the nominal values the daemon plans and controls with. The physics is
+    /// `config.physics`: MuJoCo's needs the hand's URDF text (`urdf`; `None`: the embedded
+    /// `config/hand.urdf`).
     pub fn new(
         config: &SimConfig,
         hand: HandModel,
+        object: &ObjectModel,
+        scenario: Scenario,
+    ) -> Result<Self, SimError> {
+        Self::with_urdf(config, hand, None, object, scenario)
+    }
+
+    /// [`Simulator::new`] with the hand URDF's text for the MuJoCo physics.
+    pub fn with_urdf(
+        config: &SimConfig,
+        hand: HandModel,
+        urdf: Option<&str>,
         object: &ObjectModel,
         scenario: Scenario,
     ) -> Result<Self, SimError> {
@@ -189,21 +214,49 @@ impl Simulator {
             )
         });
         let motion = scenario.at(0.0);
-        let world = World::new(
-            hand,
-            drives,
-            contact,
-            body,
-            config.initial_joints,
-            planned.map(|p| compose(p, seat_error)),
-            motion.gravity_hand_mps2,
-        )?;
+        let effort_limit = std::array::from_fn(|k| drives.effort_limit(k));
+        let pose = planned.map(|p| compose(p, seat_error));
+        let world = match config.physics {
+            PhysicsKind::Ffsim => Physics::Ffsim(Box::new(World::new(
+                hand,
+                drives,
+                contact,
+                body,
+                config.initial_joints,
+                pose,
+                motion.gravity_hand_mps2,
+            )?)),
+            PhysicsKind::Mujoco => {
+                let mut body = body;
+                if contact.mu > 0.0 {
+                    body.mu = contact.mu;
+                }
+                let down = motion
+                    .gravity_hand_mps2
+                    .try_normalize(1e-12)
+                    .unwrap_or(ffkin::Vec3::y());
+                let parked = (down * PARKED_MM, UnitQuaternion::identity());
+                let model = MujocoModel {
+                    urdf: urdf.unwrap_or(ffkin::DEFAULT_URDF),
+                    drives: &drives,
+                    mujoco: &config.mujoco,
+                    body: &body,
+                    joints: config.initial_joints,
+                    gravity_hand_mps2: motion.gravity_hand_mps2,
+                };
+                Physics::Mujoco(Box::new(MujocoWorld::start(
+                    &model,
+                    pose.unwrap_or(parked),
+                    pose.is_some(),
+                )?))
+            }
+        };
         let mut inputs = [[DriveInput::default(); 5]; 4];
         for (i, finger) in inputs.iter_mut().enumerate() {
             for (k, d) in finger.iter_mut().enumerate() {
                 *d = DriveInput {
                     mode: axis_mode::POSITION,
-                    position: world.fingers[i].q[k],
+                    position: world.fingers()[i].q[k],
                     effort: 0.0,
                     dead: false,
                 };
@@ -218,6 +271,8 @@ impl Simulator {
         let period_ns = (1e9 / config.bus.rate_hz).round() as u64;
         let mut sim = Self {
             world,
+            effort_limit,
+            gravity_hand_mps2: motion.gravity_hand_mps2,
             faults: Faults::new(faults),
             scenario,
             scenario_start_ns: config.start_scenario.then_some(0),
@@ -248,9 +303,22 @@ impl Simulator {
         Ok(sim)
     }
 
-    /// The world (for tests and the truth).
-    pub fn world(&self) -> &World {
+    /// ffsim's own world (`None` on MuJoCo's physics), for tests.
+    pub fn world(&self) -> Option<&World> {
+        match &self.world {
+            Physics::Ffsim(w) => Some(w),
+            Physics::Mujoco(_) => None,
+        }
+    }
+
+    /// The physics.
+    pub fn physics(&self) -> &Physics {
         &self.world
+    }
+
+    /// Joint effort limits q1..q5 (N, N·mm).
+    pub fn effort_limits(&self) -> [f64; 5] {
+        self.effort_limit
     }
 
     /// Bus period, ns.
@@ -288,16 +356,17 @@ impl Simulator {
         if self.scenario_start_ns.is_some() {
             return Err(RequestRefused::ScenarioRunning);
         }
-        if self.world.pads.iter().any(|p| p.active) {
+        if self.world.pads().iter().any(|p| p.active) {
             return Err(RequestRefused::PadTouches);
         }
-        self.world.seat_part(compose(planned, self.seat_error));
-        Ok(())
+        self.world
+            .seat_part(compose(planned, self.seat_error))
+            .map_err(RequestRefused::Physics)
     }
 
     /// True once the part is in the hand.
     pub fn seated(&self) -> bool {
-        self.world.seated
+        self.world.seated()
     }
 
     /// Lockstep: the bus may run up to bus time `until_s` and holds there.
@@ -352,8 +421,9 @@ impl Simulator {
         self.command_missed = true;
     }
 
-    /// One bus cycle of physics under the scenario's motion and the faults.
-    pub fn advance(&mut self) {
+    /// One bus cycle of physics under the scenario's motion and the faults (an error only
+    /// from MuJoCo's process: it ended, or its step diverged).
+    pub fn advance(&mut self) -> Result<(), MujocoError> {
         let t = self.time_s();
         for (i, joint) in edge::drives() {
             self.inputs[i][joint - 1].dead = self.faults.motor_dead(t, edge::axis(i, joint));
@@ -368,7 +438,7 @@ impl Simulator {
         }
         let mut inputs = self.inputs;
         if self.watchdog {
-            let limits = self.world.effort_limits();
+            let limits = self.effort_limit;
             for finger in inputs.iter_mut() {
                 for (k, d) in finger.iter_mut().enumerate() {
                     if d.mode == axis_mode::TORQUE {
@@ -379,13 +449,16 @@ impl Simulator {
             }
         }
         let motion = self.scenario.at(self.scenario_time_s().unwrap_or(0.0));
-        self.world.gravity_hand_mps2 = motion.gravity_hand_mps2;
-        self.world.seat.offset_mm = motion.seat_offset_mm;
-        let dt = self.period_ns as f64 * 1e-9 / self.substeps as f64;
-        for _ in 0..self.substeps {
-            self.world.step(&inputs, dt);
-        }
+        self.gravity_hand_mps2 = motion.gravity_hand_mps2;
+        self.world.cycle(
+            &inputs,
+            motion.gravity_hand_mps2,
+            motion.seat_offset_mm,
+            self.period_ns as f64 * 1e-9,
+            self.substeps,
+        )?;
         self.time_ns += self.period_ns;
+        Ok(())
     }
 
     /// The fate of the next feedback frame (draws from the seeded generator only when a drop
@@ -405,7 +478,7 @@ impl Simulator {
     }
 
     fn encoder(&self, i: usize, joint: usize) -> f64 {
-        let q = self.frozen[i][joint - 1].unwrap_or(self.world.fingers[i].q[joint - 1]);
+        let q = self.frozen[i][joint - 1].unwrap_or(self.world.fingers()[i].q[joint - 1]);
         let r = self.resolution[joint - 1];
         (q / r).round() * r
     }
@@ -439,7 +512,7 @@ impl Simulator {
             let k = joint - 1;
             if self.faults.encoder_frozen(t, edge::axis(i, joint)) {
                 if self.frozen[i][k].is_none() {
-                    self.frozen[i][k] = Some(self.world.fingers[i].q[k]);
+                    self.frozen[i][k] = Some(self.world.fingers()[i].q[k]);
                 }
             } else {
                 self.frozen[i][k] = None;
@@ -449,7 +522,7 @@ impl Simulator {
             self.last_position[i][k] = position;
             let dead = self.inputs[i][k].dead;
             let noise = self.effort_noise[k] * self.rng.normal();
-            let f = &self.world.fingers[i];
+            let f = &self.world.fingers()[i];
             readings[i][k] = AxisFeedback {
                 position,
                 velocity,
@@ -490,13 +563,13 @@ impl Simulator {
             version: WIRE_VERSION,
             sequence: self.sequence,
             stamp_ns: self.time_ns,
-            on_seat: u32::from(w.seat_force_n > 0.0),
+            on_seat: u32::from(w.seat_force_n() > 0.0),
             object_position_mm: position.into(),
             object_rotation_wxyz: [q.w, q.i, q.j, q.k],
-            gravity_hand_mps2: w.gravity_hand_mps2.into(),
+            gravity_hand_mps2: self.gravity_hand_mps2.into(),
             ..SimTruth::default()
         };
-        for (i, pad) in w.pads.iter().enumerate() {
+        for (i, pad) in w.pads().iter().enumerate() {
             if pad.active {
                 truth.contact_mask |= 1 << i;
             }
@@ -506,7 +579,7 @@ impl Simulator {
             truth.contact_force_hand[i] = pad.force_hand.into();
             truth.slip_mm[i] = pad.slip_mm;
         }
-        truth.applied_effort = edge::per_axis(&w.fingers.each_ref().map(|f| f.effort));
+        truth.applied_effort = edge::per_axis(&w.fingers().each_ref().map(|f| f.effort));
         truth
     }
 }

@@ -65,7 +65,7 @@ fn run(config: &SimConfig, cycles: u64) -> Vec<u8> {
         stream.extend_from_slice(sim.truth().as_bytes());
         assert!(fb.validate().is_ok());
         sim.apply(&command(n, fb.sequence));
-        sim.advance();
+        sim.advance().unwrap();
         if let Fate::Dropped = sim.fate() {
             stream.push(0xDD);
         }
@@ -98,16 +98,16 @@ fn same_seed_and_commands_give_identical_feedback() {
 #[test]
 fn the_open_hand_leaves_the_part_resting_on_its_seat() {
     let mut sim = simulator(&SimConfig::default());
-    let p0 = sim.world().object.position_mm;
-    let q0 = sim.world().fingers;
+    let p0 = sim.world().unwrap().object.position_mm;
+    let q0 = sim.world().unwrap().fingers;
     for _ in 0..1000 {
-        sim.advance();
+        sim.advance().unwrap();
     }
     let t = sim.truth();
     assert_eq!(t.contact_mask, 0);
     assert_eq!(t.on_seat, 1);
-    assert!((sim.world().object.position_mm - p0).norm() < 1e-3);
-    for (a, b) in sim.world().fingers.iter().zip(&q0) {
+    assert!((sim.world().unwrap().object.position_mm - p0).norm() < 1e-3);
+    for (a, b) in sim.world().unwrap().fingers.iter().zip(&q0) {
         for k in 0..5 {
             assert!(
                 (a.q[k] - b.q[k]).abs() < 1e-3,
@@ -133,16 +133,16 @@ fn faults_shape_the_stream() {
         ..AxisCommand::default()
     };
     sim.apply(&c);
-    sim.advance();
+    sim.advance().unwrap();
     let f1 = sim.feedback();
     for _ in 0..100 {
-        sim.advance();
+        sim.advance().unwrap();
     }
     let f2 = sim.feedback();
     assert_eq!(f2.axes[7].status, axis_status::FAULT);
     assert_eq!(f2.axes[7].effort, 0.0);
     assert_eq!(f1.axes[3].position, f2.axes[3].position, "frozen encoder");
-    let moving = sim.world().fingers[0].q[3];
+    let moving = sim.world().unwrap().fingers[0].q[3];
     assert!(
         (moving - f2.axes[3].position).abs() > 1e-3,
         "the joint itself moved"
@@ -150,7 +150,7 @@ fn faults_shape_the_stream() {
     sim.inject(fault_kind::STALLED_BUS, 0, 0.05, 0.0).unwrap();
     assert_eq!(sim.fate(), Fate::Stalled);
     for _ in 0..60 {
-        sim.advance();
+        sim.advance().unwrap();
     }
     assert!(
         matches!(sim.fate(), Fate::Publish { .. }),
@@ -158,7 +158,7 @@ fn faults_shape_the_stream() {
     );
     sim.clear_faults();
     sim.apply(&c); // a command again: the drives' watchdog (tripped meanwhile) lets go
-    sim.advance();
+    sim.advance().unwrap();
     let f3 = sim.feedback();
     assert_ne!(f3.axes[7].status, axis_status::FAULT);
 }
@@ -167,7 +167,7 @@ fn faults_shape_the_stream() {
 fn the_drives_watchdog_bounds_the_torques_of_a_silent_master() {
     let config = SimConfig::default();
     let mut sim = simulator(&config);
-    let limits = sim.world().effort_limits();
+    let limits = sim.effort_limits();
     let mut c = command(1, 1);
     c.axes[2] = AxisCommand {
         mode: axis_mode::TORQUE,
@@ -177,12 +177,12 @@ fn the_drives_watchdog_bounds_the_torques_of_a_silent_master() {
     sim.apply(&c);
     let timeout = (config.drives.command_timeout_s / (1.0 / config.bus.rate_hz)) as usize;
     for _ in 0..timeout - 1 {
-        sim.advance();
+        sim.advance().unwrap();
     }
     assert!(!sim.watchdog_tripped(), "not before the timeout");
     assert!(sim.truth().applied_effort[2] > 0.85 * limits[2]);
     for _ in 0..5 {
-        sim.advance();
+        sim.advance().unwrap();
     }
     assert!(sim.watchdog_tripped());
     let fb = sim.feedback();
@@ -190,7 +190,7 @@ fn the_drives_watchdog_bounds_the_torques_of_a_silent_master() {
     let bound = config.drives.watchdog_effort_fraction * limits[2];
     assert!(sim.truth().applied_effort[2].abs() <= bound + 1e-9);
     sim.apply(&c);
-    sim.advance();
+    sim.advance().unwrap();
     assert!(!sim.watchdog_tripped(), "a command re-arms the drives");
     assert!(sim.feedback().axes[2].status & axis_status::FAULT == 0);
 }
@@ -229,7 +229,7 @@ fn a_4_khz_bus_stamps_every_250_us() {
     };
     let mut sim = simulator(&config);
     let a = sim.feedback();
-    sim.advance();
+    sim.advance().unwrap();
     let b = sim.feedback();
     assert_eq!(
         (b.sequence - a.sequence, b.stamp_ns - a.stamp_ns),
@@ -264,7 +264,7 @@ fn the_part_lies_at_its_planned_pose_composed_with_the_seat_error() {
     let mut sim = simulator(&config);
     assert!(sim.seated());
     for _ in 0..500 {
-        sim.advance();
+        sim.advance().unwrap();
     }
     let (tp, tr) = truth_pose(&sim);
     assert!((tp - p).norm() < 1e-9, "{tp} vs {p}");
@@ -277,7 +277,7 @@ fn the_part_lies_at_its_planned_pose_composed_with_the_seat_error() {
     config.world.mass_scale = 1.1;
     let mut sim = simulator(&config);
     for _ in 0..500 {
-        sim.advance();
+        sim.advance().unwrap();
     }
     let (tp, tr) = truth_pose(&sim);
     assert!((tp - (p + ffkin::Vec3::new(2.0, -1.5, 3.0))).norm() < 1e-9);
@@ -287,11 +287,11 @@ fn the_part_lies_at_its_planned_pose_composed_with_the_seat_error() {
         * nalgebra::UnitQuaternion::from_axis_angle(&ffkin::Vec3::x_axis(), deg(1.0));
     assert!(tr.angle_to(&(error * r)) < 1e-12);
     // The body's centre of mass is the true one, and its mass the true mass.
-    let o = sim.world().object;
+    let o = sim.world().unwrap().object;
     let com = tp + tr * ffkin::Vec3::new(4.0, -3.0, 2.0);
     assert!((o.position_mm - com).norm() < 1e-9);
     let nominal = ObjectModel::load(root("config/objects/door_mirror.toml")).unwrap();
-    assert!((sim.world().body().mass_kg - 1.1 * nominal.mass_kg).abs() < 1e-12);
+    assert!((sim.world().unwrap().body().mass_kg - 1.1 * nominal.mass_kg).abs() < 1e-12);
 }
 
 #[test]
@@ -308,7 +308,7 @@ fn an_unseated_part_waits_out_of_reach_and_a_seat_puts_it_in_the_hand() {
     );
     sim.seat((p, r)).unwrap();
     assert!(sim.seated());
-    sim.advance();
+    sim.advance().unwrap();
     assert!((truth_pose(&sim).0 - (p - ffkin::Vec3::new(0.0, 0.0, 2.0))).norm() < 1e-9);
     // Once the arm moves, the part is in the hand: no second seat.
     sim.start_scenario();
@@ -320,7 +320,7 @@ fn an_unseated_part_waits_out_of_reach_and_a_seat_puts_it_in_the_hand() {
     sim.run_until(0.005).unwrap();
     assert!(!sim.held());
     for _ in 0..5 {
-        sim.advance();
+        sim.advance().unwrap();
     }
     assert!(sim.held());
 }
@@ -351,7 +351,7 @@ fn effort_moving_q2(friction_scale: f64) -> f64 {
         // 0.2 rad/s.
         c.axes[axis].position = q0 + 0.2e-3 * f64::from(n);
         sim.apply(&c);
-        sim.advance();
+        sim.advance().unwrap();
         let fb = sim.feedback();
         if n >= 400 {
             effort += fb.axes[axis].effort / 200.0;
@@ -394,6 +394,7 @@ fn a_light_small_part_is_integrated_in_shorter_steps() {
         )
         .unwrap()
         .world()
+        .unwrap()
         .stable_step_s()
     };
     let substep = 1.0 / SimConfig::default().bus.rate_hz / 4.0;
@@ -426,7 +427,7 @@ fn a_light_part_rests_on_its_seat() {
     .unwrap();
     let (p0, r0) = truth_pose(&sim);
     for _ in 0..1000 {
-        sim.advance();
+        sim.advance().unwrap();
     }
     let (p, r) = truth_pose(&sim);
     assert_eq!(sim.truth().on_seat, 1);

@@ -334,3 +334,178 @@ fn help_and_bad_configurations() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// The first feedback `pred` accepts, within `within` (the MuJoCo physics builds its model
+/// before the bus opens: seconds, more on a loaded machine).
+fn feedback_within(
+    bus: &BusMaster,
+    within: Duration,
+    pred: impl Fn(&ffipc::BusFeedback) -> bool,
+) -> ffipc::BusFeedback {
+    let start = Instant::now();
+    loop {
+        assert!(start.elapsed() < within, "no feedback within {within:?}");
+        match bus.wait_feedback(Duration::from_millis(50)) {
+            Ok(Some(Received::Frame(f))) if pred(&f) => return f,
+            Ok(_) | Err(ffipc::IpcError::Interrupted) => {}
+            Err(e) => panic!("waiting for feedback: {e}"),
+        }
+    }
+}
+
+/// A command holding every drive where it is (position mode).
+fn hold_command(fb: &ffipc::BusFeedback, n: u64) -> BusCommand {
+    let mut c = BusCommand {
+        version: WIRE_VERSION,
+        sequence: n,
+        answers_sequence: fb.sequence,
+        ..BusCommand::default()
+    };
+    for (axis, a) in c.axes.iter_mut().zip(&fb.axes) {
+        *axis = AxisCommand {
+            mode: axis_mode::POSITION,
+            position: a.position,
+            ..AxisCommand::default()
+        };
+    }
+    c
+}
+
+/// The child processes of `pid` (Linux: /proc/PID/task/PID/children).
+fn children_of(pid: u32) -> Vec<u32> {
+    std::fs::read_to_string(format!("/proc/{pid}/task/{pid}/children"))
+        .unwrap_or_default()
+        .split_whitespace()
+        .filter_map(|s| s.parse().ok())
+        .collect()
+}
+
+/// True once `pid` has ended (gone, or a zombie nobody reaped yet).
+fn ended(pid: u32) -> bool {
+    match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
+        Err(_) => true,
+        Ok(stat) => stat
+            .rsplit(')')
+            .next()
+            .is_some_and(|rest| rest.trim_start().starts_with('Z')),
+    }
+}
+
+/// Waits until `pred` or panics after `within`.
+fn eventually(within: Duration, what: &str, pred: impl Fn() -> bool) {
+    let start = Instant::now();
+    while !pred() {
+        assert!(start.elapsed() < within, "{what} within {within:?}");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// The MuJoCo physics under the same bus (`--physics mujoco`): it refuses a malformed command
+/// as ffsim's own does, seats the part exactly at its planned pose composed with the seat
+/// error, and cleans up its shared memory and its Python process on every way out — SIGTERM,
+/// its physics process dying, and ffsim SIGKILLed.
+#[test]
+fn mujoco_bus_refuses_bad_commands_seats_exactly_and_cleans_up() {
+    let p = prefix("mj");
+    let names = ServiceNames::new(&p).unwrap();
+    let sim = Sim::start(
+        &p,
+        &[
+            "--physics",
+            "mujoco",
+            "--lockstep",
+            "--seat-position-mm=0,80,68",
+            "--seat-error-mm=1.5,-2,0.5",
+            "--seat-error-deg=1,-2,3",
+        ],
+    );
+    let (node, bus) = master(&p);
+    let fb = feedback_within(&bus, Duration::from_secs(120), |_| true);
+    // A malformed command (a future wire version) is counted and ignored: the bus waits for
+    // a good answer to the same feedback and the drives keep their set-points.
+    let mut bad = hold_command(&fb, 1);
+    bad.version = WIRE_VERSION + 1;
+    bus.publish(&bad).unwrap();
+    let mut nan = hold_command(&fb, 2);
+    nan.axes[3].position = f64::NAN;
+    bus.publish(&nan).unwrap();
+    let mut last = fb;
+    for n in 3..53 {
+        bus.publish(&hold_command(&last, n)).unwrap();
+        last = feedback_within(&bus, Duration::from_secs(10), |f| {
+            f.sequence > last.sequence
+        });
+    }
+    assert_eq!(
+        last.sequence,
+        fb.sequence + 50,
+        "one cycle per good command"
+    );
+    {
+        let truth = TruthSubscriber::new(&node, &names).unwrap();
+        bus.publish(&hold_command(&last, 60)).unwrap();
+        let mut bad_frames = 0;
+        let t = loop {
+            if let Some(t) = truth.latest(&mut bad_frames).unwrap() {
+                break t;
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        };
+        // The true pose: the planned one rotated about its origin (X, Y, Z) and offset.
+        let error = nalgebra::UnitQuaternion::from_euler_angles(
+            1f64.to_radians(),
+            (-2f64).to_radians(),
+            3f64.to_radians(),
+        );
+        let [w, x, y, z] = t.object_rotation_wxyz;
+        let r = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z));
+        let position = nalgebra::Vector3::from(t.object_position_mm);
+        assert!(
+            (position - nalgebra::Vector3::new(1.5, 78.0, 68.5)).norm() < 1e-3,
+            "{position:?}"
+        );
+        assert!(r.angle_to(&error) < 1e-5, "{r:?}");
+        assert_eq!((t.on_seat, t.contact_mask, bad_frames), (1, 0, 0));
+    }
+    let pid = sim.0.as_ref().unwrap().id();
+    let python = children_of(pid);
+    assert_eq!(python.len(), 1, "one physics process");
+    let out = sim.terminate();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{:?}: {err}", out.status);
+    assert!(err.contains("MuJoCo") && err.contains("(2 bad)"), "{err}");
+    eventually(Duration::from_secs(5), "the physics process ends", || {
+        ended(python[0])
+    });
+    assert!(
+        SimControl::connect(&node, &names, Duration::from_millis(100)).is_err(),
+        "the simulator's services outlive it"
+    );
+
+    // Its physics process dies: one line naming it, exit 1, the services gone.
+    let mut sim = Sim::start(&p, &["--physics", "mujoco", "--lockstep"]);
+    let fb = feedback_within(&bus, Duration::from_secs(120), |f| f.sequence == 1);
+    let pid = sim.0.as_ref().unwrap().id();
+    let python = children_of(pid);
+    assert_eq!(python.len(), 1);
+    // SAFETY: kill(2) on our grandchild.
+    unsafe { libc::kill(python[0] as i32, libc::SIGKILL) };
+    bus.publish(&hold_command(&fb, 1)).unwrap();
+    let out = wait_output(sim.0.take().unwrap(), Duration::from_secs(20));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("MuJoCo physics process ended"), "{err}");
+    assert!(SimControl::connect(&node, &names, Duration::from_millis(100)).is_err());
+
+    // ffsim SIGKILLed: its physics process sees its pipe close and ends.
+    let sim = Sim::start(&p, &["--physics", "mujoco", "--lockstep"]);
+    feedback_within(&bus, Duration::from_secs(120), |f| f.sequence == 1);
+    let python = children_of(sim.0.as_ref().unwrap().id());
+    assert_eq!(python.len(), 1);
+    sim.kill();
+    eventually(
+        Duration::from_secs(10),
+        "the orphaned physics process ends",
+        || ended(python[0]),
+    );
+}

@@ -78,6 +78,10 @@ pub struct DemoArgs {
     /// How the true world differs from the plan's (passed to the simulator).
     #[command(flatten)]
     world: ffsim::cli::WorldArgs,
+    /// The simulator's physics: ffsim's own, or MuJoCo's (as `ffd sim --physics`; needs a
+    /// Python with the mujoco package, docs/mujoco.md).
+    #[arg(long, value_enum, default_value_t = ffsim::PhysicsKind::Ffsim)]
+    physics: ffsim::PhysicsKind,
 }
 
 /// Bus time between two lines of `--truth`, s.
@@ -220,6 +224,7 @@ pub fn run(args: DemoArgs) -> Result<(), CliError> {
         sim_args.extend(["--max-speed".into(), args.max_speed.to_string()]);
     }
     sim_args.extend(args.world.to_args());
+    sim_args.extend(["--physics".into(), physics_name(args.physics).into()]);
     if let Some(seed) = args.sim_seed {
         sim_args.extend(["--seed".into(), seed.to_string()]);
     }
@@ -718,6 +723,7 @@ fn drive(
         "planned_pose": planned_pose,
         "true_pose_at_approach": true_pose_at_approach,
         "world": world,
+        "physics": physics_name(args.physics),
         "hold_start_s": hold_start_s,
         "force_error_pct": hold_figure(force_error_pct),
         "estimate_error_pct": hold_figure(estimate_error_pct),
@@ -873,6 +879,14 @@ fn pick_outcome(
         .find(|(_, ok)| *ok == Some(false))
         .map_or("failed", |(n, _)| *n);
     serde_json::json!({"phase": "hold", "reason": failed})
+}
+
+/// The physics' name on the command line and in the JSON.
+pub fn physics_name(p: ffsim::PhysicsKind) -> &'static str {
+    match p {
+        ffsim::PhysicsKind::Ffsim => "ffsim",
+        ffsim::PhysicsKind::Mujoco => "mujoco",
+    }
 }
 
 /// The true world's deviations as the JSON gives them (`world`).

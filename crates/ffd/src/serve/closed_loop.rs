@@ -100,7 +100,7 @@ mod late_commands {
             if stall_left > 0 {
                 stall_left -= 1;
                 sim.command_missed();
-                sim.advance();
+                sim.advance().unwrap();
                 continue;
             }
             sequence += 1;
@@ -117,7 +117,7 @@ mod late_commands {
             } else {
                 sim.apply(&command);
             }
-            sim.advance();
+            sim.advance().unwrap();
             let status = ctl.status();
             match status.phase {
                 Phase::Fault => {
@@ -216,7 +216,7 @@ mod late_commands {
             let command = wire_map::step(&mut ctl, &sim.feedback(), &inputs, n + 1);
             request = Request::None;
             sim.apply(&command);
-            sim.advance();
+            sim.advance().unwrap();
             let state = ctl.snapshot();
             let status = &state.status;
             assert_ne!(
