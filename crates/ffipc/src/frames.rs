@@ -522,6 +522,13 @@ pub struct SimTruth {
     pub gravity_hand_mps2: [f64; 3],
     /// Joint effort the drives apply, axis order, N·mm (N for q1 and q5).
     pub applied_effort: [f64; AXES],
+    /// Where pad i pushes on the object: the centre of its contact's normal pressure, Σh, mm
+    /// (zero while it touches nothing).
+    pub pressure_centre_hand_mm: [[f64; 3]; FINGERS],
+    /// The moment of pad i's forces on the object about its origin (`object_position_mm`), Σh,
+    /// N·mm (a pad's pressure is spread: its force at the pressure centre is not the whole of
+    /// its moment).
+    pub contact_moment_hand_nmm: [[f64; 3]; FINGERS],
 }
 
 /// Frames as bytes and back (every frame is plain old data).

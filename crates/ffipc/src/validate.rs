@@ -301,6 +301,14 @@ impl SimTruth {
         all_finite("object_position_mm", &self.object_position_mm)?;
         unit_quaternion("object_rotation_wxyz", &self.object_rotation_wxyz)?;
         all_finite("contact_force_hand", self.contact_force_hand.as_flattened())?;
+        all_finite(
+            "pressure_centre_hand_mm",
+            self.pressure_centre_hand_mm.as_flattened(),
+        )?;
+        all_finite(
+            "contact_moment_hand_nmm",
+            self.contact_moment_hand_nmm.as_flattened(),
+        )?;
         all_finite("slip_mm", &self.slip_mm)?;
         all_finite("gravity_hand_mps2", &self.gravity_hand_mps2)
     }

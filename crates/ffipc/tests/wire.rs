@@ -181,7 +181,9 @@ fn layouts() -> Vec<Layout> {
                 contact_force_hand,
                 slip_mm,
                 gravity_hand_mps2,
-                applied_effort
+                applied_effort,
+                pressure_centre_hand_mm,
+                contact_moment_hand_nmm
             }),
         ),
         (

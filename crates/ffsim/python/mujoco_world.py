@@ -11,7 +11,7 @@ noise, faults, the scenario, the seat error) stays in ffsim. Messages, little-en
                   b"P" 8 f64                seat the part: origin (mm), hand <- part (w, x, y, z),
                                             1 = in the hand, 0 = parked out of reach
   here -> ffsim   b"J" u32 length, JSON     answer to b"I" (then a state block)
-                  b"K" 95 f64               the state after each message (layout: `state()`)
+                  b"K" 119 f64              the state after each message (layout: `state()`)
                   b"E" u32 length, text     a failure, then this process ends
 
 Units on the pipe are ffsim's (mm, rad, N, N mm); MuJoCo's are SI. The process ignores
@@ -251,7 +251,7 @@ class World:
         self.slip_speed = mj["slip_speed_mm_s"] * MM
         self.seated = False
         self.lifted = False
-        self.out = np.zeros(95)  # the state block (`state`)
+        self.out = np.zeros(119)  # the state block (`state`)
         self.servo_on = None  # which servos have their gains (set when the modes change)
         self.sag_per_g = self.weld_sag(np.array(cfg["gravity_hand_mps2"], float))
         q0 = np.array(cfg["initial_joints"], float).reshape(4, 5)
@@ -322,13 +322,15 @@ class World:
         self.track_slip(dt)
 
     def pad_contacts(self):
-        """Per pad: the force on the part (N, hand frame), the mean contact point (m) and the
-        number of contacts. The cones are elliptic, so a contact's force in its frame is its
-        rows of efc_force: normal, then the two tangents."""
+        """Per pad: the force on the part (N, hand frame), the sum of its contact points (m),
+        the number of contacts, the centre of their normal forces (m; the mean point where
+        they carry none) and their moment about the part's origin (N m). The cones are elliptic, so a contact's force in its frame is
+        its rows of efc_force: normal, then the two tangents."""
         d = self.d
         force, point, count = np.zeros((4, 3)), np.zeros((4, 3)), np.zeros(4)
+        centre, moment = np.zeros((4, 3)), np.zeros((4, 3))
         if d.ncon == 0:
-            return force, point, count
+            return force, point, count, centre, moment
         con = d.contact
         geom = con.geom
         adr = con.efc_address
@@ -338,7 +340,7 @@ class World:
         which = self.pad_index[np.minimum(pad, len(self.pad_index) - 1)]
         keep = (part1 != part2) & (which >= 0) & (adr >= 0)
         if not keep.any():
-            return force, point, count
+            return force, point, count, centre, moment
         adr, which, sign = adr[keep], which[keep], np.where(part2[keep], 1.0, -1.0)
         frame = con.frame[keep].reshape(-1, 3, 3)  # rows: normal (geom1 -> geom2), tangents
         local = np.stack([d.efc_force[adr], d.efc_force[adr + 1], d.efc_force[adr + 2]], axis=1)
@@ -346,15 +348,25 @@ class World:
         np.add.at(force, which, f)
         np.add.at(point, which, con.pos[keep])
         np.add.at(count, which, 1.0)
-        return force, point, count
+        np.add.at(moment, which, np.cross(con.pos[keep] - d.xpos[self.part_body], f))
+        normal = np.maximum(local[:, 0], 0.0)
+        pressed = np.zeros(4)
+        np.add.at(pressed, which, normal)
+        np.add.at(centre, which, con.pos[keep] * normal[:, None])
+        for i in range(4):
+            if pressed[i] > 0.0:
+                centre[i] /= pressed[i]
+            elif count[i] > 0:
+                centre[i] = point[i] / count[i]
+        return force, point, count, centre, moment
 
     def track_slip(self, dt):
         """Slip: how far a pad's contact slides on the part, from the relative tangential
         velocity at its mean contact point, counted while it exceeds `slip_speed_mm_s`
         (MuJoCo's soft friction creeps below that)."""
         m, d = self.m, self.d
-        force, point, count = self.pad_contacts()
-        self.force, self.count = force, count
+        force, point, count, centre, moment = self.pad_contacts()
+        self.force, self.count, self.centre, self.moment = force, count, centre, moment
         self.slipping = np.zeros(4, bool)
         if not count.any():
             self.slip_mm[:] = 0.0
@@ -402,6 +414,8 @@ class World:
         out[84:87] = d.xpos[self.part_body] / MM
         out[87:91] = d.xquat[self.part_body]
         out[91:95] = self.seat_force_n(), float(self.seated), float(self.patches), d.time
+        out[95:107] = (self.centre / MM).ravel()
+        out[107:119] = (self.moment / MM).ravel()
         return out
 
 

@@ -29,6 +29,7 @@ pub mod physics;
 pub mod run;
 pub mod scenario;
 pub mod sim;
+mod surface;
 pub mod world;
 
 pub use config::{BusMode, ConfigError, MujocoConfig, PhysicsKind, SimConfig, WorldConfig};

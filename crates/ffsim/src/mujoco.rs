@@ -27,7 +27,7 @@ const SCRIPT: &str = include_str!("../python/mujoco_world.py");
 const BOOT: &str = "import sys; n = int(sys.stdin.buffer.readline()); \
                     exec(compile(sys.stdin.buffer.read(n), 'ffsim/mujoco_world.py', 'exec'))";
 /// f64s in one state block (the layout of `World.state` in the script).
-const STATE_LEN: usize = 95;
+const STATE_LEN: usize = 119;
 /// f64s in one cycle message.
 const CYCLE_LEN: usize = 85;
 
@@ -320,6 +320,8 @@ impl MujocoWorld {
             pad.slipping = v[64 + i] > 0.5;
             pad.force_hand = Vec3::new(v[68 + 3 * i], v[69 + 3 * i], v[70 + 3 * i]);
             pad.slip_mm = v[80 + i];
+            pad.pressure_centre_hand_mm = Vec3::new(v[95 + 3 * i], v[96 + 3 * i], v[97 + 3 * i]);
+            pad.moment_hand_nmm = Vec3::new(v[107 + 3 * i], v[108 + 3 * i], v[109 + 3 * i]);
         }
         self.part = (
             Vec3::new(v[84], v[85], v[86]),

@@ -577,6 +577,8 @@ impl Simulator {
                 truth.slip_mask |= 1 << i;
             }
             truth.contact_force_hand[i] = pad.force_hand.into();
+            truth.pressure_centre_hand_mm[i] = pad.pressure_centre_hand_mm.into();
+            truth.contact_moment_hand_nmm[i] = pad.moment_hand_nmm.into();
             truth.slip_mm[i] = pad.slip_mm;
         }
         truth.applied_effort = edge::per_axis(&w.fingers().each_ref().map(|f| f.effort));

@@ -25,6 +25,7 @@ use parry3d_f64::shape::{TriMesh, TriMeshFlags};
 
 use crate::config::{ContactConfig, DriveConfig};
 use crate::sim::SimError;
+use crate::surface::NearSurface;
 
 /// Where an unseated part waits: on a seat this far below the palm along gravity, mm, out of
 /// every finger's reach.
@@ -160,6 +161,12 @@ pub struct PadContact {
     pub slipping: bool,
     /// Force of the pad on the object at the last step, Σh, N.
     pub force_hand: Vec3,
+    /// Where the pad pushes at the last step: the centre of its samples' normal forces, Σh,
+    /// mm (its friction acts there too).
+    pub pressure_centre_hand_mm: Vec3,
+    /// The moment of the pad's forces on the object about the part's frame origin
+    /// ([`World::part_pose`]), Σh, N·mm.
+    pub moment_hand_nmm: Vec3,
 }
 
 /// The seat (a fixture holding the part until the arm lifts it).
@@ -211,6 +218,8 @@ pub struct World {
     pub seated: bool,
     /// Pressure sample points of each pad, in its 5th frame (mm, on Z5 = 0).
     samples: [Vec<Vec3>; 4],
+    /// The triangles near each sample ([`NearSurface`]), sample for sample.
+    near: [Vec<NearSurface>; 4],
     effort_limit: [f64; 5],
 }
 
@@ -281,6 +290,9 @@ impl World {
             gravity_hand_mps2,
             seated: false,
             body,
+            near: samples
+                .each_ref()
+                .map(|s| vec![NearSurface::default(); s.len()]),
             samples,
             effort_limit,
         };
@@ -349,8 +361,13 @@ impl World {
     /// of the four pads' normal and tangential damping is bounded by an eighth of what the
     /// part's mass integrates stably (c ≤ m / dt in all, as the seat's): a light part (the
     /// 33 g clip) held by four pads at the shipped damping diverged in Squeeze. `None`: the
-    /// configured damping (the energy, which does not depend on it).
-    fn contacts(&self, dt: Option<f64>) -> ContactEval {
+    /// configured damping (the energy, which does not depend on it). `near`: the samples'
+    /// lists of nearby triangles, kept up to date; `None`: the whole mesh for every sample.
+    fn contacts(
+        &self,
+        dt: Option<f64>,
+        mut near: Option<&mut [Vec<NearSurface>; 4]>,
+    ) -> ContactEval {
         let mut out = ContactEval {
             pads: self.pads,
             ..ContactEval::default()
@@ -376,23 +393,29 @@ impl World {
             let mut normal = Vec3::zeros();
             let mut forces = [0.0; 5];
             let mut pad_force = Vec3::zeros();
+            let mut pad_moment = Vec3::zeros();
             // The link frames once per pad, not once per sample.
             let pad_kin = finger.pad_jacobians(&q);
-            for s in &self.samples[i] {
+            for (k, s) in self.samples[i].iter().enumerate() {
                 let (c_base, j) = pad_kin.point_and_jacobian(s);
                 let c_hand = finger.point_to_hand(&c_base);
                 let c_obj = r_obj.inverse() * (c_hand - o.position_mm);
-                let Some(proj) = self.body.mesh.project_local_point_with_max_dist(
-                    PVec::new(c_obj.x, c_obj.y, c_obj.z),
-                    false,
-                    SEARCH_DISTANCE_MM,
-                ) else {
+                let mesh = &self.body.mesh;
+                let surface = match near.as_deref_mut() {
+                    Some(near) => near[i][k].inside(mesh, c_obj, SEARCH_DISTANCE_MM),
+                    None => mesh
+                        .project_local_point_with_max_dist(
+                            PVec::new(c_obj.x, c_obj.y, c_obj.z),
+                            false,
+                            SEARCH_DISTANCE_MM,
+                        )
+                        .filter(|p| p.is_inside)
+                        .map(|p| Vec3::new(p.point.x, p.point.y, p.point.z)),
+                };
+                let Some(surface) = surface else {
                     continue;
                 };
-                if !proj.is_inside {
-                    continue;
-                }
-                let to_surface = Vec3::new(proj.point.x, proj.point.y, proj.point.z) - c_obj;
+                let to_surface = surface - c_obj;
                 let depth = to_surface.norm();
                 if depth < 1e-12 {
                     continue;
@@ -409,7 +432,7 @@ impl World {
                 let f = inward * f_n;
                 pad_force += f;
                 out.object_force += f;
-                out.object_moment += (c_hand - o.position_mm).cross(&f);
+                pad_moment += (c_hand - o.position_mm).cross(&f);
                 let q_c = j.transpose() * (finger.base_rotation().transpose() * (-f));
                 for k in 0..5 {
                     forces[k] += q_c[k];
@@ -439,6 +462,8 @@ impl World {
                     slip_mm: 0.0,
                     slipping: false,
                     force_hand: Vec3::zeros(),
+                    pressure_centre_hand_mm: centre,
+                    moment_hand_nmm: Vec3::zeros(),
                 };
             }
             let a_pad = finger.point_to_hand(&(pose.p + r5 * pad.anchor_pad));
@@ -468,12 +493,17 @@ impl World {
                 out.energy += 0.5 * k_t * delta_t.norm_squared();
             }
             out.object_force += f_t;
-            out.object_moment += (centre - o.position_mm).cross(&f_t);
+            pad_moment += (centre - o.position_mm).cross(&f_t);
+            out.object_moment += pad_moment;
             let q_t = j.transpose() * (finger.base_rotation().transpose() * (-f_t));
             for k in 0..5 {
                 forces[k] += q_t[k];
             }
             pad.force_hand = pad_force + f_t;
+            pad.pressure_centre_hand_mm = centre;
+            // About the part's origin, from its centre of mass: + (c − o) × F.
+            pad.moment_hand_nmm =
+                pad_moment + (r_obj * self.body.com_offset_mm).cross(&pad.force_hand);
             out.joint_forces[i] = forces;
         }
         out
@@ -533,7 +563,9 @@ impl World {
     }
 
     fn step_once(&mut self, inputs: &[[DriveInput; 5]; 4], dt: f64) {
-        let eval = self.contacts(Some(dt));
+        let mut near = std::mem::take(&mut self.near);
+        let eval = self.contacts(Some(dt), Some(&mut near));
+        self.near = near;
         let d = &self.drives;
         for (i, finger_inputs) in inputs.iter().enumerate() {
             let finger = self.hand.finger(i);
@@ -670,7 +702,7 @@ impl World {
         e += 0.5 * b.mass_kg * o.velocity.norm_squared() / 1000.0;
         e += 0.5 * (o.angular_velocity.transpose() * i_w * o.angular_velocity)[0] / 1000.0;
         e -= b.mass_kg * self.gravity_hand_mps2.dot(&o.position_mm);
-        e += self.contacts(None).energy;
+        e += self.contacts(None, None).energy;
         let s = &self.seat;
         let d = o.position_mm - (s.rest_position_mm + s.down * s.offset_mm);
         let h = d.dot(&s.down);

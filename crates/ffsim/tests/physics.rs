@@ -1,6 +1,7 @@
 //! Physics invariants of the simulator: free fall with g, static friction up to μ·f_n and slip
 //! beyond it, τ = Jᵀf at equilibrium (against ffkin's analytic Jacobian, not the simulator's
-//! contact-point Jacobian), no energy gain in a passive contact, and the drive limits of §2.1.
+//! contact-point Jacobian), no energy gain in a passive contact, the drive limits of §2.1, and
+//! the true mass and centre of mass in the load the pads carry.
 
 use ffipc::axis_mode;
 use ffkin::{DEFAULT_THETA_BAR_RAD, FingerJoints, HandModel, Vec3, joints_2_to_5};
@@ -329,4 +330,87 @@ fn torque_saturates_at_the_limit() {
     w.step(&inputs, DT);
     assert_eq!(w.fingers[2].effort[2], w.effort_limits()[2]);
     assert!(w.fingers[2].saturated[2] && !w.fingers[2].saturated[3]);
+}
+
+/// The box of `mass_kg` with its centre of mass `com_mm` off its frame's origin (the world's
+/// `mass_scale` and `com_error_mm`), squeezed from ±X and then loaded by gravity along −X_h
+/// (into pad 1: the pads' normal pressure carries the weight and its moment). Averaged over
+/// every step of 0.5 s once it has settled (the part rings in its pads; its acceleration
+/// averages out): the pads' force, their moment about the part's origin, and the moment of
+/// that force at the true centre of mass, (c − o) × ΣF.
+fn held_load(mass_kg: f64, com_mm: Vec3) -> (Vec3, Vec3, Vec3) {
+    let hand = HandModel::default_hand();
+    let (v, i) = Cuboid::new(parry3d_f64::math::Vector::new(HALF_X, 40.0, 30.0)).to_trimesh();
+    let body = Body::from_mesh(&v, &i, mass_kg, 0.8, com_mm).unwrap();
+    let depth = 1.5;
+    let mut joints = open();
+    joints[0] = posture(
+        &hand,
+        0,
+        CENTRE + Vec3::new(HALF_X - depth, 0.0, 0.0),
+        Vec3::new(-1.0, 0.0, 0.0),
+    );
+    joints[1] = posture(
+        &hand,
+        1,
+        CENTRE + Vec3::new(-HALF_X + depth, 0.0, 0.0),
+        Vec3::new(1.0, 0.0, 0.0),
+    );
+    let mut w = World::new(
+        hand,
+        DriveConfig::default(),
+        ContactConfig::default(),
+        body,
+        joints,
+        Some((CENTRE, UnitQuaternion::identity())),
+        Vec3::zeros(),
+    )
+    .unwrap();
+    w.seat.offset_mm = 1.0e4; // only the pads hold it
+    let inputs = hold(&joints);
+    let (mut force, mut moment, mut at_com) = (Vec3::zeros(), Vec3::zeros(), Vec3::zeros());
+    // Squeeze 0.5 s, ramp the weight in over 0.25 s, settle 0.25 s, average 0.5 s.
+    for n in 0..6000 {
+        let ramp = ((n as f64 - 2000.0) / 1000.0).clamp(0.0, 1.0);
+        w.gravity_hand_mps2 = Vec3::new(-9.81 * ramp, 0.0, 0.0);
+        w.step(&inputs, DT);
+        if n >= 4000 {
+            let f: Vec3 = w.pads.iter().map(|p| p.force_hand).sum();
+            force += f / 2000.0;
+            moment += w.pads.iter().map(|p| p.moment_hand_nmm).sum::<Vec3>() / 2000.0;
+            at_com += (w.part_pose().1 * com_mm).cross(&f) / 2000.0;
+        }
+    }
+    assert!(w.pads[0].active && w.pads[1].active);
+    (force, moment, at_com)
+}
+
+#[test]
+fn the_pads_carry_the_true_mass_and_centre_of_mass() {
+    let g = Vec3::new(-9.81, 0.0, 0.0);
+    // The nominal box, a heavier one, and one whose centre of mass lies 3 mm along Y and 5 mm
+    // up (and 6 mm along gravity, which no moment sees).
+    for (mass, com) in [
+        (0.5, Vec3::zeros()),
+        (0.65, Vec3::zeros()),
+        (0.5, Vec3::new(6.0, 3.0, 5.0)),
+    ] {
+        let (force, moment, at_com) = held_load(mass, com);
+        // ΣF + m g = 0: the pads carry the true weight.
+        assert!(
+            (force + g * mass).norm() < 0.01 * mass * 9.81,
+            "mass {mass} kg: the pads carry {force} N"
+        );
+        // ΣM about the part's origin = (c − o) × ΣF: the true centre of mass's moment, about
+        // Y and Z. (About X, the line through the two pads, their pressure turns nothing:
+        // the box turns there as freely as the pads let it.)
+        let off_axis = |v: Vec3| Vec3::new(0.0, v.y, v.z);
+        assert!(
+            (off_axis(moment) - off_axis(at_com)).norm() < 0.05 + 0.01 * at_com.norm(),
+            "centre of mass {com}: the pads' moment {moment} N·mm, its weight's {at_com} N·mm"
+        );
+        if com != Vec3::zeros() {
+            assert!(at_com.norm() > 20.0, "{at_com}: the offset is seen");
+        }
+    }
 }
