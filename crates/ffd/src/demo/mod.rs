@@ -98,6 +98,8 @@ fn truth_line(t_s: f64, scenario_s: Option<f64>, s: &HandState, tr: &SimTruth) -
         "object_position_mm": tr.object_position_mm,
         "object_rotation_wxyz": tr.object_rotation_wxyz,
         "contact_force_hand": tr.contact_force_hand,
+        "pressure_centre_hand_mm": tr.pressure_centre_hand_mm,
+        "contact_moment_hand_nmm": tr.contact_moment_hand_nmm,
         "force_ref_hand": s.force_ref_hand,
         "force_mean_hand": s.force_mean_hand,
         "slip_mm": tr.slip_mm,
@@ -119,6 +121,10 @@ const SEGMENTS: [(&str, f64, f64); 7] = [
 
 /// Which phases the least margin covers, and why not the others.
 const MARGIN_COVERS: &str = "Hold, from 1 s after it began through the lift, rotation and bank until the lifted part touches its seat again: before that the force loop is still converging on the references (Squeeze, the first second of Hold); once the part is back on its seat the seat carries it and pushes it into the fingers, a load the force LP does not know of (reported as put_down_min_margin, not judged); Release ramps the forces to zero on purpose";
+
+/// How often the demo renews its control lease when it has sent nothing else (well inside the
+/// shipped 30 s `lease_timeout_s`).
+const LEASE_RENEW: Duration = Duration::from_secs(2);
 
 /// The SCHED_FIFO priority the demo asks for its RT threads where the user may have it.
 const DEMO_RT_PRIORITY: i32 = 50;
@@ -274,6 +280,11 @@ pub fn run(args: DemoArgs) -> Result<(), CliError> {
         }
     }
     drop(children);
+    // The children's logs stay only where they explain a failure (named above).
+    if result.is_ok() {
+        let _ = std::fs::remove_file(&serve_log);
+        let _ = std::fs::remove_file(&sim_log);
+    }
     result
 }
 
@@ -330,6 +341,10 @@ fn drive(
         Pacer::Free
     };
     client.acquire_lease().map_err(|e| fail(e.to_string()))?;
+    // The lease lapses after `lease_timeout_s` of the daemon's clock without a
+    // request; a lockstep pick on a slow or loaded machine can spend that long between two
+    // (MuJoCo takes a minute to Hold under load): the demo keeps it with a ping.
+    let mut lease_renewed = Instant::now();
     let first = match pacer.first(&client, &sim, &truth, &mut bad).map_err(fail)? {
         Some(s) => s,
         None => client
@@ -383,6 +398,8 @@ fn drive(
     };
     let mut next_truth_s = 0.0;
     let mut scenario_s: Option<f64> = None;
+    let mut scenario_start_ns: Option<u64> = None;
+    let mut scenario_length_s = f64::INFINITY;
     let mut outcome: Result<(), String> = Ok(());
     let mut next_report = 0.0;
     loop {
@@ -393,6 +410,13 @@ fn drive(
         if Instant::now() > deadline {
             outcome = Err(format!("gave up after {} s", args.timeout_s));
             break;
+        }
+        if lease_renewed.elapsed() >= LEASE_RENEW {
+            if let Err(e) = client.ping() {
+                outcome = Err(format!("the daemon did not answer a ping: {e}"));
+                break;
+            }
+            lease_renewed = Instant::now();
         }
         let s = match pacer.next(&client, &sim, &truth, fig.last_truth, &mut bad) {
             Ok((s, tr)) => {
@@ -547,21 +571,33 @@ fn drive(
         }
         // Converged and settled: the arm starts moving.
         if !scenario_started && hold_since.is_some_and(|h| t - h > 1.5) {
-            if let Err(e) = sim.start_scenario() {
-                outcome = Err(format!("the simulator did not start the motion: {e}"));
-                break;
+            match sim.start_scenario() {
+                Ok(st) => {
+                    scenario_length_s = st.scenario_length_s;
+                    // On a held lockstep bus the motion starts at this sample's cycle.
+                    scenario_start_ns =
+                        fig.last_truth.filter(|_| args.lockstep).map(|t| t.stamp_ns);
+                }
+                Err(e) => {
+                    outcome = Err(format!("the simulator did not start the motion: {e}"));
+                    break;
+                }
             }
             scenario_started = true;
         }
         if scenario_started && !released {
-            let st = match sim.status() {
-                Ok(st) => st,
-                Err(e) => {
-                    outcome = Err(format!("the simulator did not answer: {e}"));
-                    break;
-                }
+            // Scenario time: on a lockstep bus the bus time since it started, as the simulator
+            // counts it (no round trip); on a real-time bus the simulator's word.
+            let ts = match (scenario_start_ns, fig.last_truth) {
+                (Some(t0), Some(tr)) => tr.stamp_ns.saturating_sub(t0) as f64 * 1e-9,
+                _ => match sim.status() {
+                    Ok(st) => st.scenario_time_s,
+                    Err(e) => {
+                        outcome = Err(format!("the simulator did not answer: {e}"));
+                        break;
+                    }
+                },
             };
-            let ts = st.scenario_time_s;
             scenario_s = Some(ts);
             if let Some(k) = SEGMENTS.iter().position(|(_, a, b)| ts >= *a && ts < *b) {
                 if k != segment && args.scenario.is_none() {
@@ -592,7 +628,7 @@ fn drive(
                     last_orientation_s = t;
                 }
             }
-            if ts >= st.scenario_length_s + 0.5 {
+            if ts >= scenario_length_s + 0.5 {
                 progress.begin("release", t);
                 if let Err(e) = client.release() {
                     outcome = Err(format!("the daemon refused the release: {e}"));
