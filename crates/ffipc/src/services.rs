@@ -582,6 +582,31 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Reader<T> {
         Ok(last)
     }
 
+    /// The next frame: looked for again and again for up to `poll`, the core yielded between
+    /// looks, then waited for on the event for the rest of `timeout`. A frame found by looking
+    /// leaves its notification pending: the pending ones are taken, so that they neither fill
+    /// the event's buffer nor wake a later wait for nothing.
+    fn poll_then_wait(
+        &self,
+        poll: Duration,
+        timeout: Duration,
+    ) -> Result<Option<Received<T>>, IpcError> {
+        let start = std::time::Instant::now();
+        loop {
+            if let Some(r) = self.try_receive()? {
+                if let Some(l) = &self.listener {
+                    l.try_wait(|_| {}).map_err(|e| wait_error(&self.name, e))?;
+                }
+                return Ok(Some(r));
+            }
+            let elapsed = start.elapsed();
+            if elapsed >= poll.min(timeout) {
+                return self.wait(timeout.saturating_sub(elapsed));
+            }
+            std::thread::yield_now();
+        }
+    }
+
     /// The next frame, waiting up to `timeout` for it ([`wait_for`]).
     fn wait(&self, timeout: Duration) -> Result<Option<Received<T>>, IpcError> {
         wait_for(&self.name, self.listener.as_ref(), timeout, || {
@@ -681,6 +706,17 @@ impl BusDrive {
     ) -> Result<Option<Received<BusCommand>>, IpcError> {
         self.command.wait(timeout)
     }
+
+    /// The next command frame, looked for (yielding the core) for up to `poll` and then
+    /// waited for up to `timeout` in all: a lockstep bus, whose master answers within
+    /// microseconds, is met without a wake-up through the kernel each cycle.
+    pub fn poll_command(
+        &self,
+        poll: Duration,
+        timeout: Duration,
+    ) -> Result<Option<Received<BusCommand>>, IpcError> {
+        self.command.poll_then_wait(poll, timeout)
+    }
 }
 
 /// The controller's side of the bus: reads feedback, publishes commands.
@@ -715,6 +751,16 @@ impl BusMaster {
         timeout: Duration,
     ) -> Result<Option<Received<BusFeedback>>, IpcError> {
         self.feedback.wait(timeout)
+    }
+
+    /// The next feedback frame, looked for (yielding the core) for up to `poll` and then
+    /// waited for up to `timeout` in all (a lockstep bus: [`BusDrive::poll_command`]).
+    pub fn poll_feedback(
+        &self,
+        poll: Duration,
+        timeout: Duration,
+    ) -> Result<Option<Received<BusFeedback>>, IpcError> {
+        self.feedback.poll_then_wait(poll, timeout)
     }
 
     /// The next feedback frame, without waiting.

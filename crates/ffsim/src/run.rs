@@ -22,6 +22,10 @@ pub enum RunError {
     Physics(#[from] MujocoError),
 }
 
+/// How long a lockstep bus looks for its command before it sleeps on the event: the daemon
+/// answers in tens of microseconds, a wake-up through the kernel costs as much again.
+const LOCKSTEP_POLL: Duration = Duration::from_micros(300);
+
 /// How often a held lockstep bus looks for requests.
 const HELD_POLL: Duration = Duration::from_micros(20);
 
@@ -188,7 +192,10 @@ pub fn run(
                 if published {
                     // Wait for the command that answers this feedback; re-send if it is slow.
                     let seq = sim.sequence();
-                    match ports.bus.wait_command(Duration::from_millis(10)) {
+                    match ports
+                        .bus
+                        .poll_command(LOCKSTEP_POLL, Duration::from_millis(10))
+                    {
                         Ok(Some(Received::Frame(c))) if c.answers_sequence == seq => {
                             sim.apply(&c);
                             stats.commands += 1;
@@ -218,6 +225,8 @@ pub fn run(
                 }
                 // Held at a RUN_UNTIL time: serve requests (the next RUN_UNTIL among them)
                 // and keep the daemon's bus timeout fed with the last frame.
+                // The next RUN_UNTIL comes within the demo's sample: looked for, then slept for.
+                let held_since = Instant::now();
                 while sim.held() && !ffipc::termination_requested(&ports.node) {
                     serve_requests(ports, sim)?;
                     if last_sent.elapsed().as_secs_f64() >= resend_s {
@@ -225,7 +234,11 @@ pub fn run(
                         ports.truth.publish(&sim.truth())?;
                         last_sent = Instant::now();
                     }
-                    std::thread::sleep(HELD_POLL);
+                    if held_since.elapsed() < LOCKSTEP_POLL {
+                        std::thread::yield_now();
+                    } else {
+                        std::thread::sleep(HELD_POLL);
+                    }
                 }
                 if sim.held() {
                     break;

@@ -102,9 +102,15 @@ fn wait_stamp<T>(stamp_ns: u64, mut read: impl FnMut() -> Option<(u64, T)>) -> O
                 return Some(v);
             }
         }
-        if start.elapsed() > SAMPLE_WAIT {
+        let waited = start.elapsed();
+        if waited > SAMPLE_WAIT {
             return None;
         }
-        std::thread::sleep(Duration::from_micros(10));
+        // The cycle is tens of microseconds away: looked for (yielding the core), then slept for.
+        if waited < Duration::from_micros(300) {
+            std::thread::yield_now();
+        } else {
+            std::thread::sleep(Duration::from_micros(10));
+        }
     }
 }

@@ -90,6 +90,10 @@ pub(super) struct Rt {
     pub(super) stop: Arc<AtomicBool>,
 }
 
+/// How long the RT thread looks for a lockstep bus's next frame before it sleeps on the event
+/// (the simulator's step and publish: about 100 µs for the door mirror).
+const LOCKSTEP_POLL: Duration = Duration::from_micros(300);
+
 /// The longest a lockstep tick waits for the planner's re-solve (a planner busy with a long
 /// PLAN of another client's): then it goes on without, as a real-time bus would.
 const LOCKSTEP_RESOLVE_WAIT: Duration = Duration::from_secs(10);
@@ -125,7 +129,16 @@ impl Rt {
             let wait = self
                 .last_event
                 .map_or(self.timeout, |t| self.timeout.saturating_sub(t.elapsed()));
-            match self.bus.wait_feedback(wait) {
+            // A lockstep bus answers within the simulator's step: looked for, not slept on.
+            let lockstep = self
+                .last
+                .is_some_and(|f| f.bus_status & bus_status::LOCKSTEP != 0);
+            let next = if lockstep {
+                self.bus.poll_feedback(LOCKSTEP_POLL, wait)
+            } else {
+                self.bus.wait_feedback(wait)
+            };
+            match next {
                 Ok(Some(Received::Frame(fb))) => self.on_frame(&fb, Instant::now()),
                 Ok(Some(Received::Bad(_))) => self.stats.bad_frames += 1,
                 Ok(None) => self.silent_bus(),
