@@ -8,16 +8,12 @@ mod support;
 
 use std::process::Command;
 
-fn bench(svg: &std::path::Path) -> serde_json::Value {
-    let clip = support::shipped("config/catalogue/clip.toml");
+/// `ffd bench-picks ARGS` from `/`: it must succeed; its JSON.
+fn bench_picks(args: &[&str]) -> serde_json::Value {
     let out = Command::new(support::FFD)
         .current_dir("/")
-        .args(["bench-picks", "door_mirror"])
-        .arg(&clip)
-        .args([
-            "--trials", "2", "--seed", "3", "--jobs", "2", "--json", "--svg",
-        ])
-        .arg(svg)
+        .arg("bench-picks")
+        .args(args)
         .output()
         .unwrap();
     assert!(
@@ -27,6 +23,23 @@ fn bench(svg: &std::path::Path) -> serde_json::Value {
     );
     let stdout = String::from_utf8_lossy(&out.stdout);
     serde_json::from_str(stdout.lines().last().unwrap()).unwrap()
+}
+
+fn bench(svg: &std::path::Path) -> serde_json::Value {
+    let clip = support::shipped("config/catalogue/clip.toml");
+    bench_picks(&[
+        "door_mirror",
+        clip.to_str().unwrap(),
+        "--trials",
+        "2",
+        "--seed",
+        "3",
+        "--jobs",
+        "2",
+        "--json",
+        "--svg",
+        svg.to_str().unwrap(),
+    ])
 }
 
 fn strip_timing(v: &mut serde_json::Value) {
@@ -78,28 +91,16 @@ fn the_same_seed_gives_the_same_benchmark_and_every_failure_is_named() {
 
 /// `ffd bench-picks door_mirror --nominal --trials 1 --json EXTRA` from `/`.
 fn nominal_mirror(extra: &[&str]) -> serde_json::Value {
-    let out = Command::new(support::FFD)
-        .current_dir("/")
-        .args([
-            "bench-picks",
-            "door_mirror",
-            "--nominal",
-            "--trials",
-            "1",
-            "--seed",
-            "3",
-            "--json",
-        ])
-        .args(extra)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    serde_json::from_str(stdout.lines().last().unwrap()).unwrap()
+    let args = [
+        "door_mirror",
+        "--nominal",
+        "--trials",
+        "1",
+        "--seed",
+        "3",
+        "--json",
+    ];
+    bench_picks(&[&args[..], extra].concat())
 }
 
 #[test]

@@ -4,47 +4,15 @@
 //! planned from its mesh and held. One test, so that its picks do not compete for the cores;
 //! each demo uses a private prefix and stops its children on every exit path.
 
-use std::process::Command;
+use nalgebra::{UnitQuaternion, Vector3};
 
-use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+mod support;
 
-/// `ffd demo --json --lockstep --max-speed 0 --no-recording --physics mujoco EXTRA` from `/`.
+/// The lockstep demo on MuJoCo with `extra`.
 fn pick(extra: &[&str]) -> serde_json::Value {
-    let out = Command::new(env!("CARGO_BIN_EXE_ffd"))
-        .current_dir("/")
-        .args([
-            "demo",
-            "--json",
-            "--lockstep",
-            "--max-speed",
-            "0",
-            "--no-recording",
-            "--physics",
-            "mujoco",
-        ])
-        .args(extra)
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    let j: serde_json::Value = serde_json::from_str(stdout.lines().last().unwrap_or(""))
-        .unwrap_or_else(|e| {
-            panic!(
-                "not JSON ({e}): {stdout}\n{}",
-                String::from_utf8_lossy(&out.stderr)
-            )
-        });
-    assert_eq!(out.status.success(), j["success"] == true);
+    let j = support::lockstep_demo(&[&["--physics", "mujoco"], extra].concat());
     assert_eq!(j["physics"], "mujoco");
     j
-}
-
-fn pose(j: &serde_json::Value) -> (Vector3<f64>, UnitQuaternion<f64>) {
-    let v = |k: usize| j["position_mm"][k].as_f64().unwrap();
-    let q = |k: usize| j["rotation_wxyz"][k].as_f64().unwrap();
-    (
-        Vector3::new(v(0), v(1), v(2)),
-        UnitQuaternion::from_quaternion(Quaternion::new(q(0), q(1), q(2), q(3))),
-    )
 }
 
 #[test]
@@ -53,8 +21,8 @@ fn the_daemons_loop_on_mujoco() {
     // pose offset in the hand frame and rotated about its planned origin (the weld that seats
     // it is set above it by its sag, so that the part rests at its pose).
     let j = pick(&["--seat-error-mm=1.5,-2,0.5", "--seat-error-deg=1,-2,3"]);
-    let (p, r) = pose(&j["planned_pose"]);
-    let (tp, tr) = pose(&j["true_pose_at_approach"]);
+    let (p, r) = support::pose_of(&j["planned_pose"]);
+    let (tp, tr) = support::pose_of(&j["true_pose_at_approach"]);
     assert!(
         (tp - (p + Vector3::new(1.5, -2.0, 0.5))).norm() < 1e-3,
         "{j:#}"

@@ -4,47 +4,14 @@
 //! machine is. One test, so that its runs do not compete for the two cores (but for the load it
 //! makes on purpose); each demo uses a private prefix and stops its children on every exit path.
 
-use std::process::Command;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+use nalgebra::{UnitQuaternion, Vector3};
 
-/// `ffd demo --json --lockstep --max-speed 0 --no-recording EXTRA` from `/`: its summary.
-fn pick(extra: &[&str]) -> serde_json::Value {
-    let out = Command::new(env!("CARGO_BIN_EXE_ffd"))
-        .current_dir("/")
-        .args([
-            "demo",
-            "--json",
-            "--lockstep",
-            "--max-speed",
-            "0",
-            "--no-recording",
-        ])
-        .args(extra)
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    let j: serde_json::Value = serde_json::from_str(stdout.lines().last().unwrap_or(""))
-        .unwrap_or_else(|e| {
-            panic!(
-                "not JSON ({e}): {stdout}\n{}",
-                String::from_utf8_lossy(&out.stderr)
-            )
-        });
-    assert_eq!(out.status.success(), j["success"] == true);
-    j
-}
+mod support;
 
-fn pose(j: &serde_json::Value) -> (Vector3<f64>, UnitQuaternion<f64>) {
-    let v = |k: usize| j["position_mm"][k].as_f64().unwrap();
-    let q = |k: usize| j["rotation_wxyz"][k].as_f64().unwrap();
-    (
-        Vector3::new(v(0), v(1), v(2)),
-        UnitQuaternion::from_quaternion(Quaternion::new(q(0), q(1), q(2), q(3))),
-    )
-}
+use support::lockstep_demo as pick;
 
 /// Two busy threads for as long as the guard lives.
 struct Load(Arc<AtomicBool>, Vec<std::thread::JoinHandle<()>>);
@@ -88,8 +55,8 @@ fn the_world_is_not_the_plan() {
         j["world"]["seat_error_mm"],
         serde_json::json!([1.5, -2.0, 0.5])
     );
-    let (p, r) = pose(&j["planned_pose"]);
-    let (tp, tr) = pose(&j["true_pose_at_approach"]);
+    let (p, r) = support::pose_of(&j["planned_pose"]);
+    let (tp, tr) = support::pose_of(&j["true_pose_at_approach"]);
     assert!(
         (tp - (p + Vector3::new(1.5, -2.0, 0.5))).norm() < 1e-6,
         "{j:#}"

@@ -252,3 +252,46 @@ pub fn replay_json(recording: &Path, what: &str) -> serde_json::Value {
         what,
     )
 }
+
+/// `ffd demo --json --lockstep --max-speed 0 --no-recording EXTRA`, run from `/`: its summary
+/// (a failed pick too; its exit status must agree with `success`).
+pub fn lockstep_demo(extra: &[&str]) -> serde_json::Value {
+    let out = Command::new(FFD)
+        .current_dir("/")
+        .args([
+            "demo",
+            "--json",
+            "--lockstep",
+            "--max-speed",
+            "0",
+            "--no-recording",
+        ])
+        .args(extra)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let j: serde_json::Value = serde_json::from_str(stdout.lines().last().unwrap_or(""))
+        .unwrap_or_else(|e| {
+            panic!(
+                "not JSON ({e}): {stdout}\n{}",
+                String::from_utf8_lossy(&out.stderr)
+            )
+        });
+    assert_eq!(out.status.success(), j["success"] == true);
+    j
+}
+
+/// A pose of the demo's JSON (`{position_mm, rotation_wxyz}`).
+pub fn pose_of(j: &serde_json::Value) -> (nalgebra::Vector3<f64>, nalgebra::UnitQuaternion<f64>) {
+    let v = |k: usize| j["position_mm"][k].as_f64().unwrap();
+    let q = |k: usize| j["rotation_wxyz"][k].as_f64().unwrap();
+    (
+        nalgebra::Vector3::new(v(0), v(1), v(2)),
+        nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+            q(0),
+            q(1),
+            q(2),
+            q(3),
+        )),
+    )
+}
