@@ -46,3 +46,33 @@ fn the_daemons_loop_on_mujoco() {
     assert_eq!(j["outcome"], "held", "{j:#}");
     assert!(j["max_slip_mm"].as_f64().unwrap() < 1.0, "{j:#}");
 }
+
+#[test]
+fn a_simulator_that_dies_at_start_up_is_not_waited_for() {
+    // No MuJoCo behind the interpreter: the simulator exits at once, and the demo says so
+    // within seconds (it used to wait its full 30 s for the simulator's service).
+    let start = std::time::Instant::now();
+    let out = std::process::Command::new(support::FFD)
+        .current_dir("/")
+        .env("FFHAND_PYTHON", "/bin/false")
+        .args([
+            "demo",
+            "--lockstep",
+            "--no-recording",
+            "--physics",
+            "mujoco",
+        ])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        stderr.contains("the simulator did not come up: the sim process exited"),
+        "{stderr}"
+    );
+    assert!(
+        start.elapsed().as_secs_f64() < 20.0,
+        "{:?}",
+        start.elapsed()
+    );
+}

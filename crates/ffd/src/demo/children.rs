@@ -11,6 +11,38 @@ use crate::CliError;
 pub(super) struct Children(pub(super) Vec<(&'static str, Child)>);
 
 impl Children {
+    /// The first child that has exited, and how.
+    pub(super) fn exited(&mut self) -> Option<(&'static str, std::process::ExitStatus)> {
+        self.0
+            .iter_mut()
+            .find_map(|(n, c)| c.try_wait().ok().flatten().map(|s| (*n, s)))
+    }
+
+    /// Tries `connect` (each try bounded by itself) until it succeeds or `within` has passed,
+    /// and fails at once when a child has exited: a simulator or daemon that died at start-up
+    /// (a bad config, no MuJoCo) is not waited for.
+    pub(super) fn connect<T, E: std::fmt::Display>(
+        &mut self,
+        what: &str,
+        within: Duration,
+        mut connect: impl FnMut() -> Result<T, E>,
+    ) -> Result<T, CliError> {
+        let start = Instant::now();
+        loop {
+            let e = match connect() {
+                Ok(v) => return Ok(v),
+                Err(e) => e,
+            };
+            if let Some((name, status)) = self.exited() {
+                return Err(CliError::domain(format!(
+                    "{what} did not come up: the {name} process exited ({status}); its log's last lines are above"
+                )));
+            }
+            if start.elapsed() >= within {
+                return Err(CliError::domain(format!("{what} did not come up: {e}")));
+            }
+        }
+    }
     pub(super) fn stop(&mut self, name: &str) -> Option<std::process::ExitStatus> {
         let pos = self.0.iter().position(|(n, _)| *n == name)?;
         let (_, mut child) = self.0.remove(pos);

@@ -122,6 +122,10 @@ const SEGMENTS: [(&str, f64, f64); 7] = [
 /// Which phases the least margin covers, and why not the others.
 const MARGIN_COVERS: &str = "Hold, from 1 s after it began through the lift, rotation and bank until the lifted part touches its seat again: before that the force loop is still converging on the references (Squeeze, the first second of Hold); once the part is back on its seat the seat carries it and pushes it into the fingers, a load the force LP does not know of (reported as put_down_min_margin, not judged); Release ramps the forces to zero on purpose";
 
+/// How long the demo waits for its children's services, and each try at them.
+const START_WITHIN: Duration = Duration::from_secs(30);
+const CONNECT_TRY: Duration = Duration::from_millis(200);
+
 /// How often the demo renews its control lease when it has sent nothing else (well inside the
 /// shipped 30 s `lease_timeout_s`).
 const LEASE_RENEW: Duration = Duration::from_secs(2);
@@ -305,20 +309,18 @@ fn drive(
     )
     .map_err(|e| fail(e.to_string()))?;
     let names = ServiceNames::new(prefix).map_err(|e| fail(e.to_string()))?;
-    // The daemon needs a moment to start: connect with retries.
-    let client = Client::builder()
-        .prefix(prefix)
-        .timeout(Duration::from_secs(5))
-        .plan_timeout(Duration::from_secs(120))
-        .connect_within(Duration::from_secs(30))
-        .map_err(|e| fail(format!("the daemon did not come up: {e}")))?;
-    let sim = SimControl::connect_within(
-        &node,
-        &names,
-        Duration::from_secs(5),
-        Duration::from_secs(30),
-    )
-    .map_err(|e| fail(format!("the simulator did not come up: {e}")))?;
+    // The daemon and the simulator need a moment to start: connect with retries, for as long
+    // as both live.
+    let client = children.connect("the daemon", START_WITHIN, || {
+        Client::builder()
+            .prefix(prefix)
+            .timeout(Duration::from_secs(5))
+            .plan_timeout(Duration::from_secs(120))
+            .connect_within(CONNECT_TRY)
+    })?;
+    let sim = children.connect("the simulator", START_WITHIN, || {
+        SimControl::connect_within(&node, &names, Duration::from_secs(5), CONNECT_TRY)
+    })?;
     let truth = TruthSubscriber::new(&node, &names).map_err(|e| fail(e.to_string()))?;
     let mut progress = Progress {
         steps: Vec::new(),
