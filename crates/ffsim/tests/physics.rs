@@ -14,8 +14,13 @@ const DT: f64 = 0.25e-3;
 
 /// A 148 × 80 × 60 mm box of `mass_kg` with friction `mu`.
 fn box_body(mass_kg: f64, mu: f64) -> Body {
+    box_body_off(mass_kg, mu, Vec3::zeros())
+}
+
+/// The same box with its true centre of mass `com_mm` off its frame's origin (mm, box frame).
+fn box_body_off(mass_kg: f64, mu: f64, com_mm: Vec3) -> Body {
     let (v, i) = Cuboid::new(parry3d_f64::math::Vector::new(HALF_X, 40.0, 30.0)).to_trimesh();
-    Body::from_mesh(&v, &i, mass_kg, mu, Vec3::zeros()).unwrap()
+    Body::from_mesh(&v, &i, mass_kg, mu, com_mm).unwrap()
 }
 
 fn no_joint_friction() -> DriveConfig {
@@ -99,38 +104,44 @@ fn a_free_object_falls_with_g() {
     assert!(w.pads.iter().all(|p| !p.active));
 }
 
-/// Two pads squeeze the box from ±X; gravity along −Z_h (tangential to both faces) loads
-/// the friction. Returns the pads' normal force and the slip after 0.5 s.
-fn squeeze_and_load(load_factor: f64) -> (f64, f64, f64) {
+/// The box `body` squeezed from ±X by the pads of fingers 0 and 1, each `depth_mm` into its
+/// face, its seat moved away (only the pads hold it), no gravity yet; and the fingers' inputs
+/// that hold that posture.
+fn squeezed_box(body: Body, depth_mm: f64) -> (World, [[DriveInput; 5]; 4]) {
     let hand = HandModel::default_hand();
-    let mu = 0.8;
-    let mass = 0.5;
-    let depth = 0.4;
     let mut joints = open();
     joints[0] = posture(
         &hand,
         0,
-        CENTRE + Vec3::new(HALF_X - depth, 0.0, 0.0),
+        CENTRE + Vec3::new(HALF_X - depth_mm, 0.0, 0.0),
         Vec3::new(-1.0, 0.0, 0.0),
     );
     joints[1] = posture(
         &hand,
         1,
-        CENTRE + Vec3::new(-HALF_X + depth, 0.0, 0.0),
+        CENTRE + Vec3::new(-HALF_X + depth_mm, 0.0, 0.0),
         Vec3::new(1.0, 0.0, 0.0),
     );
     let mut w = World::new(
         hand,
         DriveConfig::default(),
         ContactConfig::default(),
-        box_body(mass, mu),
+        body,
         joints,
         Some((CENTRE, UnitQuaternion::identity())),
         Vec3::zeros(),
     )
     .expect("the shipped hand has pads");
-    w.seat.offset_mm = 1.0e4; // only the pads hold it
-    let inputs = hold(&joints);
+    w.seat.offset_mm = 1.0e4;
+    (w, hold(&joints))
+}
+
+/// Two pads squeeze the box from ±X; gravity along −Z_h (tangential to both faces) loads
+/// the friction. Returns the pads' normal force and the slip after 0.5 s.
+fn squeeze_and_load(load_factor: f64) -> (f64, f64, f64) {
+    let mu = 0.8;
+    let mass = 0.5;
+    let (mut w, inputs) = squeezed_box(box_body(mass, mu), 0.4);
     for _ in 0..2000 {
         w.step(&inputs, DT);
     }
@@ -339,35 +350,7 @@ fn torque_saturates_at_the_limit() {
 /// averages out): the pads' force, their moment about the part's origin, and the moment of
 /// that force at the true centre of mass, (c − o) × ΣF.
 fn held_load(mass_kg: f64, com_mm: Vec3) -> (Vec3, Vec3, Vec3) {
-    let hand = HandModel::default_hand();
-    let (v, i) = Cuboid::new(parry3d_f64::math::Vector::new(HALF_X, 40.0, 30.0)).to_trimesh();
-    let body = Body::from_mesh(&v, &i, mass_kg, 0.8, com_mm).unwrap();
-    let depth = 1.5;
-    let mut joints = open();
-    joints[0] = posture(
-        &hand,
-        0,
-        CENTRE + Vec3::new(HALF_X - depth, 0.0, 0.0),
-        Vec3::new(-1.0, 0.0, 0.0),
-    );
-    joints[1] = posture(
-        &hand,
-        1,
-        CENTRE + Vec3::new(-HALF_X + depth, 0.0, 0.0),
-        Vec3::new(1.0, 0.0, 0.0),
-    );
-    let mut w = World::new(
-        hand,
-        DriveConfig::default(),
-        ContactConfig::default(),
-        body,
-        joints,
-        Some((CENTRE, UnitQuaternion::identity())),
-        Vec3::zeros(),
-    )
-    .unwrap();
-    w.seat.offset_mm = 1.0e4; // only the pads hold it
-    let inputs = hold(&joints);
+    let (mut w, inputs) = squeezed_box(box_body_off(mass_kg, 0.8, com_mm), 1.5);
     let (mut force, mut moment, mut at_com) = (Vec3::zeros(), Vec3::zeros(), Vec3::zeros());
     // Squeeze 0.5 s, ramp the weight in over 0.25 s, settle 0.25 s, average 0.5 s.
     for n in 0..6000 {
@@ -398,7 +381,7 @@ fn the_pads_carry_the_true_mass_and_centre_of_mass() {
         let (force, moment, at_com) = held_load(mass, com);
         // ΣF + m g = 0: the pads carry the true weight.
         assert!(
-            (force + g * mass).norm() < 0.01 * mass * 9.81,
+            (force + g * mass).norm() < 2e-3 * mass * 9.81,
             "mass {mass} kg: the pads carry {force} N"
         );
         // ΣM about the part's origin = (c − o) × ΣF: the true centre of mass's moment, about
