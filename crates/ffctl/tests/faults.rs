@@ -261,17 +261,97 @@ fn a_missing_contact_and_a_preshape_that_never_arrives() {
             ..ControllerConfig::default()
         };
         let (mut ctl, plant, mut cmd) = setup(config);
-        let mut fb = plant.feedback();
         let (t, _) = door_mirror_target();
-        let mut request = Request::Grasp(t);
-        for _ in 0..1000 {
-            ctl.tick(&fb, &inputs(request), &mut cmd);
-            request = Request::None;
-            fb.sequence += 1;
-            fb.stamp_ns += 1_000_000;
-        }
+        frozen_until_fault(&mut ctl, &plant, &mut cmd, t, 5_000);
         assert_safe(&ctl, &cmd, reason);
     }
+}
+
+/// Ticks the controller on feedback that never changes but for its stamp (drives that do not
+/// move), from a GRASP of `target` until it faults or `ticks` pass; the fault's time, s.
+fn frozen_until_fault(
+    ctl: &mut Controller,
+    plant: &Plant,
+    cmd: &mut Command,
+    target: ffctl::GraspTarget,
+    ticks: usize,
+) -> f64 {
+    let mut fb = plant.feedback();
+    let start = fb.stamp_ns;
+    let mut request = Request::Grasp(target);
+    for _ in 0..ticks {
+        ctl.tick(&fb, &inputs(request), cmd);
+        if ctl.status().phase == Phase::Fault {
+            break;
+        }
+        request = Request::None;
+        fb.sequence += 1;
+        fb.stamp_ns += 1_000_000;
+    }
+    (fb.stamp_ns - start) as f64 * 1e-9
+}
+
+/// A preshape's timeout counts from the end of its joint move: the door handle's plan moves a
+/// base joint 56 mm at the ball screw's 10 mm/s, 5.6 s, longer than the shipped 5 s timeout.
+/// Here the base joints start 60 mm from the plan's (6 s of move): a plant that follows
+/// arrives and approaches; drives that do not move fault with PreshapeTimeout only once the
+/// move's own 6 s and the timeout have passed.
+#[test]
+fn a_long_base_move_is_no_preshape_timeout_and_stuck_drives_still_are() {
+    const AWAY_MM: f64 = 60.0;
+    let timeouts = ffctl::PhaseTimeouts::default();
+    assert!(
+        AWAY_MM / 10.0 > timeouts.preshape_s,
+        "the move outlasts the timeout"
+    );
+    let (target, q_contact) = door_mirror_target();
+    let away = |plant: &mut Plant| {
+        for i in 0..2 {
+            let q_s = target.q_s_mm[i];
+            plant.q[i].q1 = if q_s + AWAY_MM <= 110.0 {
+                q_s + AWAY_MM
+            } else {
+                q_s - AWAY_MM
+            };
+        }
+    };
+    let hand = HandModel::default_hand();
+
+    let mut plant = plant_for(&target, &q_contact, Vec4::zeros());
+    away(&mut plant);
+    let mut ctl = Controller::new(&hand, ControllerConfig::default()).unwrap();
+    let mut cmd = Command::default();
+    let t0 = plant.stamp_ns;
+    run_until(
+        &mut ctl,
+        &mut plant,
+        &mut cmd,
+        Phase::Approach,
+        Request::Grasp(target),
+    );
+    let preshape_s = (plant.stamp_ns - t0) as f64 * 1e-9;
+    assert!(
+        preshape_s > AWAY_MM / 10.0 && preshape_s < AWAY_MM / 10.0 + 1.0,
+        "the preshape took {preshape_s} s"
+    );
+
+    // The same start with drives that never move, the tracking check relaxed: the fault comes
+    // after the move's duration plus the shipped timeout, not at the timeout alone.
+    let config = ControllerConfig {
+        saturation_timeout_s: 100.0,
+        tracking_timeout_s: 100.0,
+        ..ControllerConfig::default()
+    };
+    let mut plant = plant_for(&target, &q_contact, Vec4::zeros());
+    away(&mut plant);
+    let mut ctl = Controller::new(&hand, config).unwrap();
+    let faulted_s = frozen_until_fault(&mut ctl, &plant, &mut cmd, target, 20_000);
+    assert_safe(&ctl, &cmd, Reason::PreshapeTimeout);
+    let expected = AWAY_MM / 10.0 + timeouts.preshape_s;
+    assert!(
+        (faulted_s - expected).abs() < 0.01,
+        "faulted at {faulted_s} s, expected {expected} s"
+    );
 }
 
 #[test]

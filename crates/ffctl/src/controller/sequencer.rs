@@ -15,6 +15,14 @@ fn joint_line(a: &FingerJoints, b: &FingerJoints, s: f64) -> FingerJoints {
     FingerJoints::from_array(core::array::from_fn(|k| a[k] + (b[k] - a[k]) * s))
 }
 
+/// Where a joint move stands ([`Controller::joint_move`]).
+pub(super) struct JointMove {
+    /// Every finger's joints at their goal, within `MOVE_TOL`, and the interpolation done.
+    pub arrived: bool,
+    /// How long the move's interpolation lasts, s: its slowest joint at its speed.
+    pub duration_s: f64,
+}
+
 /// Points checked on the approach's joint-space line from the stand-off to the contact.
 const APPROACH_LEVER_SAMPLES: usize = 16;
 
@@ -171,11 +179,16 @@ impl Controller {
         self.enter(Phase::Preshape, fb.stamp_ns);
     }
 
-    /// Interpolates every finger's joint move for the phase time; true when all have arrived.
-    pub(super) fn joint_move(&mut self, fb: &Feedback) -> bool {
+    /// Interpolates every finger's joint move for the phase time. The move takes as long as
+    /// its slowest joint at its speed (q1 at its URDF velocity limit), so its duration is
+    /// known from where it starts and ends.
+    pub(super) fn joint_move(&mut self, fb: &Feedback) -> JointMove {
         let t = self.phase_time(fb.stamp_ns);
         let speed = self.config.move_speed_rad_s;
-        let mut done = true;
+        let mut progress = JointMove {
+            arrived: true,
+            duration_s: 0.0,
+        };
         for i in 0..4 {
             let f = &self.fingers[i];
             let fs = &mut self.state.fingers[i];
@@ -191,6 +204,7 @@ impl Controller {
                 };
                 duration = duration.max((b[k] - a[k]).abs() / v);
             }
+            progress.duration_s = progress.duration_s.max(duration);
             let s = if duration > 0.0 {
                 (t / duration).min(1.0)
             } else {
@@ -201,11 +215,11 @@ impl Controller {
             for k in 0..5 {
                 let used = k != 0 || f.has_base_joint;
                 if used && (s < 1.0 || (q[k] - b[k]).abs() > MOVE_TOL[k]) {
-                    done = false;
+                    progress.arrived = false;
                 }
             }
         }
-        done
+        progress
     }
 
     pub(super) fn sequence(&mut self, fb: &Feedback, dt: f64) {
@@ -221,13 +235,17 @@ impl Controller {
                 }
             }
             Phase::Preshape => {
-                if self.joint_move(fb) {
+                // The timeout counts from the end of the move's own interpolation: a 56 mm base
+                // move at the ball screw's 10 mm/s takes 5.6 s and is no fault; joints that do
+                // not arrive within `preshape_s` after it are.
+                let progress = self.joint_move(fb);
+                if progress.arrived {
                     for fs in &mut self.state.fingers {
                         fs.approach_mm = 0.0;
                         fs.q_ref = fs.move_to;
                     }
                     self.enter(Phase::Approach, fb.stamp_ns);
-                } else if t > cfg.phase_timeouts.preshape_s {
+                } else if t > progress.duration_s + cfg.phase_timeouts.preshape_s {
                     self.fault(Reason::PreshapeTimeout, fb);
                 }
             }
@@ -364,14 +382,17 @@ impl Controller {
                     // The opening move runs on the time after the ramp.
                     let saved = self.state.phase_start_ns;
                     self.state.phase_start_ns = saved + (cfg.force_ramp_s * 1e9) as u64;
-                    let done = self.joint_move(fb);
+                    let progress = self.joint_move(fb);
                     self.state.phase_start_ns = saved;
-                    if done {
+                    if progress.arrived {
                         self.state.target = None;
                         self.state.status.in_contact = [false; 4];
                         self.hold_here(fb);
                         self.enter(Phase::Idle, fb.stamp_ns);
-                    } else if t > cfg.phase_timeouts.release_s {
+                    } else if t > cfg.force_ramp_s
+                        + progress.duration_s
+                        + cfg.phase_timeouts.release_s
+                    {
                         self.fault(Reason::ReleaseTimeout, fb);
                     }
                 }
