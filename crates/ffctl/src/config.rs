@@ -88,16 +88,18 @@ impl Gains {
     }
 }
 
-/// How long each moving phase may last before it is a fault, s (bus time).
+/// How long each moving phase may last before it is a fault, s (bus time). A joint move's
+/// own duration is known (its slowest joint at its speed), so Preshape's and Release's
+/// timeouts count from its end: they bound how long the joints may lag, not how far they go.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PhaseTimeouts {
-    /// Preshape: the joint move to the stand-off.
+    /// Preshape: the joint move to the stand-off, beyond the move's own duration.
     pub preshape_s: f64,
     /// Approach: until every finger feels its contact.
     pub approach_s: f64,
     /// Squeeze: until the forces converge to their references.
     pub squeeze_s: f64,
-    /// Release: the force ramp down and the opening move.
+    /// Release: beyond the force ramp down and the opening move's own duration.
     pub release_s: f64,
 }
 
@@ -200,6 +202,12 @@ pub struct ControllerConfig {
     /// further than its tracking tolerance from its reference for longer than this is a
     /// fault (a frozen encoder, a blocked joint, a drive that does not act), s.
     pub tracking_timeout_s: f64,
+    /// Normal stiffness of a urethane pad over its whole face, N/mm. A pad in contact is
+    /// read as bearing at the centre of pressure that this stiffness, its planned normal
+    /// force and its tilt against the planned contact normal give ([`ffkin::bearing_point`]),
+    /// and eq. (47) uses the Jacobian of that point. 0: at the pad frame's origin, as the
+    /// paper does.
+    pub pad_stiffness_n_per_mm: f64,
 }
 
 impl Default for ControllerConfig {
@@ -231,6 +239,29 @@ impl Default for ControllerConfig {
             tracking_tolerance_rad: 0.15,
             tracking_tolerance_mm: 3.0,
             tracking_timeout_s: 0.2,
+            pad_stiffness_n_per_mm: 20.0,
+        }
+    }
+}
+
+impl ControllerConfig {
+    /// The revision of how the force estimate reads the pads: 1, at the pad frame's origin
+    /// (eq. 47 as printed, up to this change); 2, where a tilted pad bears
+    /// (`pad_stiffness_n_per_mm`). A recording names the revision it ran under, so that
+    /// `ffd replay` runs an older binary's recording as that binary did, bit for bit.
+    pub const ESTIMATOR_REVISION: u32 = 2;
+
+    /// This configuration as the estimator of revision `revision` ran it (1: the pads read
+    /// at their origin, whatever their stiffness; 2: as configured); `None` for a revision
+    /// this binary does not know.
+    pub fn with_estimator_revision(self, revision: u32) -> Option<Self> {
+        match revision {
+            1 => Some(Self {
+                pad_stiffness_n_per_mm: 0.0,
+                ..self
+            }),
+            Self::ESTIMATOR_REVISION => Some(self),
+            _ => None,
         }
     }
 }
@@ -262,7 +293,7 @@ impl ControllerConfig {
         let pos = |v: f64| v.is_finite() && v > 0.0;
         let nonneg = |v: f64| v.is_finite() && v >= 0.0;
         let g = &self.gains;
-        let checks: [(bool, &'static str); 23] = [
+        let checks: [(bool, &'static str); 24] = [
             (g.kp.iter().all(|v| nonneg(*v)), "gains.kp"),
             (g.kv.iter().all(|v| nonneg(*v)), "gains.kv"),
             (g.ki.iter().all(|v| nonneg(*v)), "gains.ki"),
@@ -317,6 +348,10 @@ impl ControllerConfig {
                     && pos(self.tracking_timeout_s),
                 "tracking_tolerance_rad, tracking_tolerance_mm or tracking_timeout_s",
             ),
+            (
+                nonneg(self.pad_stiffness_n_per_mm),
+                "pad_stiffness_n_per_mm",
+            ),
         ];
         for (ok, name) in checks {
             if !ok {
@@ -358,6 +393,30 @@ mod tests {
         assert_eq!(mine.with_joint_pid_revision(0), None);
         assert_eq!(
             mine.with_joint_pid_revision(Gains::JOINT_PID_REVISION + 1),
+            None
+        );
+    }
+
+    #[test]
+    fn estimator_revision_1_reads_the_pads_at_their_origin() {
+        let shipped = ControllerConfig::default();
+        assert!(shipped.pad_stiffness_n_per_mm > 0.0);
+        let today = shipped
+            .with_estimator_revision(ControllerConfig::ESTIMATOR_REVISION)
+            .unwrap();
+        assert_eq!(today, shipped);
+        let first = shipped.with_estimator_revision(1).unwrap();
+        assert_eq!(first.pad_stiffness_n_per_mm, 0.0);
+        assert_eq!(
+            ControllerConfig {
+                pad_stiffness_n_per_mm: shipped.pad_stiffness_n_per_mm,
+                ..first
+            },
+            shipped
+        );
+        assert_eq!(shipped.with_estimator_revision(0), None);
+        assert_eq!(
+            shipped.with_estimator_revision(ControllerConfig::ESTIMATOR_REVISION + 1),
             None
         );
     }

@@ -21,7 +21,14 @@ fn inputs(request: Request) -> Inputs {
 #[test]
 fn grasp_sequence_converges_holds_and_releases() {
     let (target, q_contact) = door_mirror_target();
-    let config = ControllerConfig::default();
+    // The plant's pads push at one point, the pad frame's origin: the controller is told so
+    // (no pad stiffness, eq. 47 at the origin), and its bounds of eq. (48) must then contain
+    // the plant's force. Where a tilted area pad bears is ffsim's to check
+    // (crates/ffd/tests/uncertain_world.rs); the other tests here run the shipped config.
+    let config = ControllerConfig {
+        pad_stiffness_n_per_mm: 0.0,
+        ..ControllerConfig::default()
+    };
     // Joint friction inside the configured interval (a quarter of it: the true force can
     // differ from the estimate by as much as the friction zonotope allows, and along the
     // finger that is a few percent of the planned forces).

@@ -16,9 +16,10 @@
 //! | `/hand/plan` | `json` | plans made |
 //! | `/tf`, `/hand/scene`, `/part/scene`, `/robot_description` | `json` | Foxglove's well-known schemas for its 3D panel ([`crate::foxglove`]; every [`FOXGLOVE_EVERY_DECIMATED`] · `decimation`-th cycle) |
 //!
-//! The hand URDF is also an attachment (`hand.urdf`). The metadata record `ffd` holds the daemon's configuration, the hand URDF and the revision
-//! of the built-in joint PID gains (`joint_pid_revision`; absent in older files: revision 1),
-//! so that `ffd replay` builds the same controller. The raw channels are what replay uses;
+//! The hand URDF is also an attachment (`hand.urdf`). The metadata record `ffd` holds the daemon's configuration, the hand URDF, the revision
+//! of the built-in joint PID gains (`joint_pid_revision`; absent in older files: revision 1)
+//! and that of the force estimate (`estimator_revision`; absent: revision 1, the pads read at
+//! their origin), so that `ffd replay` builds the same controller. The raw channels are what replay uses;
 //! the JSON ones are for people (Foxglove opens them).
 
 use std::collections::BTreeMap;
@@ -37,6 +38,10 @@ pub const FOXGLOVE_EVERY_DECIMATED: u64 = 4;
 /// The metadata key naming the revision of the built-in joint PID gains
 /// ([`ffctl::Gains::JOINT_PID_REVISION`]) a recording ran under.
 pub const JOINT_PID_REVISION_KEY: &str = "joint_pid_revision";
+
+/// The metadata key naming the revision of the force estimate
+/// ([`ffctl::ControllerConfig::ESTIMATOR_REVISION`]) a recording ran under.
+pub const ESTIMATOR_REVISION_KEY: &str = "estimator_revision";
 
 /// One tick as the RT thread hands it over.
 #[derive(Clone, Copy, Debug)]
@@ -530,6 +535,10 @@ impl Recording {
         meta.insert(
             JOINT_PID_REVISION_KEY.to_string(),
             ffctl::Gains::JOINT_PID_REVISION.to_string(),
+        );
+        meta.insert(
+            ESTIMATOR_REVISION_KEY.to_string(),
+            ffctl::ControllerConfig::ESTIMATOR_REVISION.to_string(),
         );
         w.write_metadata(&mcap::records::Metadata {
             name: "ffd".into(),

@@ -120,6 +120,7 @@ fn replay_file(path: &Path) -> Result<FileReplay, CliError> {
     let mut hand_urdf = None;
     // Recordings from before the key ran under revision 1.
     let mut joint_pid_revision = "1".to_string();
+    let mut estimator_revision = "1".to_string();
     // The metadata record comes right after the channels, before any chunk; a file whose
     // daemon was killed (no summary, no end magic) has it too.
     let options = enumset::enum_set!(mcap::read::Options::IgnoreEndMagic);
@@ -132,6 +133,9 @@ fn replay_file(path: &Path) -> Result<FileReplay, CliError> {
                 hand_urdf = m.metadata.get("hand_urdf").cloned();
                 if let Some(r) = m.metadata.get(crate::record::JOINT_PID_REVISION_KEY) {
                     joint_pid_revision = r.clone();
+                }
+                if let Some(r) = m.metadata.get(crate::record::ESTIMATOR_REVISION_KEY) {
+                    estimator_revision = r.clone();
                 }
                 break;
             }
@@ -158,6 +162,16 @@ fn replay_file(path: &Path) -> Result<FileReplay, CliError> {
             bad(format!(
                 "recorded with joint PID gains of revision {joint_pid_revision:?}; this binary knows 1..={}",
                 ffctl::Gains::JOINT_PID_REVISION
+            ))
+        })?;
+    let controller_config = estimator_revision
+        .parse()
+        .ok()
+        .and_then(|r| controller_config.with_estimator_revision(r))
+        .ok_or_else(|| {
+            bad(format!(
+                "recorded with the force estimate of revision {estimator_revision:?}; this binary knows 1..={}",
+                ffctl::ControllerConfig::ESTIMATOR_REVISION
             ))
         })?;
     let mut controller =

@@ -96,4 +96,17 @@ fn the_world_is_not_the_plan() {
     a.as_object_mut().unwrap().remove("timing");
     b.as_object_mut().unwrap().remove("timing");
     assert_eq!(a, b, "two lockstep picks differ");
+
+    // 4. The estimate reads a tilted pad where it bears (`pad_stiffness_n_per_mm`, the
+    //    shipped 20 N/mm): fingers 1–3, which meet the door mirror 12–30° off their pad's
+    //    normal, estimate their true force within 6 % in Hold (9.5–11 % when read at the pad
+    //    frame's origin). Finger 0's short force lever (5.3 mm) leaves it far off still.
+    let by_finger = &a["by_finger"]["estimate_vs_true_pct"];
+    for i in 1..4 {
+        let pct = by_finger[i].as_f64().unwrap();
+        assert!(
+            pct < 6.0,
+            "finger {i}: the estimate is {pct} % off the truth: {a:#}"
+        );
+    }
 }

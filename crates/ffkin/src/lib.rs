@@ -14,6 +14,7 @@
 //! | Fig. 9, eq. (29)–(30) | [`Finger::reachable_area`], [`ConvexPolygon`] |
 //! | §4 (gravity in eq. 46) | [`Finger::gravity_torques`] |
 //! | simulation | [`Finger::pad_point_and_jacobian`], [`Finger::link_mass_matrix`] |
+//! | where a tilted pad bears (beyond the paper) | [`bearing_point`] |
 //! | Σi0 ↔ Σh | [`Finger::point_to_hand`], [`Finger::vector_to_base`], … |
 //!
 //! The corrections of `PAPER-NOTES.md` items 1–9 are applied and cited where they apply.
@@ -31,6 +32,7 @@
 //! assert!(sols.as_slice().iter().any(|c| (c.q4 - q.q4).abs() < 1e-9));
 //! ```
 
+pub mod bearing;
 pub mod dynamics;
 pub mod error;
 pub mod fk;
@@ -44,6 +46,7 @@ pub mod reach;
 pub mod statics;
 pub mod urdf;
 
+pub use bearing::{BEARING_CELLS, bearing_point};
 pub use dynamics::{Mat5, PadJacobians};
 pub use error::ModelError;
 pub use fk::PadPose;

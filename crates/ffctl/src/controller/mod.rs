@@ -164,6 +164,7 @@ impl Controller {
 
     /// Per finger once: the Jacobian of joints 2..5 in the hand frame and the gravity
     /// torques (the estimator and the feedforward share them); zero for non-finite inputs.
+    /// A finger in contact is read at the point where its pad bears ([`Self::bearing_pad`]).
     fn finger_models(
         &self,
         fb: &Feedback,
@@ -176,11 +177,39 @@ impl Controller {
             for i in 0..4 {
                 let f = &self.fingers[i];
                 let q = fb.joints(i);
-                jac_hand[i] = f.base_rotation() * joints_2_to_5(&f.jacobian(&q));
+                let j = match self.bearing_pad(i, &q) {
+                    Some(point_pad) => f.pad_point_and_jacobian(&q, &point_pad).1,
+                    None => f.jacobian(&q),
+                };
+                jac_hand[i] = f.base_rotation() * joints_2_to_5(&j);
                 tau_g[i] = f.gravity_torques_hand(&q, gravity);
             }
         }
         (jac_hand, tau_g)
+    }
+
+    /// Where finger `i`'s pad bears at `q`, pad frame, mm, while it is in contact and the
+    /// pad has a stiffness: its tilt against the planned contact normal and its reference's
+    /// normal force (at least the contact threshold) through [`ffkin::bearing_point`].
+    fn bearing_pad(&self, i: usize, q: &FingerJoints) -> Option<Vec3> {
+        let k = self.config.pad_stiffness_n_per_mm;
+        if k <= 0.0 || !self.state.status.in_contact[i] {
+            return None;
+        }
+        let f = &self.fingers[i];
+        let pad = f.pad.as_ref()?;
+        let n_hand = self.state.target.as_ref()?.normals_hand[i].try_normalize(1e-12)?;
+        let pose = f.fk(q);
+        let n_base = f.vector_to_base(&n_hand);
+        let n_pad = Vec3::new(
+            n_base.dot(&pose.x5),
+            n_base.dot(&pose.y5),
+            n_base.dot(&pose.z5),
+        );
+        let force_n = self.state.status.force_ref[i]
+            .dot(&n_hand)
+            .max(self.config.contact_force_n);
+        Some(ffkin::bearing_point(pad, &n_pad, force_n, k))
     }
 
     /// The force estimates of eq. (46)–(48), their low-pass and the live margins d.

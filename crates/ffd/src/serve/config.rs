@@ -130,6 +130,9 @@ pub struct ControllerSection {
     pub safe_effort_fraction: f64,
     /// K_fp, K_fi of eq. (50).
     pub force_gains: ForceGainsToml,
+    /// The pads' normal stiffness over their face, N/mm: where a tilted pad bears (0: at
+    /// the pad frame's origin).
+    pub pad_stiffness_n_per_mm: f64,
 }
 
 /// `phase_timeout_s`: a table by phase, or an array in the order preshape, approach, squeeze,
@@ -221,6 +224,7 @@ impl Default for ControllerSection {
                 kfp_mm_per_n: c.gains.kfp,
                 kfi_mm_per_n_s: c.gains.kfi,
             },
+            pad_stiffness_n_per_mm: c.pad_stiffness_n_per_mm,
         }
     }
 }
@@ -542,6 +546,7 @@ impl DaemonConfig {
             },
             friction_pos: s.friction_pos.into(),
             friction_neg: s.friction_neg.into(),
+            pad_stiffness_n_per_mm: s.pad_stiffness_n_per_mm,
             ..ffctl::ControllerConfig::default()
         };
         (c.gains.kfp, c.gains.kfi) = s.force_gains.kfp_kfi();
