@@ -300,8 +300,11 @@ fn frozen_until_fault(
 fn a_long_base_move_is_no_preshape_timeout_and_stuck_drives_still_are() {
     const AWAY_MM: f64 = 60.0;
     let timeouts = ffctl::PhaseTimeouts::default();
+    let hand = HandModel::default_hand();
+    // The ball screw's speed from the URDF (10 mm/s): the move's own duration.
+    let move_s = AWAY_MM / hand.finger(0).limits.get(ffkin::Joint::Q1).velocity;
     assert!(
-        AWAY_MM / 10.0 > timeouts.preshape_s,
+        move_s > timeouts.preshape_s,
         "the move outlasts the timeout"
     );
     let (target, q_contact) = door_mirror_target();
@@ -315,7 +318,6 @@ fn a_long_base_move_is_no_preshape_timeout_and_stuck_drives_still_are() {
             };
         }
     };
-    let hand = HandModel::default_hand();
 
     let mut plant = plant_for(&target, &q_contact, Vec4::zeros());
     away(&mut plant);
@@ -331,7 +333,7 @@ fn a_long_base_move_is_no_preshape_timeout_and_stuck_drives_still_are() {
     );
     let preshape_s = (plant.stamp_ns - t0) as f64 * 1e-9;
     assert!(
-        preshape_s > AWAY_MM / 10.0 && preshape_s < AWAY_MM / 10.0 + 1.0,
+        preshape_s > move_s && preshape_s < move_s + 1.0,
         "the preshape took {preshape_s} s"
     );
 
@@ -347,7 +349,7 @@ fn a_long_base_move_is_no_preshape_timeout_and_stuck_drives_still_are() {
     let mut ctl = Controller::new(&hand, config).unwrap();
     let faulted_s = frozen_until_fault(&mut ctl, &plant, &mut cmd, target, 20_000);
     assert_safe(&ctl, &cmd, Reason::PreshapeTimeout);
-    let expected = AWAY_MM / 10.0 + timeouts.preshape_s;
+    let expected = move_s + timeouts.preshape_s;
     assert!(
         (faulted_s - expected).abs() < 0.01,
         "faulted at {faulted_s} s, expected {expected} s"

@@ -26,7 +26,8 @@ const N_CELLS: usize = BEARING_CELLS[0] * BEARING_CELLS[1];
 /// face, Z5 = 0), mm: the pad's origin is on the plane, `normal_pad` is the contact's inward
 /// normal (into the part) in the pad frame, the pad carries `normal_force_n` and its face
 /// is `stiffness_n_per_mm` stiff. A force ≤ 0 is taken as a touch (the deepest cell bears).
-/// Allocates nothing; about 10 µs of arithmetic at most.
+/// Allocates nothing; it costs the control tick about 4 µs a finger on the 2-core VM of
+/// BENCHMARKS.md ("The control tick").
 pub fn bearing_point(
     pad: &PadBox,
     normal_pad: &Vec3,
@@ -65,7 +66,7 @@ pub fn bearing_point(
     // valid while it stays below the next cell's u.
     let load = normal_force_n.max(1e-9) * N_CELLS as f64 / stiffness_n_per_mm;
     let mut sum = 0.0;
-    let mut delta = u[0] + load;
+    let mut delta = 0.0;
     for m in 1..=N_CELLS {
         sum += u[m - 1];
         delta = (load + sum) / m as f64;
