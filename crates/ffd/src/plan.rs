@@ -57,6 +57,12 @@ pub struct PlanArgs {
     /// Hand model URDF [default: the embedded config/hand.urdf].
     #[arg(long, value_name = "PATH")]
     hand: Option<PathBuf>,
+    /// A pad goes only where the part's surface lies under its 20 × 12 mm face within this
+    /// distance of the contact's tangent plane, mm (docs/architecture.md, "Where a pad fits";
+    /// 3 is the measured choice); 0: the paper's point contacts, any surface sample the pad
+    /// can face.
+    #[arg(long, value_name = "MM", default_value_t = 0.0)]
+    pad_flatness_mm: f64,
 }
 
 /// μ of `--mesh` without `--mu`: urethane on metal, a middling value.
@@ -96,8 +102,15 @@ pub fn run(args: PlanArgs) -> Result<(), CliError> {
         }
         None => None,
     };
+    if !(args.pad_flatness_mm.is_finite() && args.pad_flatness_mm >= 0.0) {
+        return Err(CliError::input(format!(
+            "--pad-flatness-mm {}: must be ≥ 0 (0: no pad-fit check)",
+            args.pad_flatness_mm
+        )));
+    }
     let settings = PlannerSettings {
         full_pose: args.full_pose,
+        pad_fit: ffgrasp::PadFitSettings::with_flatness(args.pad_flatness_mm),
         ..PlannerSettings::default()
     };
     let mut planner = Planner::new(&hand, &object, settings);
@@ -115,6 +128,7 @@ pub fn run(args: PlanArgs) -> Result<(), CliError> {
         "theta_bar_deg": object.theta_bar.to_degrees(),
         "edges": object.edges,
         "full_pose": args.full_pose,
+        "pad_flatness_mm": args.pad_flatness_mm,
         "start": start_json(&plan),
         "initial": evaluation_json(&plan.initial),
         "optimal": evaluation_json(&plan.optimal),

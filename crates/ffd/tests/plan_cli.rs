@@ -322,3 +322,23 @@ fn plan_catalogue_writes_the_grasp_database_and_the_gallery() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn with_a_pad_flatness_the_l_bracket_is_refused_with_the_pads_reason() {
+    let bracket = catalogue().join("l_bracket.toml");
+    let bracket = bracket.to_str().unwrap();
+    let out = ffd(&["plan", "--object", bracket, "--pad-flatness-mm", "3"]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("pad does not fit") && err.lines().count() == 1,
+        "{err}"
+    );
+    // As shipped (0: the paper's point contacts) it is planned, and the JSON says so.
+    let d = plan_json(&["plan", "--object", bracket, "--json"]);
+    assert_eq!(d["pad_flatness_mm"], 0.0);
+    // A negative flatness is a usage error.
+    let out = ffd(&["plan", "--object", bracket, "--pad-flatness-mm=-1"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--pad-flatness-mm"));
+}

@@ -8,7 +8,7 @@
 //! | eq. (34)–(36) | [`GraspLp`]: max t s.t. A_e f = b_e, (b − a·f)/‖a‖ ≥ t (Clarabel) |
 //! | eq. (37)–(43) | [`disturbance()`]: σ, the ellipsoid axes, ξ, and ξ_eq (PAPER-NOTES 15) |
 //! | eq. (44)–(45) | [`Planner`]: the alternating optimisation of object pose, q_s and contacts |
-//! | (beyond the paper) | [`synthesis`]: the initial grasp from the mesh alone; [`active_set`]: eq. (36) for its many scores |
+//! | (beyond the paper) | [`synthesis`]: the initial grasp from the mesh alone; [`active_set`]: eq. (36) for its many scores; [`pad_fit`]: the part's surface under each whole pad |
 //!
 //! [`GraspSolver`] ties them together for one problem and can be called in a loop: its LP
 //! solver is built once per problem shape (contact count and K) and updated in place.
@@ -21,6 +21,7 @@ pub mod equilibrium;
 pub mod grasp;
 pub mod lp;
 pub mod object;
+pub mod pad_fit;
 pub mod planner;
 pub mod polyhedron;
 pub mod settings;
@@ -36,6 +37,7 @@ pub use object::{
     FullPoseBounds, InitialContact, InitialGrasp, ObjectError, ObjectModel, ObjectPose,
     SurfacePoint, shipped_names,
 };
+pub use pad_fit::{PadFitSettings, PadMisfit, check_pad_fit};
 pub use planner::{
     Evaluation, GraspConfig, HalfStep, OptimumLp, Plan, PlanError, Planner, PlannerSettings, Unfit,
     grasp_contacts,

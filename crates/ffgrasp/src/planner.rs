@@ -28,12 +28,16 @@
 //! nearest the middle of the joint ranges) for each finger, the Jacobians, the polyhedra and
 //! the LP. An unreachable or infeasible configuration has V = −∞.
 
+use std::cell::RefCell;
+use std::collections::HashMap;
+
 use ffkin::{FingerJoints, HandModel, IkError, Joint, Vec3, joints_2_to_5};
 use nalgebra::Rotation3;
 
 use crate::disturbance::Disturbance;
 use crate::grasp::{Contact, GraspProblem, GraspSolver, GraspStatus};
 use crate::object::{InitialGrasp, ObjectModel, ObjectPose, SurfacePoint};
+use crate::pad_fit::{PadFitSettings, PadMisfit, check_pad_fit, pad_turn, turn_bin};
 use crate::polyhedron::{ConstraintPolyhedron, EdgeLimit};
 use crate::settings::GraspSettings;
 use crate::synthesis::SynthesisSettings;
@@ -70,6 +74,10 @@ pub struct PlannerSettings {
     pub full_pose: bool,
     /// How a part without `[initial]` gets its starts.
     pub synthesis: SynthesisSettings,
+    /// Every pad must have the part's surface under its whole face ([`crate::pad_fit`]);
+    /// `None` (the default until the squeeze converges on every plan it gives, BENCHMARKS.md):
+    /// the paper's point contacts, any sample the pad can face.
+    pub pad_fit: Option<PadFitSettings>,
 }
 
 impl Default for PlannerSettings {
@@ -88,6 +96,7 @@ impl Default for PlannerSettings {
             max_rounds: 8,
             full_pose: false,
             synthesis: SynthesisSettings::default(),
+            pad_fit: None,
         }
     }
 }
@@ -110,6 +119,13 @@ pub enum Unfit {
         finger: usize,
         /// Why (Theorem 2).
         error: IkError,
+    },
+    /// A pad does not have the part's surface under its face ([`crate::pad_fit`]).
+    PadMisfit {
+        /// The finger.
+        finger: usize,
+        /// Where and how.
+        misfit: PadMisfit,
     },
     /// No force set balances the load.
     Infeasible,
@@ -193,6 +209,14 @@ pub enum PlanError {
         /// Why.
         error: IkError,
     },
+    /// A pad of the initial grasp does not fit the part.
+    #[error("the initial grasp's pad of finger {finger} does not fit the part: {misfit}")]
+    PadMisfit {
+        /// The finger.
+        finger: usize,
+        /// Where and how.
+        misfit: PadMisfit,
+    },
     /// The initial grasp cannot balance the load.
     #[error("the initial grasp cannot balance the load (the equilibrium is inconsistent)")]
     Infeasible,
@@ -271,6 +295,10 @@ mod coord {
 /// A point of the pose search, indexed by [`coord`].
 type PoseCoordinates = [f64; coord::FULL];
 
+/// A pad-fit check's memo key: the contact point's bits (object frame), the pad's turn bin,
+/// the finger.
+type PadFitKey = ([u64; 3], u16, u8);
+
 /// The planner for one object and hand.
 pub struct Planner<'a> {
     hand: &'a HandModel,
@@ -285,6 +313,9 @@ pub struct Planner<'a> {
     /// The run's start ([`Planner::begin`]): the centres of the contact search areas and the
     /// reference of `full_pose`'s bounds.
     start: Option<InitialGrasp>,
+    /// The pad-fit checks made, by the contact point's bits, the pad's turn bin and the finger
+    /// ([`crate::pad_fit`]).
+    pad_fits: RefCell<HashMap<PadFitKey, Result<(), PadMisfit>>>,
 }
 
 impl<'a> Planner<'a> {
@@ -306,6 +337,7 @@ impl<'a> Planner<'a> {
             }),
             best_lp: None,
             start: None,
+            pad_fits: RefCell::new(HashMap::new()),
         }
     }
 
@@ -380,6 +412,10 @@ impl<'a> Planner<'a> {
                 return eval;
             }
         };
+        if let Some((finger, misfit)) = self.pad_misfit(config, &eval.q) {
+            eval.unfit = Some(Unfit::PadMisfit { finger, misfit });
+            return eval;
+        }
         let problem = GraspProblem {
             mass_kg: self.object.mass_kg,
             gravity_mps2: self.object.gravity_hand_mps2,
@@ -424,6 +460,75 @@ impl<'a> Planner<'a> {
         eval
     }
 
+    /// The first finger whose pad does not fit the part at its contact, with the joints `q`
+    /// that reach the contacts ([`crate::pad_fit`]).
+    fn pad_misfit(
+        &self,
+        config: &GraspConfig,
+        q: &[FingerJoints; 4],
+    ) -> Option<(usize, PadMisfit)> {
+        (0..4).find_map(|i| {
+            self.pad_fit(i, &config.pose.r_hm, &config.contacts[i], &q[i])
+                .err()
+                .map(|m| (i, m))
+        })
+    }
+
+    /// Whether finger `i`'s pad, at the joints `q` that reach `contact` (object frame) with the
+    /// part turned by `r_hm`, has the part's surface under its face ([`crate::pad_fit`]):
+    /// memoised per contact point and turn bin. It fits where there is nothing to check (the
+    /// check off in the settings, a part without a mesh, a finger without a pad box).
+    pub(crate) fn pad_fit(
+        &self,
+        i: usize,
+        r_hm: &Rotation3<f64>,
+        contact: &SurfacePoint,
+        q: &FingerJoints,
+    ) -> Result<(), PadMisfit> {
+        let f = self.hand.finger(i);
+        let (Some(settings), Some(mesh), Some(pad)) =
+            (self.settings.pad_fit, self.object.mesh.as_ref(), f.pad)
+        else {
+            return Ok(());
+        };
+        // X5 in the object frame; along the normal it cannot be (Theorem 1).
+        let x5 = r_hm.inverse() * f.vector_to_hand(&f.fk(q).x5);
+        let Some(turn) = pad_turn(&contact.normal, &x5) else {
+            return Ok(());
+        };
+        let (bin, middle) = turn_bin(turn);
+        let key = (contact.point.data.0[0].map(f64::to_bits), bin, i as u8);
+        *self
+            .pad_fits
+            .borrow_mut()
+            .entry(key)
+            .or_insert_with(|| check_pad_fit(mesh, &pad, contact, middle, &settings))
+    }
+
+    /// The sample of finger `finger`'s search area nearest its start's contact at which the
+    /// finger reaches the part (in `config`'s pose) and its pad fits; `None` if there is none.
+    fn nearest_fitting(&self, config: &GraspConfig, finger: usize) -> Option<SurfacePoint> {
+        let c = &self.start().contacts[finger];
+        let f = self.hand.finger(finger);
+        let pose = &config.pose;
+        let q1 = if finger < 2 { pose.q_s_mm[finger] } else { 0.0 };
+        self.object
+            .search_area(&c.point, c.search_radius_mm)
+            .into_iter()
+            .find(|s| {
+                let p = pose.p_m + pose.r_hm * s.point;
+                let n = pose.r_hm * s.normal;
+                f.ik_nearest(
+                    q1,
+                    &f.point_to_base(&p),
+                    &f.vector_to_base(&n),
+                    self.object.theta_bar,
+                    &f.middle_joints(),
+                )
+                .is_ok_and(|q| self.pad_fit(finger, &pose.r_hm, s, &q).is_ok())
+            })
+    }
+
     /// Runs the alternating optimisation from the object's `[initial]` grasp, or, for a part
     /// without one, from the best starts that [`crate::synthesis`] finds on its surface.
     pub fn plan(&mut self) -> Result<Plan, PlanError> {
@@ -434,15 +539,31 @@ impl<'a> Planner<'a> {
     }
 
     /// Evaluates `start` and makes it this run's start (the centres of the contact search
-    /// areas, the reference of `full_pose`'s bounds). The first step of [`Planner::plan_from`],
-    /// public so that a half-step can be run and checked alone.
+    /// areas, the reference of `full_pose`'s bounds). A contact where its pad does not fit the
+    /// part ([`crate::pad_fit`]) first moves to the nearest sample of its search area where it
+    /// does; the evaluation returned is of the start so moved. The first step of
+    /// [`Planner::plan_from`], public so that a half-step can be run and checked alone.
     pub fn begin(&mut self, start: &InitialGrasp) -> Result<Evaluation, PlanError> {
         self.best_lp = None;
         self.start = Some(*start);
-        let initial = self.evaluate(&Self::config_of(start));
+        let mut config = Self::config_of(start);
+        let mut initial = self.evaluate(&config);
+        // A hand-written contact where the pad does not fit moves to the nearest sample of its
+        // search area where it does (each finger's fit depends on its own contact only, so
+        // this ends within four moves).
+        while let Some(Unfit::PadMisfit { finger, misfit }) = initial.unfit {
+            let Some(moved) = self.nearest_fitting(&config, finger) else {
+                return Err(PlanError::PadMisfit { finger, misfit });
+            };
+            config.contacts[finger] = moved;
+            initial = self.evaluate(&config);
+        }
         match initial.unfit {
             Some(Unfit::Unreachable { finger, error }) => {
                 Err(PlanError::Unreachable { finger, error })
+            }
+            Some(Unfit::PadMisfit { finger, misfit }) => {
+                Err(PlanError::PadMisfit { finger, misfit })
             }
             Some(Unfit::Infeasible) => Err(PlanError::Infeasible),
             Some(Unfit::SolverFailed) => Err(PlanError::SolverFailed),

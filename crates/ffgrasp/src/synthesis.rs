@@ -8,7 +8,8 @@
 //! and then of the step itself around the best coarse poses. At each pose every finger takes
 //! the surface points (a farthest-point spread of the mesh's faces) that its pad can meet: the
 //! point inside the finger's reach (eq. 29–30, decided exactly by the closed-form IK of
-//! Theorem 2) with a normal the pad can face (Theorem 1 at θ̄); fingers 0 and 1 with the base
+//! Theorem 2) with a normal the pad can face (Theorem 1 at θ̄) and the part's surface under the
+//! whole pad ([`crate::pad_fit`]); fingers 0 and 1 with the base
 //! joint q_s that brings the point to their middle posture's height along Z_h. Each candidate
 //! scores the largest force the finger can push along the inward normal (Theorem 3) times how
 //! well the normal points at the centre of mass; at the poses whose weakest finger scores best,
@@ -81,6 +82,9 @@ pub struct SynthesisReport {
     pub poses: usize,
     /// Poses at which all four fingers reached the surface.
     pub reachable_poses: usize,
+    /// Candidates a finger reached but refused because its pad does not fit the part there
+    /// ([`crate::pad_fit`]).
+    pub pad_misfits: usize,
     /// Contact sets scored by the LP.
     pub scored: usize,
     /// Of them, those that balance the load (V > −∞).
@@ -241,6 +245,7 @@ pub fn synthesise(
     let mut report = SynthesisReport {
         poses: 0,
         reachable_poses: 0,
+        pad_misfits: 0,
         scored: 0,
         feasible: 0,
         starts: Vec::new(),
@@ -305,16 +310,18 @@ pub fn synthesise(
         // The fingers in turn, the pose given up at the first that reaches nothing.
         let mut fingers: [Vec<Candidate>; 4] = Default::default();
         for i in 0..4 {
-            fingers[i] = finger_candidates(
+            let misfits;
+            (fingers[i], misfits) = finger_candidates(
                 planner,
                 i,
                 &p_m,
-                &t.turned,
-                &t.admissible[i],
+                t,
+                &points,
                 &boxes[i],
                 &q1_centre_z,
                 settings,
             );
+            report.pad_misfits += misfits;
             if fingers[i].is_empty() {
                 return None;
             }
@@ -378,9 +385,10 @@ pub fn synthesise(
         return Err(NoGrasp(format!(
             "at none of {} poses (24 right-angle orientations × positions within the fingers' \
              reach, the part below the palm) can all four pads meet the surface with their \
-             normal within θ̄ = {:.0}° of it",
+             normal within θ̄ = {:.0}° of it{}",
             report.poses,
-            theta_bar.to_degrees()
+            theta_bar.to_degrees(),
+            misfit_note(&report, planner)
         )));
     }
     // The LP on every combination of each kept pose's candidates.
@@ -420,8 +428,12 @@ pub fn synthesise(
     if scored.is_empty() {
         return Err(NoGrasp(format!(
             "the four pads reach the surface together at {} poses, but none of the {} contact \
-             sets scored there balances {:.3} kg with μ = {} within the joints' torque limits",
-            report.reachable_poses, report.scored, object.mass_kg, object.mu
+             sets scored there balances {:.3} kg with μ = {} within the joints' torque limits{}",
+            report.reachable_poses,
+            report.scored,
+            object.mass_kg,
+            object.mu,
+            misfit_note(&report, planner)
         )));
     }
     scored.sort_by(|a, b| b.0.v.total_cmp(&a.0.v).then(a.0.id.cmp(&b.0.id)));
@@ -438,6 +450,24 @@ pub fn synthesise(
         }
     }
     Ok((starts, report))
+}
+
+/// What the pad-fit check refused, for a reason that names it (empty when it refused nothing).
+fn misfit_note(report: &SynthesisReport, planner: &Planner) -> String {
+    let Some(pad) = planner.hand().finger(0).pad else {
+        return String::new();
+    };
+    if report.pad_misfits == 0 {
+        return String::new();
+    }
+    let [hx, hy] = pad.half_size_mm;
+    format!(
+        "; {} points a pad reached were refused because the {:.0} × {:.0} mm pad does not fit \
+         the part there (an edge, a rim or a step under its face)",
+        report.pad_misfits,
+        2.0 * hx,
+        2.0 * hy
+    )
 }
 
 /// Points `step` apart over [lo, hi], centred (none when the interval is empty).
@@ -457,18 +487,22 @@ fn prune(kept: &mut Vec<PoseCandidates>, n: usize) {
     kept.truncate(n);
 }
 
-/// Finger `i`'s best candidates at `p_m` (at most `per_finger`, kept apart), best first.
+/// Finger `i`'s best candidates at `p_m` in the orientation `turn` (at most `per_finger`,
+/// kept apart), best first, among the spread `points` (object frame) where its pad fits; and
+/// how many it reached but refused because its pad does not fit.
 #[allow(clippy::too_many_arguments)]
 fn finger_candidates(
     planner: &Planner,
     i: usize,
     p_m: &Vec3,
-    turned: &[SurfacePoint],
-    admissible: &[usize],
+    turn: &Orientation,
+    points: &[SurfacePoint],
     reach: &(Vec3, Vec3),
     q1_centre_z: &[f64; 4],
     settings: &SynthesisSettings,
-) -> Vec<Candidate> {
+) -> (Vec<Candidate>, usize) {
+    let (turned, admissible) = (&turn.turned, &turn.admissible[i]);
+    let mut misfits = 0;
     let f = planner.hand().finger(i);
     let theta_bar = planner.object().theta_bar;
     let middle = f.middle_joints();
@@ -495,6 +529,11 @@ fn finger_candidates(
         let best = f
             .ik_nearest(q1, &p_base, &n_base, theta_bar, &middle)
             .ok()
+            .filter(|q| {
+                let fits = planner.pad_fit(i, &turn.r, &points[k], q).is_ok();
+                misfits += usize::from(!fits);
+                fits
+            })
             .map(|q| Candidate {
                 point: k,
                 q1,
@@ -517,7 +556,7 @@ fn finger_candidates(
             }
         }
     }
-    out
+    (out, misfits)
 }
 
 /// [`Planner::plan`] for a part without `[initial]`: the alternating optimisation from each

@@ -9,7 +9,7 @@ use std::io::Write;
 
 use ffgrasp::{ObjectModel, PlanError, Planner, PlannerSettings};
 use ffkin::HandModel;
-use support::check_plan_independently;
+use support::{check_pads_fit, check_plan_independently};
 
 fn config_dir(sub: &str) -> std::path::PathBuf {
     std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -101,6 +101,84 @@ fn every_catalogue_part_gets_a_grasp_or_a_reason() {
     assert_eq!(planned, files.len(), "catalogue parts with a grasp");
 }
 
+/// The planner with the pad-fit check on ([`ffgrasp::pad_fit`], 3 mm).
+fn pad_fit_settings() -> PlannerSettings {
+    PlannerSettings {
+        pad_fit: Some(ffgrasp::PadFitSettings::default()),
+        ..PlannerSettings::default()
+    }
+}
+
+#[test]
+fn with_the_pad_fit_check_every_catalogue_part_but_the_l_bracket_gets_pads_that_fit() {
+    let hand = HandModel::default_hand();
+    let mut files: Vec<_> = std::fs::read_dir(config_dir("catalogue"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    files.sort();
+    let flatness = ffgrasp::PadFitSettings::default().flatness_mm;
+    for file in &files {
+        let obj = ObjectModel::load(file).unwrap_or_else(|e| panic!("{e}"));
+        let result = Planner::new(&hand, &obj, pad_fit_settings()).plan();
+        if obj.name == "l_bracket" {
+            // Its legs are 6 mm plates: the four pads meet it together only on their edges.
+            let err = result.unwrap_err();
+            assert!(err.to_string().contains("pad does not fit"), "{err}");
+            continue;
+        }
+        let p = result.unwrap_or_else(|e| panic!("{}: {e}", obj.name));
+        check_plan_independently(&hand, &obj, &p);
+        check_pads_fit(&hand, &obj, &p, flatness);
+    }
+    // The paper's point contacts put some pad of the door handle where it does not fit (its
+    // fourth pad at the grip's end): the check is what moves it.
+    let handle = ObjectModel::load(config_dir("catalogue").join("door_handle.toml")).unwrap();
+    let p = plan(&hand, &handle).unwrap();
+    let unfit = std::panic::catch_unwind(|| check_pads_fit(&hand, &handle, &p, flatness));
+    assert!(
+        unfit.is_err(),
+        "the door handle's point-contact plan fits its pads"
+    );
+}
+
+#[test]
+fn the_l_bracket_is_refused_because_the_pads_do_not_fit_it() {
+    let hand = HandModel::default_hand();
+    let obj = ObjectModel::load(config_dir("catalogue").join("l_bracket.toml")).unwrap();
+    let err = Planner::new(&hand, &obj, pad_fit_settings())
+        .plan()
+        .unwrap_err();
+    assert!(matches!(err, PlanError::NoGrasp(_)), "{err:?}");
+    assert!(err.to_string().contains("pad does not fit"), "{err}");
+    // With the paper's point contacts (the default) it is planned, and then fails in the loop.
+    let p = plan(&hand, &obj).unwrap();
+    assert!(p.optimal.v > 0.0);
+}
+
+#[test]
+fn a_bar_narrower_than_the_pads_gets_no_grasp_and_says_why() {
+    let dir = std::env::temp_dir().join(format!("ffgrasp-thin-bar-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("thin_bar.stl");
+    // Faces 7.5 mm wide: no pad fits any of them (the check's cells span 8 mm across).
+    write_stl(&path, &hex_prism(13.0, 150.0, [0.0, 0.0, 0.0]));
+    let obj = ObjectModel::from_mesh(&path, 0.05, None, 0.9);
+    std::fs::remove_dir_all(&dir).unwrap();
+    let obj = obj.unwrap();
+    let hand = HandModel::default_hand();
+    let err = Planner::new(&hand, &obj, pad_fit_settings())
+        .plan()
+        .unwrap_err();
+    assert!(matches!(err, PlanError::NoGrasp(_)), "{err:?}");
+    assert!(err.to_string().contains("pad does not fit"), "{err}");
+    // Without the check the reason is the reach alone, and names no pad.
+    if let Err(e) = plan(&hand, &obj) {
+        assert!(!e.to_string().contains("pad does not fit"), "{e}");
+    }
+}
+
 /// A binary STL of a triangle list (mm).
 fn write_stl(path: &std::path::Path, tris: &[[[f32; 3]; 3]]) {
     let mut f = std::fs::File::create(path).unwrap();
@@ -167,4 +245,31 @@ fn a_part_no_hand_can_hold_gets_a_reason() {
     let err = plan(&HandModel::default_hand(), &obj.unwrap()).unwrap_err();
     assert!(matches!(err, PlanError::NoGrasp(_)), "{err:?}");
     assert!(err.to_string().contains("no grasp"), "{err}");
+}
+
+#[test]
+fn the_door_mirror_s_finger_0_contact_moves_off_its_ridge_to_where_the_pad_fits() {
+    let hand = HandModel::default_hand();
+    let obj = ObjectModel::load(config_dir("objects").join("door_mirror.toml")).unwrap();
+    let flatness = ffgrasp::PadFitSettings::default().flatness_mm;
+    // The hand-written finger-0 contact is 2 mm from a ridge: the start does not fit.
+    let written = plan(&hand, &obj).unwrap();
+    assert_eq!(
+        written.initial.config.contacts[0].point,
+        written.start.contacts[0].point
+    );
+    let mut planner = Planner::new(&hand, &obj, pad_fit_settings());
+    let p = planner.plan().unwrap();
+    // The start's contact 0 moved before the optimisation, and every pad of the plan fits.
+    assert_ne!(
+        p.initial.config.contacts[0].point,
+        p.start.contacts[0].point
+    );
+    check_plan_independently(&hand, &obj, &p);
+    check_pads_fit(&hand, &obj, &p, flatness);
+    let unfit = std::panic::catch_unwind(|| check_pads_fit(&hand, &obj, &written, flatness));
+    assert!(
+        unfit.is_err(),
+        "the point-contact plan of the door mirror fits its pads"
+    );
 }

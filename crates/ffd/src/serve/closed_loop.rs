@@ -48,6 +48,7 @@ mod late_commands {
             "door_mirror",
             None,
             false,
+            super::super::config::PlannerSection::default().pad_fit(),
         )
         .unwrap();
         let object = ObjectModel::load(root.join("config/objects/door_mirror.toml")).unwrap();

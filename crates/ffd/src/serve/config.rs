@@ -237,6 +237,17 @@ pub struct PlannerSection {
     pub replan_hz: f64,
     /// A gravity direction change below this does not re-solve, degrees.
     pub replan_min_angle_deg: f64,
+    /// PLAN puts a pad only where the part's surface lies under its whole face within this
+    /// distance of the contact's tangent plane, mm (`ffgrasp::pad_fit`); 0: the paper's point
+    /// contacts, any sample the pad can face.
+    pub pad_flatness_mm: f64,
+}
+
+impl PlannerSection {
+    /// The pad-fit check PLAN runs.
+    pub fn pad_fit(&self) -> Option<ffgrasp::PadFitSettings> {
+        ffgrasp::PadFitSettings::with_flatness(self.pad_flatness_mm)
+    }
 }
 
 impl Default for PlannerSection {
@@ -244,6 +255,7 @@ impl Default for PlannerSection {
         Self {
             replan_hz: 50.0,
             replan_min_angle_deg: 0.2,
+            pad_flatness_mm: 0.0,
         }
     }
 }
@@ -485,6 +497,9 @@ impl DaemonConfig {
         if self.planner.replan_min_angle_deg.is_nan() || self.planner.replan_min_angle_deg < 0.0 {
             return Err("planner.replan_min_angle_deg must be ≥ 0".into());
         }
+        if !(self.planner.pad_flatness_mm.is_finite() && self.planner.pad_flatness_mm >= 0.0) {
+            return Err("planner.pad_flatness_mm must be ≥ 0 (0: no pad-fit check)".into());
+        }
         if self.recording.decimation == 0 {
             return Err("recording.decimation must be at least 1".into());
         }
@@ -598,6 +613,15 @@ mod tests {
     }
 
     #[test]
+    fn the_pad_fit_check_is_off_as_shipped_and_on_at_a_flatness() {
+        assert_eq!(DaemonConfig::default().planner.pad_fit(), None);
+        let c = DaemonConfig::parse("[planner]\npad_flatness_mm = 3.0", "t").unwrap();
+        let fit = c.planner.pad_fit().unwrap();
+        assert_eq!(fit.flatness_mm, 3.0);
+        assert_eq!(fit.cells, ffgrasp::PadFitSettings::default().cells);
+    }
+
+    #[test]
     fn a_live_view_is_an_address_at_no_more_than_the_bus_rate() {
         let c = DaemonConfig::parse("[foxglove]\nlisten = \"127.0.0.1:8765\"", "t").unwrap();
         assert_eq!(
@@ -658,6 +682,8 @@ mod tests {
                 "preshape, approach, squeeze, release",
             ),
             ("[controller]\nforce_gains = [1.0]", "kfp_mm_per_n"),
+            ("[planner]\npad_flatness_mm = -1.0", "planner.pad_flatness_mm"),
+            ("[planner]\npad_flatness_mm = nan", "planner.pad_flatness_mm"),
         ] {
             let e = DaemonConfig::parse(text, "x.toml").unwrap_err();
             assert!(e.contains(needle), "{text}: {e}");

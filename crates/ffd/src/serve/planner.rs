@@ -72,6 +72,7 @@ pub(super) fn plan_object(
     name: &str,
     pose: Option<ffipc::ObjectPoseHand>,
     full_pose: bool,
+    pad_fit: Option<ffgrasp::PadFitSettings>,
 ) -> Result<ExecutablePlan, (u32, String)> {
     // $FFHAND_OBJECTS, the `objects` directory, then the shipped parts (in the binary).
     let libraries = super::config::object_libraries(objects);
@@ -95,6 +96,7 @@ pub(super) fn plan_object(
         .map_err(|e| (response_status::INTERNAL, e.to_string()))?;
     let mut settings = PlannerSettings {
         full_pose,
+        pad_fit,
         ..PlannerSettings::default()
     };
     if let Some(p) = pose {
@@ -221,6 +223,7 @@ impl Follower<'_> {
                     &object,
                     pose,
                     full_pose,
+                    self.cfg.planner.pad_fit(),
                 )
                 .map(Arc::new);
                 let _ = self.done.send(PlanDone { plan_id, result });

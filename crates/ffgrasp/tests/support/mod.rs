@@ -360,3 +360,75 @@ pub fn check_plan_independently(hand: &HandModel, obj: &ObjectModel, plan: &Plan
         e.v
     );
 }
+
+/// The planner turns the pad in 5° bins; this much of the face's rim and of the flatness is
+/// left to that rounding, mm (11.7 mm from the centre × sin 2.5°, rounded up).
+const TURN_BIN_SLACK_MM: f64 = 0.6;
+
+/// Every pad of the plan has the part's surface under its face (`ffgrasp::pad_fit`), checked
+/// from scratch: the core of the face that the planner's cells span (their middles), shrunk by
+/// [`TURN_BIN_SLACK_MM`], laid on each contact's tangent plane with the pad's own X5 from FK,
+/// and a ray along the inward normal through each point of an 11 × 7 grid over it tested
+/// against every triangle of the mesh (Möller–Trumbore), not parry's tree.
+pub fn check_pads_fit(hand: &HandModel, obj: &ObjectModel, plan: &Plan, flatness_mm: f64) {
+    let cells = ffgrasp::PadFitSettings::default().cells;
+    let Some(mesh) = &obj.mesh else { return };
+    let v: Vec<Vec3> = mesh
+        .vertices()
+        .iter()
+        .map(|p| Vec3::new(p.x, p.y, p.z))
+        .collect();
+    let tris: Vec<[Vec3; 3]> = mesh
+        .indices()
+        .iter()
+        .map(|t| t.map(|k| v[k as usize]))
+        .collect();
+    // The nearest crossing of the ray o + t·d, t ≥ 0.
+    let first_hit = |o: Vec3, d: Vec3| -> Option<f64> {
+        let mut best: Option<f64> = None;
+        for [a, b, c] in &tris {
+            let (e1, e2) = (b - a, c - a);
+            let p = d.cross(&e2);
+            let det = e1.dot(&p);
+            if det.abs() < 1e-12 {
+                continue;
+            }
+            let s = o - a;
+            let u = s.dot(&p) / det;
+            let q = s.cross(&e1);
+            let w = d.dot(&q) / det;
+            let t = e2.dot(&q) / det;
+            if (0.0..=1.0).contains(&u) && w >= 0.0 && u + w <= 1.0 && t >= 0.0 {
+                best = Some(best.map_or(t, |b: f64| b.min(t)));
+            }
+        }
+        best
+    };
+    let e = &plan.optimal;
+    for i in 0..4 {
+        let f = hand.finger(i);
+        let Some(pad) = f.pad else { continue };
+        let c = &e.config.contacts[i];
+        let n = c.normal.normalize();
+        let x5 = e.config.pose.r_hm.inverse() * f.vector_to_hand(&f.fk(&e.q[i]).x5);
+        let e1 = (x5 - n * n.dot(&x5)).normalize();
+        let e2 = n.cross(&e1);
+        let [hx, hy] =
+            [0, 1].map(|k| pad.half_size_mm[k] * (1.0 - 1.0 / cells[k] as f64) - TURN_BIN_SLACK_MM);
+        for a in 0..11 {
+            for b in 0..7 {
+                let (u, w) = (hx * (a as f64 / 5.0 - 1.0), hy * (b as f64 / 3.0 - 1.0));
+                let clearance = 10.0;
+                let o = c.point + e1 * u + e2 * w - n * clearance;
+                let hit = first_hit(o, n);
+                let off = hit.map(|t| t - clearance);
+                assert!(
+                    off.is_some_and(|off| off.abs() <= flatness_mm + TURN_BIN_SLACK_MM),
+                    "{}: finger {i}'s pad: the surface at ({u:.1}, {w:.1}) mm on its face lies \
+                     {off:?} mm off the contact's plane",
+                    obj.name
+                );
+            }
+        }
+    }
+}
