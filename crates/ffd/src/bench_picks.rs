@@ -63,9 +63,11 @@ pub struct BenchPicksArgs {
     /// The true centre of mass is off the object file's by U[± this] along each part axis, mm.
     #[arg(long, default_value_t = 0.0)]
     com_mm: f64,
-    /// Give up on a trial after this much wall time, s.
-    #[arg(long, default_value_t = 300.0)]
-    trial_timeout_s: f64,
+    /// Give up on a trial after this much wall time, s [default: 300 on ffsim, 3600 on MuJoCo,
+    /// whose trials take 25–100 s each and far longer beside a build]. A trial given up on is
+    /// counted as a failure ("gave up after …"), so on a loaded machine raise it.
+    #[arg(long, value_name = "S")]
+    trial_timeout_s: Option<f64>,
     /// The simulator's physics for every trial: ffsim's own, or MuJoCo's (needs a Python with
     /// the mujoco package, docs/mujoco.md).
     #[arg(long, value_enum, default_value_t = ffsim::PhysicsKind::Ffsim)]
@@ -199,6 +201,14 @@ fn refusal(exe: &Path, part: &Part) -> Result<Option<String>, CliError> {
     }
 }
 
+/// The wall time a trial may take, s: `--trial-timeout-s`, or the physics' default.
+fn trial_timeout_s(args: &BenchPicksArgs) -> f64 {
+    args.trial_timeout_s.unwrap_or(match args.physics {
+        ffsim::PhysicsKind::Ffsim => 300.0,
+        ffsim::PhysicsKind::Mujoco => 3600.0,
+    })
+}
+
 /// One trial: the demo's summary, or why it gave none. The trial's seed seeds the
 /// simulator's effort noise too, so that nominal trials differ in their noise.
 fn trial(exe: &Path, args: &BenchPicksArgs, part: &Part, seed: u64, world: &WorldConfig) -> Value {
@@ -215,7 +225,7 @@ fn trial(exe: &Path, args: &BenchPicksArgs, part: &Part, seed: u64, world: &Worl
             "--object",
             &part.spec,
             "--timeout-s",
-            &args.trial_timeout_s.to_string(),
+            &trial_timeout_s(args).to_string(),
         ])
         .arg(format!("--sim-seed={seed}"))
         .args(flags(world))
@@ -672,4 +682,30 @@ fn draw(report: &Value) -> String {
         svg.text((28.0, y), 11.0, "start", "black", r);
     }
     svg.finish()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        args: BenchPicksArgs,
+    }
+
+    fn parsed(flags: &[&str]) -> BenchPicksArgs {
+        Cli::try_parse_from(std::iter::once("bench-picks").chain(flags.iter().copied()))
+            .unwrap()
+            .args
+    }
+
+    #[test]
+    fn a_trial_gets_the_wall_time_its_physics_needs_unless_told() {
+        assert_eq!(trial_timeout_s(&parsed(&[])), 300.0);
+        assert_eq!(trial_timeout_s(&parsed(&["--physics", "mujoco"])), 3600.0);
+        let told = parsed(&["--physics", "mujoco", "--trial-timeout-s", "60"]);
+        assert_eq!(trial_timeout_s(&told), 60.0);
+    }
 }

@@ -682,8 +682,14 @@ mod tests {
                 "preshape, approach, squeeze, release",
             ),
             ("[controller]\nforce_gains = [1.0]", "kfp_mm_per_n"),
-            ("[planner]\npad_flatness_mm = -1.0", "planner.pad_flatness_mm"),
-            ("[planner]\npad_flatness_mm = nan", "planner.pad_flatness_mm"),
+            (
+                "[planner]\npad_flatness_mm = -1.0",
+                "planner.pad_flatness_mm",
+            ),
+            (
+                "[planner]\npad_flatness_mm = nan",
+                "planner.pad_flatness_mm",
+            ),
         ] {
             let e = DaemonConfig::parse(text, "x.toml").unwrap_err();
             assert!(e.contains(needle), "{text}: {e}");
