@@ -17,6 +17,17 @@ fn config_dir(sub: &str) -> std::path::PathBuf {
         .join(sub)
 }
 
+/// The catalogue's part files, sorted.
+fn catalogue_files() -> Vec<std::path::PathBuf> {
+    let mut files: Vec<_> = std::fs::read_dir(config_dir("catalogue"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    files.sort();
+    files
+}
+
 fn plan(hand: &HandModel, obj: &ObjectModel) -> Result<ffgrasp::Plan, PlanError> {
     Planner::new(hand, obj, PlannerSettings::default()).plan()
 }
@@ -69,12 +80,7 @@ fn synthesis_is_deterministic() {
 #[test]
 fn every_catalogue_part_gets_a_grasp_or_a_reason() {
     let hand = HandModel::default_hand();
-    let mut files: Vec<_> = std::fs::read_dir(config_dir("catalogue"))
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
-        .collect();
-    files.sort();
+    let files = catalogue_files();
     assert!(files.len() >= 5, "the catalogue has {} parts", files.len());
     let mut planned = 0;
     for file in &files {
@@ -112,12 +118,7 @@ fn pad_fit_settings() -> PlannerSettings {
 #[test]
 fn with_the_pad_fit_check_every_catalogue_part_but_the_l_bracket_gets_pads_that_fit() {
     let hand = HandModel::default_hand();
-    let mut files: Vec<_> = std::fs::read_dir(config_dir("catalogue"))
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
-        .collect();
-    files.sort();
+    let files = catalogue_files();
     let flatness = ffgrasp::PadFitSettings::default().flatness_mm;
     for file in &files {
         let obj = ObjectModel::load(file).unwrap_or_else(|e| panic!("{e}"));
@@ -159,14 +160,8 @@ fn the_l_bracket_is_refused_because_the_pads_do_not_fit_it() {
 
 #[test]
 fn a_bar_narrower_than_the_pads_gets_no_grasp_and_says_why() {
-    let dir = std::env::temp_dir().join(format!("ffgrasp-thin-bar-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join("thin_bar.stl");
     // Faces 7.5 mm wide: no pad fits any of them (the check's cells span 8 mm across).
-    write_stl(&path, &hex_prism(13.0, 150.0, [0.0, 0.0, 0.0]));
-    let obj = ObjectModel::from_mesh(&path, 0.05, None, 0.9);
-    std::fs::remove_dir_all(&dir).unwrap();
-    let obj = obj.unwrap();
+    let obj = hex_part("thin_bar", 13.0, 150.0, [0.0, 0.0, 0.0], 0.05);
     let hand = HandModel::default_hand();
     let err = Planner::new(&hand, &obj, pad_fit_settings())
         .plan()
@@ -218,15 +213,21 @@ fn hex_prism(width: f32, length: f32, offset: [f32; 3]) -> Vec<[[f32; 3]; 3]> {
     tris
 }
 
+/// A part from a [`hex_prism`] mesh alone (μ 0.9, the centre of mass its centroid), the
+/// mesh written to a scratch directory named by `tag` and removed again.
+fn hex_part(tag: &str, width: f32, length: f32, offset: [f32; 3], mass_kg: f64) -> ObjectModel {
+    let dir = std::env::temp_dir().join(format!("ffgrasp-{tag}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join(format!("{tag}.stl"));
+    write_stl(&path, &hex_prism(width, length, offset));
+    let obj = ObjectModel::from_mesh(&path, mass_kg, None, 0.9);
+    std::fs::remove_dir_all(&dir).unwrap();
+    obj.unwrap()
+}
+
 #[test]
 fn a_mesh_never_seen_gets_a_valid_grasp() {
-    let dir = std::env::temp_dir().join(format!("ffgrasp-synthesis-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join("hex_bar.stl");
-    write_stl(&path, &hex_prism(60.0, 130.0, [40.0, -25.0, 10.0]));
-    let obj = ObjectModel::from_mesh(&path, 0.8, None, 0.9);
-    std::fs::remove_dir_all(&dir).unwrap();
-    let obj = obj.unwrap();
+    let obj = hex_part("hex_bar", 60.0, 130.0, [40.0, -25.0, 10.0], 0.8);
     assert!(obj.initial.is_none());
     let hand = HandModel::default_hand();
     let p = plan(&hand, &obj).unwrap();
@@ -236,13 +237,8 @@ fn a_mesh_never_seen_gets_a_valid_grasp() {
 
 #[test]
 fn a_part_no_hand_can_hold_gets_a_reason() {
-    let dir = std::env::temp_dir().join(format!("ffgrasp-huge-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join("beam.stl");
-    write_stl(&path, &hex_prism(600.0, 900.0, [0.0, 0.0, 0.0]));
-    let obj = ObjectModel::from_mesh(&path, 5.0, None, 0.9);
-    std::fs::remove_dir_all(&dir).unwrap();
-    let err = plan(&HandModel::default_hand(), &obj.unwrap()).unwrap_err();
+    let obj = hex_part("beam", 600.0, 900.0, [0.0, 0.0, 0.0], 5.0);
+    let err = plan(&HandModel::default_hand(), &obj).unwrap_err();
     assert!(matches!(err, PlanError::NoGrasp(_)), "{err:?}");
     assert!(err.to_string().contains("no grasp"), "{err}");
 }
