@@ -176,7 +176,8 @@ pub struct ControllerConfig {
     pub move_speed_rad_s: f64,
     /// Time to ramp the force references up (Squeeze) or down (Release), s.
     pub force_ramp_s: f64,
-    /// Squeeze converges when every force is within this fraction of its reference.
+    /// Squeeze converges when the internal part of every finger's force error (what squeezing
+    /// changes, `internal_part`) is within this fraction of its reference.
     pub converged_fraction: f64,
     /// Timeouts of Preshape, Approach, Squeeze and Release.
     pub phase_timeouts: PhaseTimeouts,

@@ -338,16 +338,21 @@ impl Controller {
                 // is the fingers' to correct (pushing the part into its seat is one). Hold: the
                 // arm lifts the part, whose net force physics then sets; only the internal part
                 // is controlled (`internal_part`), else the estimate's bias walks the part.
+                let internal = self.internal_errors(&f_refs);
                 let errors: [Vec3; 4] = if self.state.status.phase == Phase::Hold {
-                    self.internal_errors(&f_refs)
+                    internal
                 } else {
                     core::array::from_fn(|i| fingers[i].force_filtered - f_refs[i])
                 };
                 for i in 0..4 {
                     let n = self.planned_normal(i);
                     self.force_control(i, f_refs[i], errors[i], n, dt);
+                    // The squeeze is done when the internal forces are there: the net error is
+                    // the seat's (on it) or the estimate's bias (a part the closing pads lifted
+                    // off it, as the flanged ring), which no finger can correct: judged on the
+                    // whole error, such a squeeze never converged.
                     converged &=
-                        errors[i].norm() <= cfg.converged_fraction * f_refs[i].norm() + 0.05;
+                        internal[i].norm() <= cfg.converged_fraction * f_refs[i].norm() + 0.05;
                 }
                 if self.state.status.phase == Phase::Squeeze {
                     if converged {
