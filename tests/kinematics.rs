@@ -258,6 +258,47 @@ proptest! {
         prop_assert_eq!(Some(saturated[0]), limit.limiting_joint);
     }
 
+    /// Eq. (47)'s weighted left inverse: L·Jᵀ = I (a force is read back from the torques it
+    /// makes), and it minimises the weighted residual: any other left inverse, L plus a
+    /// multiple of a row vector in Jᵀ's left null space, gives a larger weighted norm of the
+    /// friction's force error (Gauss–Markov); equal widths give the pseudo-inverse (Jᵀ)⁺ of
+    /// nalgebra's SVD.
+    #[test]
+    fn the_friction_left_inverse_reads_a_force_from_its_torques(finger in 0usize..4, unit in unit5(),
+            w in [0.05..20.0f64, 0.05..20.0f64, 0.05..20.0f64, 0.01..1.0f64],
+            push in [-1.0..1.0f64, -1.0..1.0f64, -1.0..1.0f64]) {
+        let fx = fixture();
+        let f = fx.hand.finger(finger);
+        let q = joints_in_range(f, unit);
+        let j = joints_2_to_5(&f.jacobian(&q));
+        prop_assume!(ffkin::force_lever_mm(&j) > 0.5);
+        let w = ffkin::Vec4::from(w);
+        let l = ffkin::friction_left_inverse(&j, &w).unwrap();
+        let identity = l * j.transpose();
+        prop_assert!((identity - nalgebra::Matrix3::identity()).abs().max() < 1e-9, "L·Jᵀ = {identity}");
+        // The left null space of Jᵀ (4×3): one unit row u with u·Jᵀ = 0, a fixed vector
+        // with J's rows removed by Gram–Schmidt.
+        let null = {
+            let mut basis: Vec<nalgebra::Vector4<f64>> = Vec::new();
+            for k in 0..3 {
+                let mut r = j.row(k).transpose();
+                for b in &basis { r -= b * b.dot(&r); }
+                basis.push(r.normalize());
+            }
+            let mut n = nalgebra::Vector4::new(1.0, -0.3, 0.7, 0.2);
+            for b in &basis { n -= b * b.dot(&n); }
+            n.normalize()
+        };
+        prop_assume!(null.iter().all(|x| x.is_finite()));
+        let weighted = |m: &ffkin::Mat3x4| (0..4).map(|k| m.column(k).norm_squared() * w[k] * w[k]).sum::<f64>();
+        let other = l + Vec3::from(push) * null.transpose();
+        prop_assert!((other * j.transpose() - nalgebra::Matrix3::identity()).abs().max() < 1e-9);
+        prop_assert!(weighted(&other) >= weighted(&l) * (1.0 - 1e-9));
+        let equal = ffkin::friction_left_inverse(&j, &ffkin::Vec4::repeat(3.0)).unwrap();
+        let pinv = j.transpose().pseudo_inverse(1e-12).unwrap();
+        prop_assert!((equal - pinv).abs().max() < 1e-9 * (1.0 + pinv.abs().max()));
+    }
+
     /// Gravity torques equal ∂U/∂q of the potential energy of the URDF's links (central
     /// differences), in the base frame and through the hand frame.
     #[test]

@@ -1,9 +1,7 @@
 //! Sensorless force estimation with the hyperstatic joint friction (eq. 46–48).
 
-use ffkin::{Finger, joints_2_to_5};
+use ffkin::{Finger, friction_left_inverse, joints_2_to_5};
 use ffkin::{FingerJoints, Mat3, Mat3x4, Vec3, Vec4};
-
-type Mat4 = nalgebra::Matrix4<f64>;
 
 /// What eq. (47) says about one fingertip force.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -51,14 +49,9 @@ pub fn estimate_from_jacobian(
 ) -> ForceEstimate {
     let tau = tau_contact + (friction_pos - friction_neg) * 0.5;
     let half_width = (friction_pos + friction_neg) * 0.5;
-    // The four equations weighted by their friction uncertainty (W = diag(1/w_j²)): the
-    // torques are N·mm and the q5 force is N, and the along-finger force is seen directly by
-    // q5 but only through 24 mm levers by q3, q4; the printed (Jᵀ)⁺ (W = I) lets the N·mm
-    // rows decide it. Any left inverse keeps the bounds valid (|f̂ − f| ≤ |L|·w).
-    let weight = half_width.map(|w| if w > 0.0 { 1.0 / (w * w) } else { 1.0 });
-    let jw = j * Mat4::from_diagonal(&weight);
-    let jjt = jw * j.transpose();
-    let Some(inv) = jjt.try_inverse() else {
+    // Any left inverse keeps the bounds valid (|f̂ − f| ≤ |L|·w); the weighted one reads each
+    // force component from the joints that see it best (`ffkin::friction_left_inverse`).
+    let Some(pinv) = friction_left_inverse(j, &half_width) else {
         let nan = Vec3::repeat(f64::NAN);
         return ForceEstimate {
             mean: nan,
@@ -67,7 +60,6 @@ pub fn estimate_from_jacobian(
             residual: f64::NAN,
         };
     };
-    let pinv = inv * jw; // the weighted left inverse of Jᵀ, 3×4
     let mean = pinv * tau;
     let spread = pinv.abs() * half_width;
     ForceEstimate {

@@ -60,4 +60,4 @@ pub use model::{
 };
 pub use orientation::Q2Intervals;
 pub use reach::ConvexPolygon;
-pub use statics::{ForceLimit, max_force_along};
+pub use statics::{ForceLimit, friction_left_inverse, max_force_along};

@@ -45,6 +45,21 @@ pub fn max_force_along(j_2_5: &Mat3x4, direction: &Vec3, tau_max: &Vec4) -> Forc
     best
 }
 
+/// The left inverse L of Jᵀ (L·Jᵀ = I, 3×4) that eq. (47) reads a force with, f̂ = L·τ, each
+/// of the four torque equations weighted by its joint-friction uncertainty (eq. 48's interval
+/// half-widths `half_width`, N·mm for q2..q4 and N for q5; W = diag(1/w²), a zero width
+/// weighted 1): L = (J·W·Jᵀ)⁻¹·J·W, the paper's (Jᵀ)⁺ when all widths are equal. The torques
+/// are N·mm and the q5 force N, and the along-finger force is seen directly by q5 but only
+/// through 24 mm levers by q3, q4: unweighted, the N·mm rows would decide it. A torque error
+/// δτ reads as the force error L·δτ, so |f̂ − f| ≤ |L|·w for any friction inside the interval.
+/// `None` at a singular posture (J·W·Jᵀ not invertible).
+pub fn friction_left_inverse(j: &Mat3x4, half_width: &Vec4) -> Option<Mat3x4> {
+    let weight = half_width.map(|w| if w > 0.0 { 1.0 / (w * w) } else { 1.0 });
+    let jw = j * nalgebra::Matrix4::from_diagonal(&weight);
+    let inv = (jw * j.transpose()).try_inverse()?;
+    Some(inv * jw)
+}
+
 impl Finger {
     /// Theorem 3 for this finger at `q`: the largest force the fingertip can apply along
     /// `direction_base` (Σi0) within the effort limits of joints 2..5.
