@@ -262,6 +262,7 @@ fn parse_contact(
         tangent,
         mu,
         limit,
+        uncertainty: Default::default(),
     })
 }
 

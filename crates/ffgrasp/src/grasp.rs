@@ -7,6 +7,7 @@ use crate::disturbance::{Disturbance, disturbance};
 use crate::lp::{GraspLp, LpData, LpError, LpOutcome};
 use crate::polyhedron::{ConstraintPolyhedron, EdgeLimit, PolyhedronError};
 use crate::settings::GraspSettings;
+use crate::uncertainty::ForceUncertainty;
 
 /// Most contacts a problem may have (fixed capacity).
 pub const MAX_CONTACTS: usize = 8;
@@ -24,6 +25,9 @@ pub struct Contact {
     pub mu: f64,
     /// The force limit along the cone edges.
     pub limit: EdgeLimit,
+    /// The estimate's error at this contact (`crate::uncertainty`): the LP then maximises the
+    /// robust margin. [`ForceUncertainty::NONE`]: the paper's d_min.
+    pub uncertainty: ForceUncertainty,
 }
 
 /// A grasp-force problem; every vector in one frame.
@@ -88,8 +92,13 @@ pub enum GraspStatus {
 pub struct GraspSolution {
     /// How the LP ended.
     pub status: GraspStatus,
-    /// d_min = max min normalised distance (eq. 36), N. NaN when infeasible.
+    /// d_min: the least normalised distance of the forces from their polyhedra's planes
+    /// (eq. 36), N; the LP's optimum when no contact has an uncertainty. NaN when infeasible.
     pub d_min: f64,
+    /// The robust margin: the least distance less the estimate's error along each plane
+    /// (`crate::uncertainty`), the LP's optimum, N; d_min when no contact has an uncertainty.
+    /// NaN when infeasible.
+    pub robust_margin: f64,
     contacts: usize,
     forces: [Vec3; MAX_CONTACTS],
     /// ξ, ξ_eq and the ellipsoid (None when infeasible).
@@ -128,6 +137,7 @@ impl GraspSolution {
 ///     tangent: None,
 ///     mu: 1.0,
 ///     limit: EdgeLimit::Cap(50.0),
+///     uncertainty: Default::default(),
 /// };
 /// let contacts = [contact(40.0), contact(-40.0)];
 /// let problem = GraspProblem { mass_kg: 1.0, gravity_mps2: Vec3::new(0.0, 0.0, -9.81), com: Vec3::zeros(), contacts: &contacts };
@@ -142,6 +152,10 @@ pub struct GraspSolver {
     lp: Option<GraspLp>,
     points: [Vec3; MAX_CONTACTS],
     polyhedra: [ConstraintPolyhedron; MAX_CONTACTS],
+    /// Each polyhedron shrunk by its contact's uncertainty: what the LP solves on.
+    robust: [ConstraintPolyhedron; MAX_CONTACTS],
+    /// True when some contact of the last build has an uncertainty.
+    any_uncertainty: bool,
     /// What each polyhedron was built from (its contact without the point).
     built: [Option<Contact>; MAX_CONTACTS],
 }
@@ -157,6 +171,8 @@ impl GraspSolver {
             lp: None,
             points: [Vec3::zeros(); MAX_CONTACTS],
             polyhedra: [empty; MAX_CONTACTS],
+            robust: [empty; MAX_CONTACTS],
+            any_uncertainty: false,
             built: [None; MAX_CONTACTS],
         }
     }
@@ -166,9 +182,15 @@ impl GraspSolver {
         &self.settings
     }
 
-    /// The polyhedra of the last solve, one per contact.
+    /// The polyhedra of the last solve, one per contact (the paper's, not shrunk).
     pub fn polyhedra(&self) -> &[ConstraintPolyhedron] {
         &self.polyhedra[..self.lp.as_ref().map_or(0, |lp| lp.contacts())]
+    }
+
+    /// The least normalised distance of `forces` (one per contact of the last build) from
+    /// the paper's polyhedra (eq. 36), N.
+    pub fn least_distance(&self, forces: &[Vec3]) -> f64 {
+        least_distance(&self.polyhedra, forces)
     }
 
     /// The LP of the last solve (its primal and dual solutions, for certificates).
@@ -176,7 +198,8 @@ impl GraspSolver {
         self.lp.as_ref()
     }
 
-    /// V = d_min alone, by the active-set method of [`crate::active_set`] (the planner's
+    /// The LP's optimum alone (d_min, or the robust margin when a contact has an
+    /// uncertainty), by the active-set method of [`crate::active_set`] (the planner's
     /// searches): the same polyhedra as [`GraspSolver::solve`], no ξ. `Ok(None)` when the
     /// method cannot decide and [`GraspSolver::solve`] must.
     pub fn solve_value(
@@ -189,7 +212,7 @@ impl GraspSolver {
             &self.points[..n],
             &problem.com,
             &weight,
-            &self.polyhedra[..n],
+            &self.robust[..n],
         ))
     }
 
@@ -226,8 +249,10 @@ impl GraspSolver {
             self.polyhedra[i] =
                 ConstraintPolyhedron::new(&cone, &c.limit, self.settings.max_edge_force_n)
                     .map_err(|error| GraspError::Polyhedron { contact: i, error })?;
+            self.robust[i] = self.polyhedra[i].shrunk(&c.uncertainty);
             self.built[i] = Some(key);
         }
+        self.any_uncertainty = problem.contacts.iter().any(|c| !c.uncertainty.is_none());
         Ok(n)
     }
 
@@ -244,10 +269,10 @@ impl GraspSolver {
             points: &self.points[..n],
             com: &problem.com,
             weight_n: &weight,
-            polyhedra: &self.polyhedra[..n],
+            polyhedra: &self.robust[..n],
         })?;
         let mut forces = [Vec3::zeros(); MAX_CONTACTS];
-        let (status, d_min) = match outcome {
+        let (status, robust_margin) = match outcome {
             LpOutcome::Optimal {
                 d_min,
                 reduced_accuracy,
@@ -264,15 +289,30 @@ impl GraspSolver {
             }
             LpOutcome::Infeasible => (GraspStatus::Infeasible, f64::NAN),
         };
+        let d_min = if self.any_uncertainty && status != GraspStatus::Infeasible {
+            least_distance(&self.polyhedra[..n], &forces[..n])
+        } else {
+            robust_margin
+        };
         let disturbance = (status != GraspStatus::Infeasible)
             .then(|| disturbance(&self.points[..n], &problem.com, d_min));
         Ok(GraspSolution {
             status,
             d_min,
+            robust_margin,
             contacts: n,
             forces,
             disturbance,
             iterations: lp.iterations(),
         })
     }
+}
+
+/// The least normalised distance of `forces` from `polyhedra`, pairwise (eq. 36), N.
+fn least_distance(polyhedra: &[ConstraintPolyhedron], forces: &[Vec3]) -> f64 {
+    forces
+        .iter()
+        .zip(polyhedra)
+        .map(|(f, p)| p.min_distance(f).1)
+        .fold(f64::INFINITY, f64::min)
 }

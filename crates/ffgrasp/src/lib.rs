@@ -26,6 +26,7 @@ pub mod planner;
 pub mod polyhedron;
 pub mod settings;
 pub mod synthesis;
+pub mod uncertainty;
 
 pub use cone::{ConeError, FrictionCone, MAX_EDGES};
 pub use disturbance::{Disturbance, disturbance};
@@ -45,3 +46,4 @@ pub use planner::{
 pub use polyhedron::{ConstraintPolyhedron, EdgeLimit, FacetKind, MAX_FACETS, PolyhedronError};
 pub use settings::{GraspSettings, GraspSettingsBuilder, SettingsError};
 pub use synthesis::{NoGrasp, SynthesisReport, SynthesisSettings, synthesise};
+pub use uncertainty::{EstimatorModel, EstimatorModelError, ForceUncertainty, MAX_GENERATORS};

@@ -41,6 +41,7 @@ use crate::pad_fit::{PadFitSettings, PadMisfit, check_pad_fit, pad_turn, turn_bi
 use crate::polyhedron::{ConstraintPolyhedron, EdgeLimit};
 use crate::settings::GraspSettings;
 use crate::synthesis::SynthesisSettings;
+use crate::uncertainty::{EstimatorModel, ForceUncertainty};
 
 /// Settings of the planner.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -78,6 +79,9 @@ pub struct PlannerSettings {
     /// `None` (the default until the squeeze converges on every plan it gives, BENCHMARKS.md):
     /// the paper's point contacts, any sample the pad can face.
     pub pad_fit: Option<PadFitSettings>,
+    /// The controller's estimate and its uncertainty ([`crate::uncertainty`]): V is then the
+    /// robust margin, which the searches maximise; `None`: V = d_min, the paper's.
+    pub estimator: Option<EstimatorModel>,
 }
 
 impl Default for PlannerSettings {
@@ -97,6 +101,7 @@ impl Default for PlannerSettings {
             full_pose: false,
             synthesis: SynthesisSettings::default(),
             pad_fit: None,
+            estimator: None,
         }
     }
 }
@@ -127,6 +132,12 @@ pub enum Unfit {
         /// Where and how.
         misfit: PadMisfit,
     },
+    /// The estimate of eq. (47) cannot read the finger's force at its contact posture (J·Jᵀ
+    /// singular), so no margin can be kept there.
+    Unestimable {
+        /// The finger.
+        finger: usize,
+    },
     /// No force set balances the load.
     Infeasible,
     /// The LP failed.
@@ -140,8 +151,15 @@ pub struct Evaluation {
     pub id: usize,
     /// The configuration.
     pub config: GraspConfig,
-    /// V = d_min, N (−∞ when unfit).
+    /// V, N (−∞ when unfit): the robust margin with the settings' estimator model, else
+    /// d_min.
     pub v: f64,
+    /// d_min of eq. (36): the least normalised distance of `forces` from the paper's
+    /// polyhedra, N (−∞ when unfit; V when there is no estimator model).
+    pub d_min: f64,
+    /// The robust margin ([`crate::uncertainty`]) when the settings have an estimator model
+    /// and the configuration is fit: V.
+    pub robust_margin: Option<f64>,
     /// Why V = −∞.
     pub unfit: Option<Unfit>,
     /// Joints of every finger (valid when reachable).
@@ -217,6 +235,14 @@ pub enum PlanError {
         /// Where and how.
         misfit: PadMisfit,
     },
+    /// The estimate cannot read a finger's force at the initial grasp.
+    #[error(
+        "the initial grasp puts finger {finger} where the joint torques cannot tell its force (eq. 47 singular)"
+    )]
+    Unestimable {
+        /// The finger.
+        finger: usize,
+    },
     /// The initial grasp cannot balance the load.
     #[error("the initial grasp cannot balance the load (the equilibrium is inconsistent)")]
     Infeasible,
@@ -247,6 +273,7 @@ pub fn grasp_contacts(
         tangent: None,
         mu: object.mu,
         limit: EdgeLimit::Cap(1.0),
+        uncertainty: ForceUncertainty::NONE,
     }; 4];
     for (i, contact) in contacts.iter_mut().enumerate() {
         let f = hand.finger(i);
@@ -272,6 +299,7 @@ pub fn grasp_contacts(
                 jacobian: f.base_rotation() * joints_2_to_5(&f.jacobian(&qi)),
                 tau_max: f.tau_max(),
             },
+            uncertainty: ForceUncertainty::NONE,
         };
     }
     Ok((contacts, q))
@@ -391,6 +419,8 @@ impl<'a> Planner<'a> {
             id: self.evaluations,
             config: *config,
             v: f64::NEG_INFINITY,
+            d_min: f64::NEG_INFINITY,
+            robust_margin: None,
             unfit: None,
             q: [FingerJoints::default(); 4],
             contacts_hand: [Vec3::zeros(); 4],
@@ -398,7 +428,7 @@ impl<'a> Planner<'a> {
             forces: [Vec3::zeros(); 4],
             disturbance: None,
         };
-        let contacts = match grasp_contacts(self.hand, self.object, config) {
+        let mut contacts = match grasp_contacts(self.hand, self.object, config) {
             Ok((contacts, q)) => {
                 eval.q = q;
                 for (i, c) in contacts.iter().enumerate() {
@@ -416,6 +446,17 @@ impl<'a> Planner<'a> {
             eval.unfit = Some(Unfit::PadMisfit { finger, misfit });
             return eval;
         }
+        if let Some(model) = &self.settings.estimator {
+            for (i, c) in contacts.iter_mut().enumerate() {
+                match model.uncertainty(self.hand.finger(i), &eval.q[i], &c.normal) {
+                    Some(u) => c.uncertainty = u,
+                    None => {
+                        eval.unfit = Some(Unfit::Unestimable { finger: i });
+                        return eval;
+                    }
+                }
+            }
+        }
         let problem = GraspProblem {
             mass_kg: self.object.mass_kg,
             gravity_mps2: self.object.gravity_hand_mps2,
@@ -426,6 +467,11 @@ impl<'a> Planner<'a> {
             match self.solver.solve_value(&problem) {
                 Ok(Some(opt)) => {
                     eval.v = opt.d_min;
+                    eval.d_min = opt.d_min;
+                    if self.settings.estimator.is_some() {
+                        eval.d_min = self.solver.least_distance(&opt.forces);
+                        eval.robust_margin = Some(opt.d_min);
+                    }
                     eval.forces.copy_from_slice(&opt.forces);
                     return eval;
                 }
@@ -438,7 +484,11 @@ impl<'a> Planner<'a> {
         }
         match self.solver.solve(&problem) {
             Ok(sol) if sol.status != GraspStatus::Infeasible => {
-                eval.v = sol.d_min;
+                eval.v = sol.robust_margin;
+                eval.d_min = sol.d_min;
+                if self.settings.estimator.is_some() {
+                    eval.robust_margin = Some(sol.robust_margin);
+                }
                 eval.forces.copy_from_slice(sol.forces());
                 eval.disturbance = sol.disturbance;
                 if self.best_lp.is_none_or(|(_, v, _)| eval.v > v) {
@@ -565,6 +615,7 @@ impl<'a> Planner<'a> {
             Some(Unfit::PadMisfit { finger, misfit }) => {
                 Err(PlanError::PadMisfit { finger, misfit })
             }
+            Some(Unfit::Unestimable { finger }) => Err(PlanError::Unestimable { finger }),
             Some(Unfit::Infeasible) => Err(PlanError::Infeasible),
             Some(Unfit::SolverFailed) => Err(PlanError::SolverFailed),
             None => Ok(initial),

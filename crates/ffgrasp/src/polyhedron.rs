@@ -196,6 +196,18 @@ impl ConstraintPolyhedron {
         false
     }
 
+    /// The robust polyhedron of `uncertainty` (`crate::uncertainty`): every facet moved in by
+    /// the error's support along its normal, b_l − h(a_l), so that b_l − a_l·f is the least
+    /// distance of every true force the estimate f can stand for. The apexes stay the
+    /// paper's.
+    pub fn shrunk(&self, uncertainty: &crate::uncertainty::ForceUncertainty) -> Self {
+        let mut p = *self;
+        for l in 0..p.len {
+            p.b[l] -= uncertainty.support(&p.a[l]);
+        }
+        p
+    }
+
     /// Number of facets (rows of A_f).
     #[inline]
     pub fn len(&self) -> usize {

@@ -93,6 +93,7 @@ fn box_contacts(limit: EdgeLimit, mu: f64) -> [Contact; 4] {
         tangent: None,
         mu,
         limit,
+        uncertainty: Default::default(),
     };
     [
         c([50.0, 10.0, 20.0], [-1.0, 0.0, 0.0]),
@@ -110,6 +111,7 @@ fn axial_contact(x: f64) -> Contact {
         tangent: None,
         mu: 1.0,
         limit: EdgeLimit::Cap(100.0),
+        uncertainty: Default::default(),
     }
 }
 
@@ -439,6 +441,7 @@ fn random_contact() -> impl Strategy<Value = Contact> {
                 tangent: None,
                 mu,
                 limit,
+                uncertainty: Default::default(),
             }
         })
 }
@@ -454,6 +457,7 @@ fn a_stalled_solve_is_solved_again() {
         tangent: None,
         mu,
         limit: EdgeLimit::Cap(cap),
+        uncertainty: Default::default(),
     };
     let contacts = [
         contact(
@@ -587,5 +591,74 @@ proptest! {
             let tol = if sol.status == GraspStatus::OptimalReducedAccuracy { 1e-4 } else { 1e-6 };
             prop_assert!((sol.d_min - opt.d_min).abs() < tol * (1.0 + t.abs()), "clarabel {} ({:?}) vs active set {}", sol.d_min, sol.status, opt.d_min);
         }
+    }
+}
+
+/// The robust margin of `forces` by brute force: the least distance from its plane of every
+/// true force f − e, e a vertex of the contact's error zonotope (2^k sign patterns), over
+/// every facet. The support function is not used.
+fn robust_margin_by_vertices(
+    polyhedra: &[ffgrasp::ConstraintPolyhedron],
+    contacts: &[Contact],
+    forces: &[Vec3],
+) -> f64 {
+    let mut least = f64::INFINITY;
+    for ((p, c), f) in polyhedra.iter().zip(contacts).zip(forces) {
+        let g = c.uncertainty.generators();
+        for signs in 0..1u32 << g.len() {
+            let e: Vec3 = g
+                .iter()
+                .enumerate()
+                .map(|(k, g)| if signs & (1 << k) != 0 { *g } else { -*g })
+                .sum();
+            least = least.min(p.min_distance(&(f - e)).1);
+        }
+    }
+    least
+}
+
+fn random_uncertainty() -> impl Strategy<Value = ffgrasp::ForceUncertainty> {
+    proptest::collection::vec([-3.0..3.0f64, -3.0..3.0f64, -3.0..3.0f64], 0..=4).prop_map(|g| {
+        let g: Vec<Vec3> = g.into_iter().map(Vec3::from).collect();
+        ffgrasp::ForceUncertainty::from_generators(&g).unwrap()
+    })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+
+    /// The LP on the shrunk polyhedra: its optimum is the brute-force robust margin of its
+    /// forces (every true force the estimate stands for, at the vertices of its error set),
+    /// no lower than the robust margin of the paper's optimal forces measured the same way,
+    /// and no higher than the paper's d_min; with no uncertainty it is d_min.
+    #[test]
+    fn the_robust_margin_is_the_least_margin_of_every_true_force(
+        contacts in proptest::collection::vec(random_contact(), 4),
+        errors in proptest::collection::vec(random_uncertainty(), 4),
+        mass in 0.0..3.0f64,
+    ) {
+        let robust: Vec<Contact> = contacts
+            .iter()
+            .zip(&errors)
+            .map(|(c, u)| Contact { uncertainty: *u, ..*c })
+            .collect();
+        fn problem(mass_kg: f64, contacts: &[Contact]) -> GraspProblem<'_> {
+            GraspProblem { mass_kg, gravity_mps2: Vec3::new(0.0, 0.0, -9.81), com: Vec3::zeros(), contacts }
+        }
+        let (paper_solver, paper) = solve(&problem(mass, &contacts));
+        prop_assume!(paper.status == GraspStatus::Optimal);
+        prop_assert_eq!(paper.robust_margin, paper.d_min);
+        let (solver, sol) = solve(&problem(mass, &robust));
+        prop_assert_eq!(sol.status, GraspStatus::Optimal);
+        let scale = 1.0 + sol.d_min.abs();
+        let brute = robust_margin_by_vertices(solver.polyhedra(), &robust, sol.forces());
+        prop_assert!((brute - sol.robust_margin).abs() <= 1e-5 * scale,
+            "LP {} brute force {}", sol.robust_margin, brute);
+        prop_assert!((solver.least_distance(sol.forces()) - sol.d_min).abs() <= 1e-9 * scale);
+        let paper_forces_robust =
+            robust_margin_by_vertices(paper_solver.polyhedra(), &robust, paper.forces());
+        prop_assert!(sol.robust_margin >= paper_forces_robust - 1e-5 * scale);
+        prop_assert!(sol.robust_margin <= paper.d_min + 1e-5 * scale);
+        prop_assert!(sol.d_min <= paper.d_min + 1e-5 * scale);
     }
 }

@@ -78,6 +78,40 @@ fn door_mirror_plan_improves_and_holds_every_constraint() {
     }
 }
 
+/// With the controller's estimator model (`ffgrasp::uncertainty`) V is the robust margin: the
+/// plan keeps more of it than the paper's plan does when that is measured the same way, it
+/// is below the plan's own d_min, and the plan passes the independent check (which finds the
+/// robust margin again at the vertices of every contact's error zonotope).
+#[test]
+fn the_robust_plan_keeps_more_margin_against_the_estimate_than_the_papers() {
+    let hand = HandModel::default_hand();
+    let obj = object("door_mirror");
+    let settings = PlannerSettings {
+        estimator: Some(ffgrasp::EstimatorModel::default()),
+        ..PlannerSettings::default()
+    };
+    let robust = Planner::new(&hand, &obj, settings).plan().unwrap();
+    check_monotone(&robust);
+    check_plan_independently(&hand, &obj, &robust);
+    let paper = plan(&hand, &obj, false);
+    assert_eq!(paper.optimal.robust_margin, None);
+    let paper_measured = Planner::new(&hand, &obj, settings)
+        .evaluate(&paper.optimal.config)
+        .robust_margin
+        .unwrap();
+    let kept = robust.optimal.robust_margin.unwrap();
+    assert_eq!(kept, robust.optimal.v);
+    assert!(
+        kept >= paper_measured && kept < robust.optimal.d_min,
+        "robust plan {kept} N (d_min {}), the paper's plan measured robustly {paper_measured} N",
+        robust.optimal.d_min
+    );
+    println!(
+        "door mirror: robust plan {kept:.3} N (d_min {:.3} N); the paper's plan {:.3} N (robust {paper_measured:.3} N)",
+        robust.optimal.d_min, paper.optimal.d_min
+    );
+}
+
 fn plan_again(hand: &HandModel, obj: &ObjectModel) -> Plan {
     plan(hand, obj, false)
 }

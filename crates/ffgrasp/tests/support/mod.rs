@@ -343,22 +343,45 @@ pub fn check_plan_independently(hand: &HandModel, obj: &ObjectModel, plan: &Plan
     );
     assert!(moment.norm() < 1e-4, "moments do not balance: {moment}");
     // The LP kept with the plan is the optimum's: its contacts and the polyhedra in which the
-    // optimal forces keep exactly the least distance V (eq. 34–36).
+    // optimal forces keep exactly the least distance d_min (eq. 34–36), and, with an
+    // estimator model, every true force the estimate can stand for (the vertices of each
+    // contact's error zonotope, `ffgrasp::uncertainty`) the robust margin V.
     let lp = &plan.optimum_lp;
-    let mut least = f64::INFINITY;
+    let (mut least, mut least_true) = (f64::INFINITY, f64::INFINITY);
     for i in 0..4 {
         assert_eq!(lp.contacts[i].point, e.contacts_hand[i]);
         let p = &lp.polyhedra[i];
+        let g = lp.contacts[i].uncertainty.generators();
         for l in 0..p.len() {
             least = least.min(p.b(l) - p.a(l).dot(&e.forces[i]));
+            for signs in 0..1u32 << g.len() {
+                let err: Vec3 = g
+                    .iter()
+                    .enumerate()
+                    .map(|(k, g)| if signs & (1 << k) != 0 { *g } else { -*g })
+                    .sum();
+                least_true = least_true.min(p.b(l) - p.a(l).dot(&(e.forces[i] - err)));
+            }
         }
     }
     assert!(
-        (least - e.v).abs() < 1e-6 * e.v.max(1.0),
-        "{}: the kept polyhedra give {least}, the plan V = {}",
+        (least - e.d_min).abs() < 1e-6 * e.d_min.max(1.0),
+        "{}: the kept polyhedra give {least}, the plan d_min = {}",
+        obj.name,
+        e.d_min
+    );
+    assert!(
+        (least_true - e.v).abs() < 1e-6 * e.v.max(1.0),
+        "{}: the true forces keep {least_true}, the plan V = {}",
         obj.name,
         e.v
     );
+    assert_eq!(e.robust_margin.is_some(), plan_has_estimator(lp));
+}
+
+/// True when some contact of the kept LP has an estimate uncertainty.
+fn plan_has_estimator(lp: &ffgrasp::OptimumLp) -> bool {
+    lp.contacts.iter().any(|c| !c.uncertainty.is_none())
 }
 
 /// The planner turns the pad in 5° bins; this much of the face's rim and of the flatness is
