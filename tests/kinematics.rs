@@ -275,7 +275,11 @@ proptest! {
         let w = ffkin::Vec4::from(w);
         let l = ffkin::friction_left_inverse(&j, &w).unwrap();
         let identity = l * j.transpose();
-        prop_assert!((identity - nalgebra::Matrix3::identity()).abs().max() < 1e-9, "L·Jᵀ = {identity}");
+        // The normal equations J·W·Jᵀ lose digits with their conditioning (widths 0.01 to
+        // 20 weigh the rows up to 4·10⁶ : 1, and the columns are mm/rad beside mm/mm): up to
+        // 4·10⁻⁶ seen over the ranges; a matrix that is not a left inverse is off by O(1).
+        let tol = 1e-4;
+        prop_assert!((identity - nalgebra::Matrix3::identity()).abs().max() < tol, "L·Jᵀ = {identity}");
         // The left null space of Jᵀ (4×3): one unit row u with u·Jᵀ = 0, a fixed vector
         // with J's rows removed by Gram–Schmidt.
         let null = {
@@ -292,7 +296,7 @@ proptest! {
         prop_assume!(null.iter().all(|x| x.is_finite()));
         let weighted = |m: &ffkin::Mat3x4| (0..4).map(|k| m.column(k).norm_squared() * w[k] * w[k]).sum::<f64>();
         let other = l + Vec3::from(push) * null.transpose();
-        prop_assert!((other * j.transpose() - nalgebra::Matrix3::identity()).abs().max() < 1e-9);
+        prop_assert!((other * j.transpose() - nalgebra::Matrix3::identity()).abs().max() < tol);
         prop_assert!(weighted(&other) >= weighted(&l) * (1.0 - 1e-9));
         let equal = ffkin::friction_left_inverse(&j, &ffkin::Vec4::repeat(3.0)).unwrap();
         let pinv = j.transpose().pseudo_inverse(1e-12).unwrap();
