@@ -40,8 +40,8 @@ pub use object::{
 };
 pub use pad_fit::{PadFitSettings, PadMisfit, check_pad_fit};
 pub use planner::{
-    Evaluation, GraspConfig, HalfStep, OptimumLp, Plan, PlanError, Planner, PlannerSettings, Unfit,
-    grasp_contacts,
+    Evaluation, GraspConfig, HalfStep, OptimumLp, Plan, PlanError, Planner, PlannerSettings,
+    StartChoice, Unfit, grasp_contacts,
 };
 pub use polyhedron::{ConstraintPolyhedron, EdgeLimit, FacetKind, MAX_FACETS, PolyhedronError};
 pub use settings::{GraspSettings, GraspSettingsBuilder, SettingsError};

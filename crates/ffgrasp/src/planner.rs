@@ -43,6 +43,41 @@ use crate::settings::GraspSettings;
 use crate::synthesis::SynthesisSettings;
 use crate::uncertainty::{EstimatorModel, ForceUncertainty};
 
+/// Which starts the planner runs the alternating optimisation from ([`Planner::plan`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum StartChoice {
+    /// The object's hand-written `[initial]` grasp (the paper's method); a part without one
+    /// is synthesised.
+    #[default]
+    Initial,
+    /// The synthesis's starts from the part's surface, also where `[initial]` exists.
+    Synthesised,
+    /// Both, the plan with the higher V kept (a start that fails leaves the other).
+    Best,
+}
+
+impl StartChoice {
+    /// The name `--start` and `[planner] start` use.
+    pub fn name(self) -> &'static str {
+        match self {
+            StartChoice::Initial => "initial",
+            StartChoice::Synthesised => "synthesised",
+            StartChoice::Best => "best",
+        }
+    }
+
+    /// The choice of a name ([`StartChoice::name`]).
+    pub fn from_name(name: &str) -> Option<Self> {
+        [
+            StartChoice::Initial,
+            StartChoice::Synthesised,
+            StartChoice::Best,
+        ]
+        .into_iter()
+        .find(|c| c.name() == name)
+    }
+}
+
 /// Settings of the planner.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PlannerSettings {
@@ -82,6 +117,8 @@ pub struct PlannerSettings {
     /// The controller's estimate and its uncertainty ([`crate::uncertainty`]): V is then the
     /// robust margin, which the searches maximise; `None`: V = d_min, the paper's.
     pub estimator: Option<EstimatorModel>,
+    /// Which starts to plan from.
+    pub start: StartChoice,
 }
 
 impl Default for PlannerSettings {
@@ -102,6 +139,7 @@ impl Default for PlannerSettings {
             synthesis: SynthesisSettings::default(),
             pad_fit: None,
             estimator: None,
+            start: StartChoice::Initial,
         }
     }
 }
@@ -214,6 +252,9 @@ pub struct Plan {
     pub evaluations: usize,
     /// The LP of `optimal` (its joint solution is `optimal.q`).
     pub optimum_lp: OptimumLp,
+    /// With [`StartChoice::Best`]: each start tried and the V its plan reached, or why it
+    /// failed (the kept plan is the one with the higher V).
+    pub compared: Vec<(StartChoice, Result<f64, PlanError>)>,
 }
 
 /// Why planning cannot start.
@@ -582,9 +623,42 @@ impl<'a> Planner<'a> {
     /// Runs the alternating optimisation from the object's `[initial]` grasp, or, for a part
     /// without one, from the best starts that [`crate::synthesis`] finds on its surface.
     pub fn plan(&mut self) -> Result<Plan, PlanError> {
-        match self.object.initial {
-            Some(start) => self.plan_from(&start),
-            None => crate::synthesis::plan_synthesised(self),
+        match (self.settings.start, self.object.initial) {
+            (StartChoice::Initial, Some(start)) => self.plan_from(&start),
+            (StartChoice::Best, Some(start)) => {
+                let hand_written = self.plan_from(&start);
+                // The part lies as the hand-written start has it (unless told otherwise).
+                let saved = self.settings.synthesis;
+                self.settings
+                    .synthesis
+                    .orientation
+                    .get_or_insert(start.pose.r_hm);
+                let synthesised = crate::synthesis::plan_synthesised(self);
+                self.settings.synthesis = saved;
+                let v = |r: &Result<Plan, PlanError>| {
+                    r.as_ref().map(|p| p.optimal.v).map_err(Clone::clone)
+                };
+                let compared = vec![
+                    (StartChoice::Initial, v(&hand_written)),
+                    (StartChoice::Synthesised, v(&synthesised)),
+                ];
+                let mut plan = match (hand_written, synthesised) {
+                    (Ok(a), Ok(b)) => {
+                        if b.optimal.v > a.optimal.v {
+                            b
+                        } else {
+                            a
+                        }
+                    }
+                    (Ok(a), Err(_)) => a,
+                    (Err(_), Ok(b)) => b,
+                    (Err(e), Err(_)) => return Err(e),
+                };
+                plan.evaluations = self.evaluations;
+                plan.compared = compared;
+                Ok(plan)
+            }
+            _ => crate::synthesis::plan_synthesised(self),
         }
     }
 
@@ -665,6 +739,7 @@ impl<'a> Planner<'a> {
             history,
             evaluations: self.evaluations,
             optimum_lp,
+            compared: Vec::new(),
         })
     }
 

@@ -578,10 +578,23 @@ pub(crate) fn plan_synthesised(planner: &mut Planner) -> Result<Plan, PlanError>
     if plan.optimal.v <= 0.0 {
         let object = planner.object();
         return Err(PlanError::NoGrasp(NoGrasp(format!(
-            "the best of {} contact sets reaches d_min = {:.2} N after the alternating \
+            "the best of {} contact sets reaches {} = {:.2} N after the alternating \
              optimisation: the fingers cannot hold {:.3} kg with μ = {} within their friction \
-             cones and torque limits",
-            report.feasible, plan.optimal.v, object.mass_kg, object.mu
+             cones and torque limits{}",
+            report.feasible,
+            if plan.optimal.robust_margin.is_some() {
+                "a robust margin"
+            } else {
+                "d_min"
+            },
+            plan.optimal.v,
+            object.mass_kg,
+            object.mu,
+            if plan.optimal.robust_margin.is_some() {
+                " with the margin the force estimate needs"
+            } else {
+                ""
+            }
         ))));
     }
     plan.evaluations = planner.evaluations();

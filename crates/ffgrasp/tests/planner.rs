@@ -112,6 +112,50 @@ fn the_robust_plan_keeps_more_margin_against_the_estimate_than_the_papers() {
     );
 }
 
+/// `StartChoice::Best` plans from the hand-written start and from the synthesis (with the
+/// part as the hand-written start has it) and keeps the higher V: the door mirror's synthesised
+/// start wins (issue 25: 15.5 against 13.9 N with the paper's margin), and the kept plan is
+/// that start's own plan, bit for bit, and passes the independent check.
+#[test]
+fn the_best_start_is_kept_of_the_hand_written_and_the_synthesised() {
+    let hand = HandModel::default_hand();
+    let obj = object("door_mirror");
+    let with = |start| PlannerSettings {
+        start,
+        ..PlannerSettings::default()
+    };
+    let best = Planner::new(&hand, &obj, with(ffgrasp::StartChoice::Best))
+        .plan()
+        .unwrap();
+    check_plan_independently(&hand, &obj, &best);
+    let initial = Planner::new(&hand, &obj, with(ffgrasp::StartChoice::Initial))
+        .plan()
+        .unwrap();
+    assert!(initial.compared.is_empty() && initial.synthesis.is_none());
+    let [(a, Ok(v_initial)), (b, Ok(v_synthesised))] = best.compared[..] else {
+        panic!("{:?}", best.compared);
+    };
+    assert_eq!(
+        (a, b),
+        (
+            ffgrasp::StartChoice::Initial,
+            ffgrasp::StartChoice::Synthesised
+        )
+    );
+    assert_eq!(v_initial.to_bits(), initial.optimal.v.to_bits());
+    assert!(v_synthesised > v_initial, "{:?}", best.compared);
+    assert_eq!(best.optimal.v.to_bits(), v_synthesised.to_bits());
+    assert!(
+        best.synthesis.is_some(),
+        "the kept plan is the synthesised one"
+    );
+    // The synthesis kept the part as the hand-written start has it.
+    assert_eq!(
+        best.optimal.config.pose.r_hm,
+        obj.initial.unwrap().pose.r_hm
+    );
+}
+
 fn plan_again(hand: &HandModel, obj: &ObjectModel) -> Plan {
     plan(hand, obj, false)
 }
