@@ -199,6 +199,54 @@ pub fn shipped_names() -> impl Iterator<Item = &'static str> {
     SHIPPED.iter().map(|o| o.name)
 }
 
+/// Where a spec's model comes from ([`ObjectModel::resolve`]).
+enum Located {
+    /// An object file.
+    File(PathBuf),
+    /// A part of the shipped library, by name.
+    Shipped(&'static str),
+}
+
+/// Gives the bytes of the surface file (mesh or points) an object file names.
+type SurfaceReader = Box<dyn Fn(&str) -> Result<Vec<u8>, String>>;
+
+impl Located {
+    /// The object's TOML text, its origin (the path, or `<shipped>/<name>.toml`) and the
+    /// reader of the surface file it names (relative to the TOML file).
+    fn source(self) -> Result<(String, PathBuf, SurfaceReader), ObjectError> {
+        match self {
+            Located::File(path) => {
+                let text = std::fs::read_to_string(&path).map_err(|e| ObjectError {
+                    path: path.display().to_string(),
+                    what: format!("cannot read: {e}"),
+                })?;
+                let dir = path.parent().unwrap_or(Path::new(".")).to_path_buf();
+                let read = move |f: &str| std::fs::read(dir.join(f)).map_err(|e| e.to_string());
+                Ok((text, path, Box::new(read)))
+            }
+            Located::Shipped(name) => {
+                let o = SHIPPED
+                    .iter()
+                    .find(|o| o.name == name)
+                    .ok_or_else(|| ObjectError {
+                        path: name.to_string(),
+                        what: "no such shipped part".into(),
+                    })?;
+                let (surface_name, surface_bytes): (&'static str, &'static [u8]) = o.surface;
+                let read = move |f: &str| {
+                    if f == surface_name {
+                        Ok(surface_bytes.to_vec())
+                    } else {
+                        Err(format!("the shipped library has no {f}"))
+                    }
+                };
+                let origin = PathBuf::from(format!("<shipped>/{name}.toml"));
+                Ok((o.toml.to_string(), origin, Box::new(read)))
+            }
+        }
+    }
+}
+
 /// True when `spec` names a part (letters, digits, `_`, `-`) rather than a file.
 fn is_name(spec: &str) -> bool {
     !spec.is_empty()
@@ -210,53 +258,75 @@ fn is_name(spec: &str) -> bool {
 impl ObjectModel {
     /// Loads a model from its TOML file; the mesh or point file is relative to it.
     pub fn load(path: impl AsRef<Path>) -> Result<Self, ObjectError> {
-        let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|e| ObjectError {
-            path: path.display().to_string(),
-            what: format!("cannot read: {e}"),
-        })?;
-        let dir = path.parent().unwrap_or(Path::new(".")).to_path_buf();
-        Self::parse(&text, path, &|file: &str| {
-            std::fs::read(dir.join(file)).map_err(|e| e.to_string())
-        })
+        let (text, origin, read) = Located::File(path.as_ref().to_path_buf()).source()?;
+        Self::parse(&text, &origin, &read)
     }
 
     /// A part of the shipped library (`config/objects`, embedded in the binary) by name.
     pub fn shipped(name: &str) -> Option<Result<Self, ObjectError>> {
         let o = SHIPPED.iter().find(|o| o.name == name)?;
-        let origin = PathBuf::from(format!("<shipped>/{}.toml", o.name));
-        Some(Self::parse(o.toml, &origin, &|file: &str| {
-            if file == o.surface.0 {
-                Ok(o.surface.1.to_vec())
-            } else {
-                Err(format!("the shipped library has no {file}"))
-            }
-        }))
+        let (text, origin, read) = Located::Shipped(o.name).source().ok()?;
+        Some(Self::parse(&text, &origin, &read))
     }
 
     /// A model by name or by path. A path (anything that is not a bare name) is loaded as it
     /// is; a name is looked up as `<library>/<name>.toml` when `library` is given and has it,
     /// then in the shipped library.
     pub fn resolve(spec: &str, library: Option<&Path>) -> Result<Self, ObjectError> {
+        match Self::locate(spec, library)? {
+            Located::File(path) => Self::load(path),
+            Located::Shipped(name) => Self::shipped(name).expect("located among the shipped"),
+        }
+    }
+
+    /// Where [`ObjectModel::resolve`] finds `spec`.
+    fn locate(spec: &str, library: Option<&Path>) -> Result<Located, ObjectError> {
         if !is_name(spec) {
-            return Self::load(spec);
+            return Ok(Located::File(PathBuf::from(spec)));
         }
         if let Some(dir) = library {
             let path = dir.join(format!("{spec}.toml"));
             if path.is_file() {
-                return Self::load(path);
+                return Ok(Located::File(path));
             }
         }
-        Self::shipped(spec).unwrap_or_else(|| {
-            Err(ObjectError {
+        match SHIPPED.iter().find(|o| o.name == spec) {
+            Some(o) => Ok(Located::Shipped(o.name)),
+            None => Err(ObjectError {
                 path: spec.to_string(),
                 what: format!(
                     "no such object{} nor in the shipped library ({})",
                     library.map_or(String::new(), |d| format!(" in {}", d.display())),
                     shipped_names().collect::<Vec<_>>().join(", ")
                 ),
-            })
-        })
+            }),
+        }
+    }
+
+    /// SHA-256 of what the model [`ObjectModel::resolve`] gives for `spec` is made of: its
+    /// TOML text and the bytes of the mesh or point file it names, each preceded by its
+    /// length. Two specs with the same digest give the same model, whatever their paths; a
+    /// changed byte of either file changes it. Reads the files, builds nothing.
+    pub fn content_digest(spec: &str, library: Option<&Path>) -> Result<[u8; 32], ObjectError> {
+        use sha2::Digest;
+        let (text, origin, surface) = Self::locate(spec, library)?.source()?;
+        let origin = origin.display().to_string();
+        let file: ObjectFile = toml::from_str(&text).map_err(|e| ObjectError {
+            path: origin.clone(),
+            what: e.to_string().replace('\n', " "),
+        })?;
+        let mut hash = sha2::Sha256::new();
+        hash.update((text.len() as u64).to_le_bytes());
+        hash.update(text.as_bytes());
+        for name in [&file.mesh, &file.points].into_iter().flatten() {
+            let bytes = surface(name).map_err(|what| ObjectError {
+                path: origin.clone(),
+                what: format!("{name}: {what}"),
+            })?;
+            hash.update((bytes.len() as u64).to_le_bytes());
+            hash.update(&bytes);
+        }
+        Ok(hash.finalize().into())
     }
 
     /// A model from its TOML text; `read` gives the bytes of the surface file it names.

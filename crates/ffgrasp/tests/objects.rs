@@ -169,3 +169,43 @@ fn bad_object_files_name_the_field() {
     assert_eq!(obj.samples[0].normal, Vec3::new(-1.0, 0.0, 0.0)); // inward
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// The content digest the daemon's plan cache keys on: the same for the same bytes under
+/// another name and path, and for a shipped part and a copy of its files; another for a
+/// changed byte of the TOML or of the mesh; an unreadable mesh is an error naming it.
+#[test]
+fn the_content_digest_follows_the_bytes_not_the_path() {
+    let dir = std::env::temp_dir().join(format!("ffgrasp-digest-{}", std::process::id()));
+    let (a, b) = (dir.join("a"), dir.join("b"));
+    std::fs::create_dir_all(&a).unwrap();
+    std::fs::create_dir_all(&b).unwrap();
+    let shipped = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/objects");
+    for d in [&a, &b] {
+        for f in ["door_mirror.toml", "door_mirror.obj"] {
+            std::fs::copy(shipped.join(f), d.join(f)).unwrap();
+        }
+    }
+    std::fs::rename(b.join("door_mirror.toml"), b.join("other.toml")).unwrap();
+    let digest = |spec: &str, lib: &std::path::Path| ObjectModel::content_digest(spec, Some(lib));
+    let original = digest("door_mirror", &a).unwrap();
+    assert_eq!(digest("other", &b).unwrap(), original);
+    assert_eq!(
+        ObjectModel::content_digest(a.join("door_mirror.toml").to_str().unwrap(), None).unwrap(),
+        original
+    );
+    assert_eq!(
+        ObjectModel::content_digest("door_mirror", None).unwrap(),
+        original
+    );
+    let toml = std::fs::read_to_string(b.join("other.toml")).unwrap();
+    std::fs::write(b.join("other.toml"), format!("{toml}\n# a comment\n")).unwrap();
+    assert_ne!(digest("other", &b).unwrap(), original);
+    let mut mesh = std::fs::read(a.join("door_mirror.obj")).unwrap();
+    mesh.push(b'\n');
+    std::fs::write(a.join("door_mirror.obj"), &mesh).unwrap();
+    assert_ne!(digest("door_mirror", &a).unwrap(), original);
+    std::fs::remove_file(a.join("door_mirror.obj")).unwrap();
+    let e = digest("door_mirror", &a).unwrap_err();
+    assert!(e.to_string().contains("door_mirror.obj"), "{e}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
