@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use clap::Args;
-use ffgrasp::{ObjectModel, Planner, PlannerSettings};
+use ffgrasp::{ObjectModel, Planner};
 use ffkin::HandModel;
 use rayon::prelude::*;
 use serde_json::{Value, json};
@@ -67,7 +67,10 @@ fn plan_part(hand: &HandModel, file: &Path) -> Entry {
             };
         }
     };
-    let result = Planner::new(hand, &object, PlannerSettings::default()).plan();
+    // The daemon's planner as shipped (config/ffd.toml): a catalogue's plans are PLAN's.
+    let shipped = crate::serve::config::DaemonConfig::default();
+    let settings = shipped.planner.planner_settings(&shipped.controller);
+    let result = Planner::new(hand, &object, settings).plan();
     let plan_ms = started.elapsed().as_secs_f64() * 1e3;
     let base = json!({
         "file": file.display().to_string(),
@@ -84,7 +87,8 @@ fn plan_part(hand: &HandModel, file: &Path) -> Entry {
                 .expect("a plan's optimum is feasible");
             let mut j = base;
             j["status"] = json!("planned");
-            j["d_min"] = json!(plan.optimal.v);
+            j["d_min"] = json!(plan.optimal.d_min);
+            j["robust_margin"] = json!(plan.optimal.robust_margin);
             j["xi"] = json!(d.xi);
             j["xi_eq"] = if d.xi_eq.is_finite() {
                 json!(d.xi_eq)

@@ -93,6 +93,7 @@ fn plan_json(r: &ControlResponse) -> serde_json::Value {
         "plan_id": r.plan_id, "d_min": r.d_min, "xi": r.xi, "xi_eq": r.xi_eq, "q_s": r.q_s_mm,
         "object_position_mm": r.object_position_mm, "object_rotation_wxyz": r.object_rotation_wxyz,
         "contacts_hand": r.contacts_hand_mm, "normals_hand": r.normals_hand, "forces_hand": r.forces_hand,
+        "source": r.message().strip_prefix("source: ").unwrap_or(""),
     })
 }
 

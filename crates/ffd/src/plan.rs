@@ -61,8 +61,16 @@ pub struct PlanArgs {
     /// distance of the contact's tangent plane, mm (docs/architecture.md, "Where a pad fits";
     /// 3 is the measured choice); 0: the paper's point contacts, any surface sample the pad
     /// can face.
-    #[arg(long, value_name = "MM", default_value_t = 0.0)]
+    #[arg(long, value_name = "MM", default_value_t = crate::serve::config::PlannerSection::default().pad_flatness_mm)]
     pad_flatness_mm: f64,
+    /// Maximise the paper's d_min instead of the robust margin (d_min less what the
+    /// controller's estimate cannot know; docs/architecture.md, "The robust margin").
+    #[arg(long)]
+    paper_margin: bool,
+    /// The starts to plan from: the part's hand-written `[initial]` grasp, the synthesis from
+    /// its surface, or both with the higher margin kept.
+    #[arg(long, value_enum, default_value_t = crate::serve::config::PlannerSection::default().start)]
+    start: crate::serve::config::StartName,
 }
 
 /// μ of `--mesh` without `--mu`: urethane on metal, a middling value.
@@ -108,10 +116,17 @@ pub fn run(args: PlanArgs) -> Result<(), CliError> {
             args.pad_flatness_mm
         )));
     }
+    // The daemon's planner as shipped (config/ffd.toml), with the flags' changes.
+    let shipped = crate::serve::config::DaemonConfig::default();
+    let section = crate::serve::config::PlannerSection {
+        pad_flatness_mm: args.pad_flatness_mm,
+        robust_margin: !args.paper_margin,
+        start: args.start,
+        ..shipped.planner
+    };
     let settings = PlannerSettings {
         full_pose: args.full_pose,
-        pad_fit: ffgrasp::PadFitSettings::with_flatness(args.pad_flatness_mm),
-        ..PlannerSettings::default()
+        ..section.planner_settings(&shipped.controller)
     };
     let mut planner = Planner::new(&hand, &object, settings);
     let start = Instant::now();
@@ -129,12 +144,14 @@ pub fn run(args: PlanArgs) -> Result<(), CliError> {
         "edges": object.edges,
         "full_pose": args.full_pose,
         "pad_flatness_mm": args.pad_flatness_mm,
+        "margin": if args.paper_margin { "paper" } else { "robust" },
+        "start_choice": ffgrasp::StartChoice::from(args.start).name(),
         "start": start_json(&plan),
         "initial": evaluation_json(&plan.initial),
         "optimal": evaluation_json(&plan.optimal),
         "iterations": plan.iterations,
         "evaluations": plan.evaluations,
-        "history": plan.history.iter().map(|(s, v)| json!({"step": format!("{s:?}").to_lowercase(), "d_min": v})).collect::<Vec<_>>(),
+        "history": plan.history.iter().map(|(s, v)| json!({"step": format!("{s:?}").to_lowercase(), "v": v})).collect::<Vec<_>>(),
         "plan_ms": plan_ms,
     });
     if let Some((p_wm, q_wm)) = world {
@@ -159,7 +176,7 @@ pub fn run(args: PlanArgs) -> Result<(), CliError> {
 
 /// Where the start came from: the object's `[initial]` table, or the synthesis and what it did.
 pub fn start_json(plan: &Plan) -> Value {
-    match &plan.synthesis {
+    let mut j = match &plan.synthesis {
         None => json!({"source": "initial"}),
         Some(r) => json!({
             "source": "synthesised",
@@ -169,7 +186,19 @@ pub fn start_json(plan: &Plan) -> Value {
             "contact_sets_feasible": r.feasible,
             "starts": r.starts.iter().map(|(a, b)| json!({"d_min": a, "planned_d_min": b})).collect::<Vec<_>>(),
         }),
+    };
+    // `--start best`: each start's optimum V, or why it failed.
+    if !plan.compared.is_empty() {
+        j["compared"] = plan
+            .compared
+            .iter()
+            .map(|(start, r)| match r {
+                Ok(v) => json!({"start": start.name(), "v": v}),
+                Err(e) => json!({"start": start.name(), "error": e.to_string()}),
+            })
+            .collect();
     }
+    j
 }
 
 fn v3(v: &Vec3) -> [f64; 3] {
@@ -182,7 +211,8 @@ pub fn evaluation_json(e: &Evaluation) -> Value {
     let rpy = pose.r_hm.euler_angles();
     let q = nalgebra::UnitQuaternion::from_rotation_matrix(&pose.r_hm);
     json!({
-        "d_min": e.v,
+        "d_min": e.d_min,
+        "robust_margin": e.robust_margin,
         "xi": d.xi,
         "xi_eq": if d.xi_eq.is_finite() { json!(d.xi_eq) } else { Value::Null },
         "sigma": d.sigma,
@@ -229,8 +259,15 @@ fn report(object: &ObjectModel, plan: &Plan, plan_ms: f64, out: &Value) -> Strin
         let p = &e.config.pose;
         let _ = writeln!(
             s,
-            "\n{label}: d_min = {:.3} N, xi = {:.2} N, xi_eq = {:.2} N, sigma = ({:.3}, {:.3}, {:.3})",
-            e.v, d.xi, d.xi_eq, d.sigma[0], d.sigma[1], d.sigma[2]
+            "\n{label}: d_min = {:.3} N{}, xi = {:.2} N, xi_eq = {:.2} N, sigma = ({:.3}, {:.3}, {:.3})",
+            e.d_min,
+            e.robust_margin
+                .map_or(String::new(), |r| format!(", robust margin = {r:.3} N")),
+            d.xi,
+            d.xi_eq,
+            d.sigma[0],
+            d.sigma[1],
+            d.sigma[2]
         );
         let _ = writeln!(
             s,
@@ -513,8 +550,8 @@ pub fn draw(hand: &HandModel, object: &ObjectModel, plan: &Plan) -> String {
         &format!(
             "{}: d_min {:.2} → {:.2} N, xi {:.1} → {:.1} N, xi_eq {:.1} → {:.1} N ({} rounds)",
             object.name,
-            plan.initial.v,
-            opt.v,
+            plan.initial.d_min,
+            opt.d_min,
             plan.initial.disturbance.expect("feasible").xi,
             d.xi,
             plan.initial.disturbance.expect("feasible").xi_eq,

@@ -91,6 +91,66 @@ fn a_part_without_an_initial_grasp_is_planned_from_its_mesh_and_grasped() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// A PLAN of a part already planned — the same file content and options — is answered from
+/// the planner thread's cache under a new plan id, its message saying so; a changed byte of
+/// the part's files is planned again, and a plan from the cache is grasped like any other.
+#[test]
+fn a_part_planned_again_is_answered_from_the_plan_cache_until_its_file_changes() {
+    let p = unique("cache");
+    let dir = tempdir("cache");
+    let parts = dir.join("parts");
+    std::fs::create_dir_all(&parts).unwrap();
+    let part = parts.join("ring.toml");
+    let text = std::fs::read_to_string(root("config/catalogue/flanged_ring.toml")).unwrap();
+    std::fs::write(
+        &part,
+        text.replace("name = \"flanged_ring\"", "name = \"ring\""),
+    )
+    .unwrap();
+    std::fs::copy(
+        root("config/catalogue/flanged_ring.stl"),
+        parts.join("flanged_ring.stl"),
+    )
+    .unwrap();
+    let _sim = Proc::spawn(&[
+        "sim",
+        "--lockstep",
+        "--prefix",
+        &p,
+        "--object",
+        part.to_str().unwrap(),
+    ]);
+    let _daemon = serve_parts(&p, &dir, None, &parts);
+    let c = connect(&p, 11);
+    c.acquire_lease().unwrap();
+    let request = PlanRequest::named("ring").unwrap();
+    let first = c.plan(&request).unwrap();
+    assert_eq!(first.message(), "source: planned");
+    let started = Instant::now();
+    let again = c.plan(&request).unwrap();
+    let cached_s = started.elapsed().as_secs_f64();
+    assert_eq!(again.message(), "source: cache");
+    assert_ne!(again.plan_id, first.plan_id);
+    assert_eq!(again.d_min.to_bits(), first.d_min.to_bits());
+    assert_eq!(again.forces_hand, first.forces_hand);
+    assert_eq!(again.object_position_mm, first.object_position_mm);
+    eprintln!("a PLAN from the cache: {:.1} ms round trip", cached_s * 1e3);
+    // A changed byte of the mesh (a comment in the TOML would do too): planned again.
+    let mut stl = std::fs::read(parts.join("flanged_ring.stl")).unwrap();
+    stl[0] ^= 0x20; // the binary STL's free 80-byte header
+    std::fs::write(parts.join("flanged_ring.stl"), &stl).unwrap();
+    let changed = c.plan(&request).unwrap();
+    assert_eq!(changed.message(), "source: planned");
+    // The cached plan is grasped to Hold.
+    support::seat(&p, &again);
+    c.grasp(again.plan_id).unwrap();
+    let s = state_where(&c, Duration::from_secs(60), "Hold", |s| {
+        s.phase == HOLD || s.phase == FAULT
+    });
+    assert_eq!(s.phase, HOLD, "reason {}", s.reason);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 #[test]
 fn a_recorded_grasp_replays_bit_for_bit_and_a_tampered_one_does_not() {
     let p = unique("rec");
@@ -435,7 +495,7 @@ fn a_recording_made_before_a_change_replays_bit_for_bit_with_this_binary() {
     let fixture = root("crates/ffd/tests/fixtures/grasp-wire-v2.mcap");
     let j = support::replay_json(&fixture, "the fixture");
     assert_eq!(j["identical"], true, "{j}");
-    assert_eq!(j["ticks"], 4792);
+    assert_eq!(j["ticks"], 4963);
     assert_eq!(j["truncated"], false);
     // It exercises what a refactoring could break: a grasp target and a gravity re-solve
     // among its inputs (kind at byte 32 of each `/ffd/inputs` record, docs in record.rs).

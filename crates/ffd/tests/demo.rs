@@ -376,6 +376,16 @@ fn the_door_mirror_pick_succeeds_in_lockstep_and_in_real_time() {
     std::fs::remove_file(&truth).unwrap();
     assert_eq!(lockstep["deadline_misses"], 0);
     assert_eq!(lockstep["stale_frames"], 0);
+    // The shipped plan keeps every finger's true force within 10 % of its reference (issue
+    // 25: the paper's optimum put finger 0 at a posture whose estimate was 23–47 % off; the
+    // robust margin's plan does not, docs/architecture.md, "The robust margin").
+    let by_finger = lockstep["by_finger"]["true_force_error_pct"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect::<Vec<_>>();
+    assert!(by_finger.iter().all(|e| *e <= 10.0), "{by_finger:?}");
     // Real time on a shared machine: a stall of the daemon as long as the shipped timeouts
     // (0.1 s, seen on this 2-vCPU VM even under SCHED_FIFO) is answered with the safe state,
     // as it must be. Such a run is retried, at most twice; any other failure fails at once.

@@ -66,10 +66,39 @@ fn json_plan_of_the_door_mirror() {
                 .all(|f| f.as_array().unwrap().len() == 3)
         );
     }
-    assert!(d["optimal"]["d_min"].as_f64() >= d["initial"]["d_min"].as_f64());
+    // V is the robust margin as shipped: the planner never lowers it; d_min is beside it.
+    assert_eq!(d["margin"], "robust");
+    let robust = |e: &serde_json::Value| e["robust_margin"].as_f64().unwrap();
+    assert!(robust(&d["optimal"]) >= robust(&d["initial"]));
+    assert!(robust(&d["optimal"]) < d["optimal"]["d_min"].as_f64().unwrap());
+    // --paper-margin: V = d_min, no robust margin.
+    let paper = plan_json(&["plan", "--object", mirror, "--paper-margin", "--json"]);
+    assert_eq!(paper["margin"], "paper");
+    assert!(paper["optimal"]["robust_margin"].is_null());
+    assert!(paper["optimal"]["d_min"].as_f64() >= paper["initial"]["d_min"].as_f64());
     assert!(d["iterations"].as_u64().unwrap() >= 1 && d["plan_ms"].as_f64().unwrap() > 0.0);
-    // The initial grasp is Example 3's start.
-    assert_eq!(d["initial"]["p_m"], serde_json::json!([10.0, 340.0, 63.0]));
+    // As shipped both starts are planned and the better kept: here the synthesised one.
+    assert_eq!(d["start_choice"], "best");
+    assert_eq!(d["start"]["source"], "synthesised");
+    let compared = d["start"]["compared"].as_array().unwrap();
+    assert_eq!(compared.len(), 2);
+    assert_eq!(compared[0]["start"], "initial");
+    assert!(
+        compared[1]["v"].as_f64() > compared[0]["v"].as_f64(),
+        "{compared:?}"
+    );
+    // `--start initial`: the paper's, from Example 3's start, with nothing compared.
+    let hand_written = plan_json(&["plan", "--object", mirror, "--start", "initial", "--json"]);
+    assert_eq!(hand_written["start"]["source"], "initial");
+    assert!(hand_written["start"]["compared"].is_null());
+    assert_eq!(
+        hand_written["initial"]["p_m"],
+        serde_json::json!([10.0, 340.0, 63.0])
+    );
+    assert_eq!(
+        hand_written["optimal"]["robust_margin"], compared[0]["v"],
+        "the compared V is that start's own plan"
+    );
     // Same input, same plan (all but the time).
     let mut again = plan_json(&["plan", "--object", mirror, "--json"]);
     let mut first = d.clone();
@@ -170,13 +199,25 @@ fn an_unreachable_grasp_is_exit_1_and_a_bad_file_exit_2() {
         );
     let far = dir.join("far.toml");
     std::fs::write(&far, text.replace("p_m_y_mm = 340.0", "p_m_y_mm = 600.0")).unwrap();
-    let out = ffd(&["plan", "--object", far.to_str().unwrap()]);
+    let out = ffd(&[
+        "plan",
+        "--object",
+        far.to_str().unwrap(),
+        "--start",
+        "initial",
+    ]);
     assert_eq!(out.status.code(), Some(1));
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
         err.contains("unreachable") && err.contains("finger 0") && err.lines().count() == 1,
         "{err}"
     );
+    // As shipped (`--start best`) the synthesis's start answers, and the JSON says why the
+    // hand-written one did not.
+    let d = plan_json(&["plan", "--object", far.to_str().unwrap(), "--json"]);
+    assert_eq!(d["start"]["source"], "synthesised");
+    let refused = d["start"]["compared"][0]["error"].as_str().unwrap();
+    assert!(refused.contains("unreachable"), "{refused}");
     let typo = dir.join("typo.toml");
     std::fs::write(&typo, text.replace("mass_kg = 2.32", "mass = 2.32")).unwrap();
     let out = ffd(&["plan", "--object", typo.to_str().unwrap()]);
@@ -216,10 +257,28 @@ fn a_mesh_alone_is_planned_and_its_options_are_checked() {
         "--json",
     ]);
     let (a, b) = (
-        d["optimal"]["d_min"].as_f64().unwrap(),
-        file["optimal"]["d_min"].as_f64().unwrap(),
+        d["optimal"]["robust_margin"].as_f64().unwrap(),
+        file["optimal"]["robust_margin"].as_f64().unwrap(),
     );
-    assert!((a - b).abs() < 0.01 * b, "{a} vs {b}");
+    // The file's centre of mass is the centroid rounded to 0.01 mm; the robust margin's
+    // landscape is rougher than d_min's (its bearing term turns with the posture): 1.3 % apart.
+    assert!((a - b).abs() < 0.02 * b, "{a} vs {b}");
+    // By the paper's margin the two plan within 1 % (0.15 % measured).
+    let paper = |args: &[&str]| {
+        let mut all = args.to_vec();
+        all.extend(["--paper-margin", "--json"]);
+        plan_json(&all)["optimal"]["d_min"].as_f64().unwrap()
+    };
+    let from_mesh = paper(&["plan", "--mesh", mesh, "--mass-kg", "0.286", "--mu", "1.1"]);
+    let from_file = paper(&[
+        "plan",
+        "--object",
+        catalogue().join("flanged_ring.toml").to_str().unwrap(),
+    ]);
+    assert!(
+        (from_mesh - from_file).abs() < 0.01 * from_file,
+        "{from_mesh} vs {from_file}"
+    );
     // --mesh needs --mass-kg; --object and --mesh exclude each other (usage errors, exit 2).
     for args in [
         vec!["plan", "--mesh", mesh],
@@ -324,18 +383,25 @@ fn plan_catalogue_writes_the_grasp_database_and_the_gallery() {
 }
 
 #[test]
-fn with_a_pad_flatness_the_l_bracket_is_refused_with_the_pads_reason() {
+fn as_shipped_the_l_bracket_is_refused_with_the_pads_reason() {
     let bracket = catalogue().join("l_bracket.toml");
     let bracket = bracket.to_str().unwrap();
-    let out = ffd(&["plan", "--object", bracket, "--pad-flatness-mm", "3"]);
+    let out = ffd(&["plan", "--object", bracket]);
     assert_eq!(out.status.code(), Some(1));
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
         err.contains("pad does not fit") && err.lines().count() == 1,
         "{err}"
     );
-    // As shipped (0: the paper's point contacts) it is planned, and the JSON says so.
-    let d = plan_json(&["plan", "--object", bracket, "--json"]);
+    // With the paper's point contacts (0) it is planned, and the JSON says so.
+    let d = plan_json(&[
+        "plan",
+        "--object",
+        bracket,
+        "--pad-flatness-mm",
+        "0",
+        "--json",
+    ]);
     assert_eq!(d["pad_flatness_mm"], 0.0);
     // A negative flatness is a usage error.
     let out = ffd(&["plan", "--object", bracket, "--pad-flatness-mm=-1"]);

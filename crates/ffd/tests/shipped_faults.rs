@@ -251,10 +251,15 @@ fn a_frozen_encoder_is_a_tracking_error_when_the_joint_must_move() {
     let _one = serial();
     let shipped = shipped_numbers();
     let h = holding("frozen", None);
-    // Every finger's q5 encoder freezes during Hold: a joint at rest reads the same, so the
-    // supervisor cannot tell yet. Release moves the joints back to their stand-offs (each
-    // as far as its approach came, up to 15 mm): the readings do not follow.
-    for axis in (0..ffipc::AXES).filter(|&a| ffipc::axis_joint(a).is_some_and(|(_, j)| j == 5)) {
+    // Every finger's encoders of q3 and q4 freeze during Hold: a joint at rest reads the same,
+    // so the supervisor cannot tell yet. Release moves the joints back to their stand-offs
+    // (each as far as its approach came, up to 15 mm, q3 + q4 held): q3 and q4 swing the
+    // most, and their readings do not follow. (With the door mirror's shipped plan q5's move
+    // stays within its tracking tolerance, so q5 alone frozen ended in a release timeout; q2
+    // frozen while held winds its PID up to an actuator saturation first.)
+    for axis in
+        (0..ffipc::AXES).filter(|&a| ffipc::axis_joint(a).is_some_and(|(_, j)| j == 3 || j == 4))
+    {
         h.ports
             .control
             .inject_fault(fault_kind::FROZEN_ENCODER, axis as u32, 0.0, 0.0)

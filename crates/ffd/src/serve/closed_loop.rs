@@ -39,19 +39,26 @@ mod late_commands {
 
     /// The simulator holding the door mirror, a controller, and the GRASP of its plan.
     fn set_up() -> (Simulator, Controller, Request) {
+        set_up_part("config/objects", "door_mirror")
+    }
+
+    /// The simulator holding the part `name` of the directory `dir` (from the repository's
+    /// root), a controller, and the GRASP of its plan with the shipped planner settings.
+    fn set_up_part(dir: &str, name: &str) -> (Simulator, Controller, Request) {
         let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
         let hand = HandModel::default_hand();
         let plan = super::super::planner::plan_object(
             &hand,
-            &root.join("config/objects"),
+            &root.join(dir),
             1,
-            "door_mirror",
+            name,
             None,
             false,
-            super::super::config::PlannerSection::default().pad_fit(),
+            super::super::config::PlannerSection::default()
+                .planner_settings(&super::super::config::ControllerSection::default()),
         )
         .unwrap();
-        let object = ObjectModel::load(root.join("config/objects/door_mirror.toml")).unwrap();
+        let object = ObjectModel::load(root.join(dir).join(format!("{name}.toml"))).unwrap();
         // The scenario's arm motion does not start (nobody asks): the hand holds still. The
         // part lies where the plan wants it (the arm brought the hand there).
         let mut sim = Simulator::new(
@@ -193,6 +200,42 @@ mod late_commands {
             );
             assert!(o.slip_mm < 0.5, "{timing:?}: {o:?}");
         }
+    }
+
+    /// The flanged ring's pads lift it off its seat while they close (ffsim: 1–2 mm), so in
+    /// Squeeze physics sets the part's net force, as in Hold, and the estimates' summed error
+    /// is their bias, which no finger can correct. Judged on the whole error, that squeeze
+    /// never converged (every nominal pick a squeeze timeout with the pad-fit check's plan);
+    /// judged on the internal part, it hands over to Hold.
+    #[test]
+    fn the_squeeze_converges_on_a_part_the_pads_lifted_off_its_seat() {
+        let (mut sim, mut ctl, mut request) = set_up_part("config/catalogue", "flanged_ring");
+        let mut squeezed_off_seat = false;
+        for n in 0..8000u64 {
+            let inputs = Inputs {
+                request,
+                gravity_hand: GRAVITY_HAND_MPS2,
+                bus_silent: false,
+            };
+            let command = wire_map::step(&mut ctl, &sim.feedback(), &inputs, n + 1);
+            request = Request::None;
+            sim.apply(&command);
+            sim.advance().unwrap();
+            let status = ctl.status();
+            match status.phase {
+                Phase::Fault => panic!("{:?} after {n} cycles", status.reason),
+                Phase::Squeeze => squeezed_off_seat |= sim.truth().on_seat == 0,
+                Phase::Hold => {
+                    assert!(
+                        squeezed_off_seat,
+                        "the part stayed on its seat: this test no longer tests what it says"
+                    );
+                    return;
+                }
+                _ => {}
+            }
+        }
+        panic!("no Hold after 8 s: {:?}", ctl.status().phase);
     }
 
     /// A minute of Hold on time: the grasp stays where Squeeze put it. The summed estimates

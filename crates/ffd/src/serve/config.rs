@@ -56,11 +56,23 @@ pub fn resolve_object(
     spec: &str,
     objects_key: &std::path::Path,
 ) -> Result<ffgrasp::ObjectModel, ffgrasp::ObjectError> {
-    let libraries = object_libraries(objects_key);
-    let library = libraries
-        .iter()
-        .find(|d| d.join(format!("{spec}.toml")).is_file());
-    ffgrasp::ObjectModel::resolve(spec, library.map(PathBuf::as_path))
+    ffgrasp::ObjectModel::resolve(spec, library_of(spec, objects_key).as_deref())
+}
+
+/// The content digest of the part [`resolve_object`] gives (`ffgrasp::ObjectModel::
+/// content_digest`): the plan cache's key.
+pub fn object_digest(
+    spec: &str,
+    objects_key: &std::path::Path,
+) -> Result<[u8; 32], ffgrasp::ObjectError> {
+    ffgrasp::ObjectModel::content_digest(spec, library_of(spec, objects_key).as_deref())
+}
+
+/// The first library of [`object_libraries`] that has `<spec>.toml`.
+fn library_of(spec: &str, objects_key: &std::path::Path) -> Option<PathBuf> {
+    object_libraries(objects_key)
+        .into_iter()
+        .find(|d| d.join(format!("{spec}.toml")).is_file())
 }
 
 /// `[bus]`.
@@ -110,6 +122,29 @@ pub enum SafeStateName {
     Hold,
     /// Back the fingertips off the part.
     Open,
+}
+
+/// Which starts PLAN plans from (`ffgrasp::StartChoice`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum StartName {
+    /// The part's hand-written `[initial]` grasp (the paper's); synthesised without one.
+    Initial,
+    /// The synthesis from the part's surface, also where `[initial]` exists.
+    Synthesised,
+    /// Both, the higher margin kept.
+    #[default]
+    Best,
+}
+
+impl From<StartName> for ffgrasp::StartChoice {
+    fn from(s: StartName) -> Self {
+        match s {
+            StartName::Initial => ffgrasp::StartChoice::Initial,
+            StartName::Synthesised => ffgrasp::StartChoice::Synthesised,
+            StartName::Best => ffgrasp::StartChoice::Best,
+        }
+    }
 }
 
 /// `[controller]`: the ffctl settings a site tunes (the rest keep ffctl's defaults).
@@ -241,12 +276,47 @@ pub struct PlannerSection {
     /// distance of the contact's tangent plane, mm (`ffgrasp::pad_fit`); 0: the paper's point
     /// contacts, any sample the pad can face.
     pub pad_flatness_mm: f64,
+    /// PLAN maximises the robust margin: d_min less what the controller's estimate cannot
+    /// know (eq. 48's friction interval of `[controller]`, the effort noise, where on the pad
+    /// the force acts; `ffgrasp::uncertainty`); false: the paper's d_min.
+    pub robust_margin: bool,
+    /// How far from the point the estimate assumes a pad's force may act, along each face
+    /// axis, mm (the robust margin's bearing term; 0: none).
+    pub bearing_uncertainty_mm: f64,
+    /// Which starts PLAN plans from: "initial", "synthesised" or "best" (both, the higher
+    /// margin kept).
+    pub start: StartName,
 }
 
 impl PlannerSection {
     /// The pad-fit check PLAN runs.
     pub fn pad_fit(&self) -> Option<ffgrasp::PadFitSettings> {
         ffgrasp::PadFitSettings::with_flatness(self.pad_flatness_mm)
+    }
+
+    /// The estimate the robust margin is measured against: the joint-friction interval of
+    /// `controller` (eq. 48's half-widths), `bearing_uncertainty_mm`, the rest
+    /// `ffgrasp::EstimatorModel`'s defaults. `None` when `robust_margin` is off.
+    pub fn estimator(&self, controller: &ControllerSection) -> Option<ffgrasp::EstimatorModel> {
+        self.robust_margin.then(|| {
+            let half = |k: usize| 0.5 * (controller.friction_pos[k] + controller.friction_neg[k]);
+            ffgrasp::EstimatorModel {
+                friction_half_width: ffkin::Vec4::new(half(0), half(1), half(2), half(3)),
+                bearing_uncertainty_mm: self.bearing_uncertainty_mm,
+                ..ffgrasp::EstimatorModel::default()
+            }
+        })
+    }
+
+    /// The planner's settings for PLAN (and `ffd plan`, `ffd plan-catalogue` with their
+    /// defaults): the paper's search with this section's extensions.
+    pub fn planner_settings(&self, controller: &ControllerSection) -> ffgrasp::PlannerSettings {
+        ffgrasp::PlannerSettings {
+            pad_fit: self.pad_fit(),
+            estimator: self.estimator(controller),
+            start: self.start.into(),
+            ..ffgrasp::PlannerSettings::default()
+        }
     }
 }
 
@@ -255,7 +325,10 @@ impl Default for PlannerSection {
         Self {
             replan_hz: 50.0,
             replan_min_angle_deg: 0.2,
-            pad_flatness_mm: 0.0,
+            pad_flatness_mm: 3.0,
+            robust_margin: true,
+            bearing_uncertainty_mm: 2.0,
+            start: StartName::Best,
         }
     }
 }
@@ -500,6 +573,14 @@ impl DaemonConfig {
         if !(self.planner.pad_flatness_mm.is_finite() && self.planner.pad_flatness_mm >= 0.0) {
             return Err("planner.pad_flatness_mm must be ≥ 0 (0: no pad-fit check)".into());
         }
+        if !(self.planner.bearing_uncertainty_mm.is_finite()
+            && self.planner.bearing_uncertainty_mm >= 0.0)
+        {
+            return Err(
+                "planner.bearing_uncertainty_mm must be ≥ 0 (0: no bearing term in the robust margin)"
+                    .into(),
+            );
+        }
         if self.recording.decimation == 0 {
             return Err("recording.decimation must be at least 1".into());
         }
@@ -613,12 +694,54 @@ mod tests {
     }
 
     #[test]
-    fn the_pad_fit_check_is_off_as_shipped_and_on_at_a_flatness() {
-        assert_eq!(DaemonConfig::default().planner.pad_fit(), None);
-        let c = DaemonConfig::parse("[planner]\npad_flatness_mm = 3.0", "t").unwrap();
-        let fit = c.planner.pad_fit().unwrap();
-        assert_eq!(fit.flatness_mm, 3.0);
-        assert_eq!(fit.cells, ffgrasp::PadFitSettings::default().cells);
+    fn the_pad_fit_check_is_on_as_shipped_and_off_at_zero() {
+        let shipped = DaemonConfig::default().planner.pad_fit().unwrap();
+        assert_eq!(shipped.flatness_mm, 3.0);
+        assert_eq!(shipped.cells, ffgrasp::PadFitSettings::default().cells);
+        let c = DaemonConfig::parse("[planner]\npad_flatness_mm = 0", "t").unwrap();
+        assert_eq!(c.planner.pad_fit(), None);
+    }
+
+    /// The robust margin's estimator model is the controller's: eq. (48)'s half-widths of
+    /// `[controller]` friction_pos/neg and the planner's bearing uncertainty.
+    #[test]
+    fn the_robust_margin_measures_against_the_controllers_friction_interval() {
+        let shipped = DaemonConfig::default();
+        let model = shipped.planner.estimator(&shipped.controller).unwrap();
+        assert_eq!(
+            model.friction_half_width,
+            ffkin::Vec4::new(5.0, 10.0, 5.0, 0.2)
+        );
+        assert_eq!(model.bearing_uncertainty_mm, 2.0);
+        let settings = shipped.planner.planner_settings(&shipped.controller);
+        assert_eq!(settings.estimator, Some(model));
+        let c = DaemonConfig::parse(
+            "[controller]\nfriction_pos = [1.0, 2.0, 3.0, 0.1]\nfriction_neg = [3.0, 2.0, 1.0, 0.3]\n[planner]\nbearing_uncertainty_mm = 0.5",
+            "t",
+        )
+        .unwrap();
+        let model = c.planner.estimator(&c.controller).unwrap();
+        assert_eq!(
+            model.friction_half_width,
+            ffkin::Vec4::new(2.0, 2.0, 2.0, 0.2)
+        );
+        assert_eq!(model.bearing_uncertainty_mm, 0.5);
+        let paper = DaemonConfig::parse("[planner]\nrobust_margin = false", "t").unwrap();
+        assert_eq!(paper.planner.estimator(&paper.controller), None);
+    }
+
+    #[test]
+    fn plan_keeps_the_best_start_as_shipped() {
+        let shipped = DaemonConfig::default();
+        let settings = shipped.planner.planner_settings(&shipped.controller);
+        assert_eq!(settings.start, ffgrasp::StartChoice::Best);
+        let c = DaemonConfig::parse("[planner]\nstart = \"initial\"", "t").unwrap();
+        assert_eq!(
+            c.planner.planner_settings(&c.controller).start,
+            ffgrasp::StartChoice::Initial
+        );
+        let e = DaemonConfig::parse("[planner]\nstart = \"any\"", "t").unwrap_err();
+        assert!(e.contains("start") || e.contains("variant"), "{e}");
     }
 
     #[test]
@@ -689,6 +812,10 @@ mod tests {
             (
                 "[planner]\npad_flatness_mm = nan",
                 "planner.pad_flatness_mm",
+            ),
+            (
+                "[planner]\nbearing_uncertainty_mm = -2",
+                "planner.bearing_uncertainty_mm",
             ),
         ] {
             let e = DaemonConfig::parse(text, "x.toml").unwrap_err();

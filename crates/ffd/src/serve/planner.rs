@@ -1,6 +1,7 @@
 //! The planner thread: ffgrasp's alternating optimisation for PLAN, and the force LP
 //! re-solved for the current gravity while a grasp is held (its forces to the RT thread).
 
+use std::collections::VecDeque;
 use std::path::Path;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -43,7 +44,48 @@ pub struct PlanDone {
     pub result: Result<Arc<ExecutablePlan>, (u32, String)>,
 }
 
+/// Plans the planner thread keeps for a PLAN of the same part again, the least recently used
+/// dropped beyond.
+pub const PLAN_CACHE_ENTRIES: usize = 16;
+
+/// What a plan depends on besides the daemon's settings (fixed while it runs): the part's
+/// content digest (`ffgrasp::ObjectModel::content_digest`), the starting pose's bits, and
+/// `full_pose`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct PlanKey {
+    digest: [u8; 32],
+    pose: Option<[u64; 7]>,
+    full_pose: bool,
+}
+
+impl PlanKey {
+    fn new(
+        objects: &Path,
+        object: &str,
+        pose: Option<ffipc::ObjectPoseHand>,
+        full_pose: bool,
+    ) -> Option<Self> {
+        let digest = super::config::object_digest(object, objects).ok()?;
+        let pose = pose.map(|p| {
+            let mut bits = [0u64; 7];
+            for (b, x) in bits
+                .iter_mut()
+                .zip(p.position_mm.iter().chain(&p.rotation_wxyz))
+            {
+                *b = x.to_bits();
+            }
+            bits
+        });
+        Some(Self {
+            digest,
+            pose,
+            full_pose,
+        })
+    }
+}
+
 /// A plan the daemon can execute.
+#[derive(Clone)]
 pub struct ExecutablePlan {
     /// Id.
     pub plan_id: u32,
@@ -65,6 +107,25 @@ pub struct ExecutablePlan {
     pub scene: Arc<PlanScene>,
 }
 
+impl ExecutablePlan {
+    /// The same plan under the id `plan_id`, answered from the plan cache: its JSON says
+    /// `"source": "cache"` and its response's message "source: cache".
+    fn cached_as(&self, plan_id: u32) -> Self {
+        let mut p = self.clone();
+        p.plan_id = plan_id;
+        p.target.plan_id = plan_id;
+        p.response.plan_id = plan_id;
+        p.response.message = ffipc::fixed_str_lossy("source: cache");
+        p.json["plan_id"] = plan_id.into();
+        p.json["source"] = "cache".into();
+        p.scene = Arc::new(PlanScene {
+            plan_id,
+            ..(*self.scene).clone()
+        });
+        p
+    }
+}
+
 pub(super) fn plan_object(
     hand: &HandModel,
     objects: &Path,
@@ -72,7 +133,7 @@ pub(super) fn plan_object(
     name: &str,
     pose: Option<ffipc::ObjectPoseHand>,
     full_pose: bool,
-    pad_fit: Option<ffgrasp::PadFitSettings>,
+    settings: PlannerSettings,
 ) -> Result<ExecutablePlan, (u32, String)> {
     // $FFHAND_OBJECTS, the `objects` directory, then the shipped parts (in the binary).
     let libraries = super::config::object_libraries(objects);
@@ -96,22 +157,19 @@ pub(super) fn plan_object(
         .map_err(|e| (response_status::INTERNAL, e.to_string()))?;
     let mut settings = PlannerSettings {
         full_pose,
-        pad_fit,
-        ..PlannerSettings::default()
+        ..settings
     };
     if let Some(p) = pose {
         let [w, x, y, z] = p.rotation_wxyz;
         let r_hm = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z))
             .to_rotation_matrix();
-        match &mut object.initial {
-            // The hand-written start, moved to where the part is.
-            Some(start) => {
-                start.pose.p_m = Vec3::from(p.position_mm);
-                start.pose.r_hm = r_hm;
-            }
-            // A part without one: the synthesis keeps the part as it lies.
-            None => settings.synthesis.orientation = Some(r_hm),
+        // The hand-written start, moved to where the part is; the synthesis keeps the part
+        // as it lies.
+        if let Some(start) = &mut object.initial {
+            start.pose.p_m = Vec3::from(p.position_mm);
+            start.pose.r_hm = r_hm;
         }
+        settings.synthesis.orientation = Some(r_hm);
     }
     let plan = Planner::new(hand, &object, settings)
         .plan()
@@ -136,7 +194,7 @@ pub(super) fn plan_object(
     let v = |x: &Vec3| [x.x, x.y, x.z];
     let response = ControlResponse {
         plan_id,
-        d_min: e.v,
+        d_min: e.d_min,
         xi,
         xi_eq,
         q_s_mm: e.config.pose.q_s_mm,
@@ -145,13 +203,14 @@ pub(super) fn plan_object(
         contacts_hand_mm: e.contacts_hand.map(|c| v(&c)),
         normals_hand: e.normals_hand.map(|c| v(&c)),
         forces_hand: e.forces.map(|c| v(&c)),
+        message: ffipc::fixed_str_lossy("source: planned"),
         ..ControlResponse::default()
     };
     let json = serde_json::json!({
-        "plan_id": plan_id, "object": name, "d_min": e.v, "xi": xi, "xi_eq": xi_eq,
-        "initial_d_min": plan.initial.v, "q_s": e.config.pose.q_s_mm, "p_m": v(&e.config.pose.p_m),
+        "plan_id": plan_id, "object": name, "d_min": e.d_min, "robust_margin": e.robust_margin,
+        "xi": xi, "xi_eq": xi_eq, "initial_d_min": plan.initial.d_min, "q_s": e.config.pose.q_s_mm, "p_m": v(&e.config.pose.p_m),
         "contacts_hand": e.contacts_hand.map(|c| v(&c)), "forces_hand": e.forces.map(|c| v(&c)),
-        "iterations": plan.iterations, "evaluations": plan.evaluations,
+        "iterations": plan.iterations, "evaluations": plan.evaluations, "source": "planned",
     });
     let scene = Arc::new(PlanScene::new(
         plan_id,
@@ -205,6 +264,8 @@ struct Follower<'a> {
     active: Option<Arc<ExecutablePlan>>,
     solver: Option<(usize, GraspSolver)>,
     solved_for: Option<Vec3>,
+    /// Plans made, least recently used first (at most [`PLAN_CACHE_ENTRIES`]).
+    cache: VecDeque<(PlanKey, Arc<ExecutablePlan>)>,
 }
 
 impl Follower<'_> {
@@ -216,16 +277,35 @@ impl Follower<'_> {
                 pose,
                 full_pose,
             } => {
-                let result = plan_object(
-                    self.hand,
-                    &self.cfg.objects,
-                    plan_id,
-                    &object,
-                    pose,
-                    full_pose,
-                    self.cfg.planner.pad_fit(),
-                )
-                .map(Arc::new);
+                // A part already planned with the same content, pose and options is answered
+                // from the cache; one whose files cannot be read is planned (and refused with
+                // the reason there).
+                let key = PlanKey::new(&self.cfg.objects, &object, pose, full_pose);
+                let hit = key.and_then(|k| self.cache.iter().position(|(c, _)| *c == k));
+                let result = match hit {
+                    Some(i) => {
+                        let entry = self.cache.remove(i).expect("found");
+                        let plan = Arc::new(entry.1.cached_as(plan_id));
+                        self.cache.push_back(entry);
+                        Ok(plan)
+                    }
+                    None => plan_object(
+                        self.hand,
+                        &self.cfg.objects,
+                        plan_id,
+                        &object,
+                        pose,
+                        full_pose,
+                        self.cfg.planner.planner_settings(&self.cfg.controller),
+                    )
+                    .map(Arc::new),
+                };
+                if let (None, Some(k), Ok(plan)) = (hit, key, &result) {
+                    if self.cache.len() == PLAN_CACHE_ENTRIES {
+                        self.cache.pop_front();
+                    }
+                    self.cache.push_back((k, plan.clone()));
+                }
                 let _ = self.done.send(PlanDone { plan_id, result });
             }
             PlannerJob::Activate(p) => {
@@ -311,6 +391,7 @@ impl PlannerThread<'_> {
             active: None,
             solver: None,
             solved_for: None,
+            cache: VecDeque::new(),
         };
         let mut latest = HandState::default();
         let mut next = Instant::now();
