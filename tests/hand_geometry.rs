@@ -101,6 +101,7 @@ fn the_closed_forms_ignore_the_geometry() {
         assert_eq!(bare.finger(i).pad, None);
         let mut f = shipped.finger(i).clone();
         f.pad = None;
+        f.collisions.clear();
         assert_eq!(&f, bare.finger(i), "finger {i} changed with the geometry");
     }
 }
@@ -115,7 +116,96 @@ fn joints_in_range(hand: &HandModel, finger: usize, unit: [f64; 5]) -> FingerJoi
     FingerJoints::from_array(q)
 }
 
+/// The URDF link of a chain link of finger `i`.
+fn chain_link_name(i: usize, link: ffkin::ChainLink) -> String {
+    use ffkin::ChainLink::*;
+    match link {
+        Base => format!("finger{i}_base"),
+        Link1 => format!("finger{i}_link1"),
+        Link2 => format!("finger{i}_link2"),
+        Link3 => format!("finger{i}_link3"),
+        Link4 => format!("finger{i}_link4"),
+        Pad => format!("finger{i}_pad"),
+    }
+}
+
+#[test]
+fn ffkin_reads_every_collision_shape_but_the_pad_box() {
+    let hand = HandModel::default_hand();
+    let robot = robot();
+    let count = |name: &str| {
+        let l = robot.links.iter().find(|l| l.name == name).unwrap();
+        l.collision
+            .iter()
+            .filter(|c| c.name.as_deref() != Some(format!("{name}_box").as_str()))
+            .count()
+    };
+    for i in 0..4 {
+        let chain = finger_chain(&robot, i);
+        let links: Vec<String> = std::iter::once(format!("finger{i}_base"))
+            .chain(chain.iter().map(|j| j.child.clone()))
+            .filter(|n| n.starts_with(&format!("finger{i}_")))
+            .collect::<std::collections::BTreeSet<_>>()
+            .into_iter()
+            .collect();
+        let expected: usize = links.iter().map(|l| count(l)).sum();
+        assert_eq!(hand.finger(i).collisions.len(), expected, "finger {i}");
+    }
+    assert_eq!(hand.palm().len(), count("hand"));
+    // A mesh collision is refused with the link's name: the approach check has no shape for it.
+    let urdf = edit_link(DEFAULT_URDF, "finger2_link3", |l| {
+        l.replacen(
+            "<geometry><box size=\"0.044 0.0815 0.03\"/></geometry>\n    </collision>",
+            "<geometry><mesh filename=\"proximal.stl\"/></geometry>\n    </collision>",
+            1,
+        )
+    });
+    assert_ne!(urdf, DEFAULT_URDF);
+    let e = HandModel::from_urdf_str(&urdf).unwrap_err();
+    assert!(
+        matches!(e, ModelError::BadCollision { .. }) && e.to_string().contains("finger2_link3"),
+        "{e}"
+    );
+}
+
 proptest! {
+    /// At any joint values every collision shape ffkin reads sits where the generic chain of
+    /// URDF transforms and the collision's own origin put it.
+    #[test]
+    fn the_link_shapes_sit_where_the_urdf_chain_puts_them(
+        finger in 0usize..4,
+        unit in [0.0..=1.0f64, 0.0..=1.0, 0.0..=1.0, 0.0..=1.0, 0.0..=1.0],
+    ) {
+        let hand = HandModel::default_hand();
+        let robot = robot();
+        let chain = finger_chain(&robot, finger);
+        let q = joints_in_range(&hand, finger, unit);
+        let chain_poses = link_poses(&chain, q.to_array());
+        let f = hand.finger(finger);
+        let ours = f.link_poses(&q);
+        for (link, c) in &f.collisions {
+            let name = chain_link_name(finger, *link);
+            let link_pose = chain_poses
+                .iter()
+                .find(|(n, _)| *n == name)
+                .map(|(_, p)| *p)
+                .unwrap_or_else(|| support::base_pose(&chain, finger));
+            let urdf_link = robot.links.iter().find(|l| l.name == name).unwrap();
+            let urdf_c = urdf_link
+                .collision
+                .iter()
+                .find(|u| u.name.as_deref() == Some(c.name.as_str()))
+                .unwrap();
+            let expected = link_pose * collision_origin(urdf_c);
+            let got = f.base_in_hand * ours[link.index()] * c.origin;
+            prop_assert!(
+                (expected.translation.vector - got.translation.vector).norm() < 1e-9,
+                "{}: {:?} vs {:?}", c.name, expected.translation, got.translation
+            );
+            prop_assert!(expected.rotation.angle_to(&got.rotation) < 1e-9, "{}", c.name);
+        }
+    }
+
     /// At any joint values the centre of the pad box's outer face is the contact point of
     /// eq. (1) and its outward normal is Z5 (eq. 2), through the generic chain of URDF
     /// transforms and the collision's own origin.

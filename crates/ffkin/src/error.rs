@@ -122,4 +122,14 @@ pub enum ModelError {
         /// What is wrong with the pad box.
         what: String,
     },
+    /// A `<collision>` the approach check cannot use.
+    #[error("link {link}: collision {collision} {what}")]
+    BadCollision {
+        /// The link.
+        link: String,
+        /// The collision's name.
+        collision: String,
+        /// What is wrong with it.
+        what: String,
+    },
 }

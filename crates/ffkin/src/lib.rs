@@ -32,7 +32,9 @@
 //! assert!(sols.as_slice().iter().any(|c| (c.q4 - q.q4).abs() < 1e-9));
 //! ```
 
+pub mod approach;
 pub mod bearing;
+pub mod collision;
 pub mod dynamics;
 pub mod error;
 pub mod fk;
@@ -46,7 +48,9 @@ pub mod reach;
 pub mod statics;
 pub mod urdf;
 
+pub use approach::{APPROACH_LEVER_SAMPLES, APPROACH_MIN_LEVER_MM, joint_line};
 pub use bearing::{BEARING_CELLS, bearing_point};
+pub use collision::{ChainLink, Collision, CollisionShape};
 pub use dynamics::{Mat5, PadJacobians};
 pub use error::ModelError;
 pub use fk::PadPose;

@@ -2,6 +2,7 @@
 
 use std::f64::consts::FRAC_PI_2;
 
+use crate::collision::{ChainLink, Collision};
 use crate::error::ModelError;
 use crate::joints::{FingerJoints, Joint};
 use crate::math::{Iso3, Mat3, Vec3, Vec4};
@@ -159,6 +160,9 @@ pub struct Finger {
     /// The pad box, when the URDF has one (`<collision name="finger<i>_pad_box">` on
     /// `finger<i>_pad`).
     pub pad: Option<PadBox>,
+    /// Every other `<collision>` of the chain's links, with its link
+    /// ([`crate::collision`]).
+    pub collisions: Vec<(ChainLink, Collision)>,
 }
 
 impl Finger {
@@ -253,14 +257,25 @@ pub struct HandModel {
     /// The `<robot name>` of the URDF.
     pub name: String,
     fingers: [Finger; 4],
+    /// The `<collision>`s of the root link (the palm), hand frame.
+    palm: Vec<Collision>,
 }
 
 impl HandModel {
     /// Number of fingers.
     pub const FINGERS: usize = 4;
 
-    pub(crate) fn new(name: String, fingers: [Finger; 4]) -> Self {
-        Self { name, fingers }
+    pub(crate) fn new(name: String, fingers: [Finger; 4], palm: Vec<Collision>) -> Self {
+        Self {
+            name,
+            fingers,
+            palm,
+        }
+    }
+
+    /// The root link's collisions (the palm), hand frame, mm.
+    pub fn palm(&self) -> &[Collision] {
+        &self.palm
     }
 
     /// The hand of the embedded `config/hand.urdf`.

@@ -30,6 +30,7 @@ use std::collections::HashMap;
 
 use urdf_rs::{Joint as UrdfJoint, JointType, Link, Robot};
 
+use crate::collision::ChainLink;
 use crate::error::ModelError;
 use crate::joints::Joint;
 use crate::math::{Iso3, MM_PER_M, Mat3, Rot3, Vec3};
@@ -97,7 +98,8 @@ pub(crate) fn load(text: &str) -> Result<HandModel, ModelError> {
         load_finger(&index, 2)?,
         load_finger(&index, 3)?,
     ];
-    Ok(HandModel::new(robot.name.clone(), fingers))
+    let palm = crate::collision::read_collisions(index.links[ROOT_LINK], None)?;
+    Ok(HandModel::new(robot.name.clone(), fingers, palm))
 }
 
 fn load_finger(index: &Index<'_>, i: usize) -> Result<Finger, ModelError> {
@@ -182,6 +184,23 @@ fn load_finger(index: &Index<'_>, i: usize) -> Result<Finger, ModelError> {
     }
     let xyz5 = q5.origin.xyz.0;
     let pad_box = read_pad_box(index, &pad)?;
+    let mut collisions = Vec::new();
+    let chain = [
+        (ChainLink::Base, Some(base.as_str())),
+        (ChainLink::Link1, q1.map(|j| j.child.link.as_str())),
+        (ChainLink::Link2, Some(q2.child.link.as_str())),
+        (ChainLink::Link3, Some(q3.child.link.as_str())),
+        (ChainLink::Link4, Some(q4.child.link.as_str())),
+        (ChainLink::Pad, Some(pad.as_str())),
+    ];
+    let pad_box_name = format!("{pad}_box");
+    for (link, name) in chain {
+        if let Some(l) = name.and_then(|n| index.links.get(n)) {
+            for c in crate::collision::read_collisions(l, Some(&pad_box_name))? {
+                collisions.push((link, c));
+            }
+        }
+    }
 
     Ok(Finger {
         index: i,
@@ -202,6 +221,7 @@ fn load_finger(index: &Index<'_>, i: usize) -> Result<Finger, ModelError> {
         links,
         base_in_hand,
         pad: pad_box,
+        collisions,
     })
 }
 

@@ -1,19 +1,12 @@
 //! The grasp sequencer: requests, and the phases Idle → Preshape → Approach → Squeeze →
 //! Hold → Release → Idle (Fault from anywhere) with their joint moves and timeouts.
 
-use ffkin::{Finger, FingerJoints, Joint, Vec3, force_lever_mm, joints_2_to_5};
+use ffkin::{Joint, Vec3, joint_line};
 
 use super::{
     CONTACT_CONFIRM_S, Controller, FingerState, MOVE_TOL, clamp_inside, force_control::continues,
 };
 use crate::types::{Feedback, GraspTarget, Phase, Reason, Request};
-
-/// The point a fraction `s` (0..=1) of the way from `a` to `b` on the straight line in joint
-/// space: the joint moves and the approach follow it.
-fn joint_line(a: &FingerJoints, b: &FingerJoints, s: f64) -> FingerJoints {
-    let (a, b) = (a.to_array(), b.to_array());
-    FingerJoints::from_array(core::array::from_fn(|k| a[k] + (b[k] - a[k]) * s))
-}
 
 /// Where a joint move stands ([`Controller::joint_move`]).
 pub(super) struct JointMove {
@@ -21,29 +14,6 @@ pub(super) struct JointMove {
     pub arrived: bool,
     /// How long the move's interpolation lasts, s: its slowest joint at its speed.
     pub duration_s: f64,
-}
-
-/// Points checked on the approach's joint-space line from the stand-off to the contact.
-const APPROACH_LEVER_SAMPLES: usize = 16;
-
-/// The least force lever the approach keeps ([`keeps_force_lever`]), mm: a torque error of
-/// 10 N·mm reads as at most 5 N.
-const APPROACH_MIN_LEVER_MM: f64 = 2.0;
-
-/// True when the approach from `standoff` to `contact` (a straight line in joint space) keeps
-/// the finger's force lever ([`ffkin::force_lever_mm`]) at [`APPROACH_MIN_LEVER_MM`], or at
-/// half the contact's own where that is less. Where another IK branch puts the stand-off
-/// across the straight finger, the lever on the way falls to zero and eq. (47) turns the
-/// joints' tracking torques into tens of newtons: the contact test then fires in the air,
-/// and force control starts from a wrong p_0 on a wrong branch (BENCHMARKS.md, "The
-/// approach's straight finger").
-fn keeps_force_lever(f: &Finger, standoff: &FingerJoints, contact: &FingerJoints) -> bool {
-    let lever = |q: &FingerJoints| force_lever_mm(&joints_2_to_5(&f.jacobian(q)));
-    let least = APPROACH_MIN_LEVER_MM.min(0.5 * lever(contact));
-    (0..=APPROACH_LEVER_SAMPLES).all(|k| {
-        let s = k as f64 / APPROACH_LEVER_SAMPLES as f64;
-        lever(&joint_line(standoff, contact, s)) >= least
-    })
 }
 
 impl Controller {
@@ -125,10 +95,7 @@ impl Controller {
             let p_c = target.contacts_hand[i];
             let current = fb.joints(i);
             // The contact posture (Theorem 2 with Theorem 1) on the plan's branch, then the
-            // stand-off behind it along the normal with q3 + q4 held (the pad keeps its
-            // orientation); shorter where the finger cannot back off that far, or where the
-            // way from there to the contact would pass a straight finger
-            // ([`keeps_force_lever`]).
+            // approach's start behind it (`ffkin::Finger::approach_start`).
             let seed = target.contact_joints.map_or(current, |q| q[i]);
             match f.ik_nearest(
                 q1,
@@ -138,18 +105,7 @@ impl Controller {
                 &seed,
             ) {
                 Ok(q_c) => {
-                    let mut s = standoff;
-                    let q_pre = loop {
-                        let p_pre = p_c - n * s;
-                        match f.ik_fixed_q34(q1, &f.point_to_base(&p_pre), q_c.q34(), &q_c) {
-                            Ok(q) if keeps_force_lever(f, &q, &q_c) => break q,
-                            _ if s > 1.0 => s *= 0.5,
-                            _ => {
-                                s = 0.0;
-                                break q_c;
-                            }
-                        }
-                    };
+                    let (q_pre, s) = f.approach_start(q1, &p_c, &n, &q_c, standoff);
                     let fs = &mut self.state.fingers[i];
                     // Keep the PID integrators: the joints are held against gravity right now.
                     *fs = FingerState {
@@ -303,7 +259,7 @@ impl Controller {
                         // Up to the planned contact: from the stand-off posture to the contact
                         // posture in joint space (both within the limits, so every point between
                         // is; a straight line along n with q3 + q4 held may need the other q4
-                        // branch on the way), a line that `keeps_force_lever` checked.
+                        // branch on the way), a line that `Finger::keeps_force_lever` checked.
                         let s = fs.approach_mm / fs.standoff_mm.max(1e-9);
                         fs.q_ref = joint_line(&fs.standoff, &fs.contact, s);
                     } else {
