@@ -177,6 +177,13 @@ impl GraspSolver {
         }
     }
 
+    /// Forgets the LP kept between solves (and the polyhedra built for it): the next solve is a
+    /// fresh solver's, so that its answer depends on its problem alone, bit for bit, not on the
+    /// solves before it (a reused LP's factorisation can move the last digits).
+    pub fn reset(&mut self) {
+        *self = Self::new(self.settings);
+    }
+
     /// The settings.
     pub fn settings(&self) -> &GraspSettings {
         &self.settings

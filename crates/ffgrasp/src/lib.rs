@@ -15,6 +15,7 @@
 //! Units: mm, N, N·mm, kg, m/s².
 
 pub mod active_set;
+pub mod approach;
 pub mod cone;
 pub mod disturbance;
 pub mod equilibrium;
@@ -28,6 +29,10 @@ pub mod settings;
 pub mod synthesis;
 pub mod uncertainty;
 
+#[cfg(test)]
+mod test_meshes;
+
+pub use approach::{ApproachHit, ApproachSettings, FingerShapes, check_approach};
 pub use cone::{ConeError, FrictionCone, MAX_EDGES};
 pub use disturbance::{Disturbance, disturbance};
 pub use grasp::{

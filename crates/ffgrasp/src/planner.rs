@@ -34,6 +34,7 @@ use std::collections::HashMap;
 use ffkin::{FingerJoints, HandModel, IkError, Joint, Vec3, joints_2_to_5};
 use nalgebra::Rotation3;
 
+use crate::approach::{ApproachHit, ApproachSettings, FingerShapes, check_approach};
 use crate::disturbance::Disturbance;
 use crate::grasp::{Contact, GraspProblem, GraspSolver, GraspStatus};
 use crate::object::{InitialGrasp, ObjectModel, ObjectPose, SurfacePoint};
@@ -117,6 +118,9 @@ pub struct PlannerSettings {
     /// The controller's estimate and its uncertainty ([`crate::uncertainty`]): V is then the
     /// robust margin, which the searches maximise; `None`: V = d_min, the paper's.
     pub estimator: Option<EstimatorModel>,
+    /// Every finger's approach from its stand-off to its contact must be free of the part
+    /// ([`crate::approach`]); `None`, the paper's: contacts only.
+    pub approach: Option<ApproachSettings>,
     /// Which starts to plan from.
     pub start: StartChoice,
 }
@@ -139,6 +143,7 @@ impl Default for PlannerSettings {
             synthesis: SynthesisSettings::default(),
             pad_fit: None,
             estimator: None,
+            approach: None,
             start: StartChoice::Initial,
         }
     }
@@ -175,6 +180,13 @@ pub enum Unfit {
     Unestimable {
         /// The finger.
         finger: usize,
+    },
+    /// A finger's link meets the part on the approach to its contact ([`crate::approach`]).
+    Collides {
+        /// The finger.
+        finger: usize,
+        /// Which link, where.
+        hit: ApproachHit,
     },
     /// No force set balances the load.
     Infeasible,
@@ -284,6 +296,16 @@ pub enum PlanError {
         /// The finger.
         finger: usize,
     },
+    /// A finger's approach to its contact of the initial grasp meets the part.
+    #[error(
+        "no collision-free approach: finger {finger}'s way to its contact of the initial grasp: {hit}"
+    )]
+    Collides {
+        /// The finger.
+        finger: usize,
+        /// Which link, where.
+        hit: ApproachHit,
+    },
     /// The initial grasp cannot balance the load.
     #[error("the initial grasp cannot balance the load (the equilibrium is inconsistent)")]
     Infeasible,
@@ -294,6 +316,19 @@ pub enum PlanError {
     /// together balances the load.
     #[error("no grasp found on the part's surface: {0}")]
     NoGrasp(crate::synthesis::NoGrasp),
+}
+
+impl From<Unfit> for PlanError {
+    fn from(unfit: Unfit) -> Self {
+        match unfit {
+            Unfit::Unreachable { finger, error } => Self::Unreachable { finger, error },
+            Unfit::PadMisfit { finger, misfit } => Self::PadMisfit { finger, misfit },
+            Unfit::Unestimable { finger } => Self::Unestimable { finger },
+            Unfit::Collides { finger, hit } => Self::Collides { finger, hit },
+            Unfit::Infeasible => Self::Infeasible,
+            Unfit::SolverFailed => Self::SolverFailed,
+        }
+    }
 }
 
 /// The LP's contacts for a configuration: each contact in the hand frame by eq. (23)
@@ -385,7 +420,15 @@ pub struct Planner<'a> {
     /// The pad-fit checks made, by the contact point's bits, the pad's turn bin and the finger
     /// ([`crate::pad_fit`]).
     pad_fits: RefCell<HashMap<PadFitKey, Result<(), PadMisfit>>>,
+    /// The links' collision shapes, when the approach is checked and the part has a mesh.
+    finger_shapes: Option<FingerShapes>,
+    /// The approach checks made, by what a finger's approach depends on ([`ApproachKey`]).
+    approaches: RefCell<HashMap<ApproachKey, Result<(), ApproachHit>>>,
 }
+
+/// An approach check's memo key: the finger, and the bits of its contact (object frame), the
+/// part's pose and its base joint.
+type ApproachKey = (u8, [u64; 3], [u64; 12], u64);
 
 impl<'a> Planner<'a> {
     /// A planner; the LP settings follow the object (K).
@@ -407,6 +450,11 @@ impl<'a> Planner<'a> {
             best_lp: None,
             start: None,
             pad_fits: RefCell::new(HashMap::new()),
+            finger_shapes: settings
+                .approach
+                .and(object.mesh.as_ref())
+                .map(|_| FingerShapes::new(hand)),
+            approaches: RefCell::new(HashMap::new()),
         }
     }
 
@@ -485,6 +533,20 @@ impl<'a> Planner<'a> {
         };
         if let Some((finger, misfit)) = self.pad_misfit(config, &eval.q) {
             eval.unfit = Some(Unfit::PadMisfit { finger, misfit });
+            return eval;
+        }
+        if let Some((finger, hit)) = (0..4).find_map(|i| {
+            self.approach(
+                i,
+                config,
+                &eval.q[i],
+                &eval.contacts_hand[i],
+                &eval.normals_hand[i],
+            )
+            .err()
+            .map(|hit| (i, hit))
+        }) {
+            eval.unfit = Some(Unfit::Collides { finger, hit });
             return eval;
         }
         if let Some(model) = &self.settings.estimator {
@@ -596,6 +658,57 @@ impl<'a> Planner<'a> {
             .or_insert_with(|| check_pad_fit(mesh, &pad, contact, middle, &settings))
     }
 
+    /// Whether finger `i`'s approach to its contact of `config` (at joints `q`, hand-frame
+    /// point and inward normal) is free of the part ([`crate::approach`]): memoised by the
+    /// contact, the pose and q1. Free where nothing is checked (the check off in the settings,
+    /// a part without a mesh).
+    fn approach(
+        &self,
+        i: usize,
+        config: &GraspConfig,
+        q: &FingerJoints,
+        p_c_hand: &Vec3,
+        n_hand: &Vec3,
+    ) -> Result<(), ApproachHit> {
+        let (Some(settings), Some(shapes), Some(mesh)) = (
+            self.settings.approach,
+            self.finger_shapes.as_ref(),
+            self.object.mesh.as_ref(),
+        ) else {
+            return Ok(());
+        };
+        let pose = &config.pose;
+        let mut pose_bits = [0u64; 12];
+        for (b, x) in pose_bits
+            .iter_mut()
+            .zip(pose.p_m.iter().chain(pose.r_hm.matrix().iter()))
+        {
+            *b = x.to_bits();
+        }
+        let key = (
+            i as u8,
+            config.contacts[i].point.data.0[0].map(f64::to_bits),
+            pose_bits,
+            q.q1.to_bits(),
+        );
+        *self.approaches.borrow_mut().entry(key).or_insert_with(|| {
+            let object_in_hand = ffkin::math::Iso3::from_parts(
+                pose.p_m.into(),
+                nalgebra::UnitQuaternion::from_rotation_matrix(&pose.r_hm),
+            );
+            check_approach(
+                self.hand.finger(i),
+                shapes,
+                q,
+                p_c_hand,
+                n_hand,
+                mesh,
+                &object_in_hand,
+                &settings,
+            )
+        })
+    }
+
     /// The sample of finger `finger`'s search area nearest its start's contact at which the
     /// finger reaches the part (in `config`'s pose) and its pad fits; `None` if there is none.
     fn nearest_fitting(&self, config: &GraspConfig, finger: usize) -> Option<SurfacePoint> {
@@ -683,17 +796,24 @@ impl<'a> Planner<'a> {
             initial = self.evaluate(&config);
         }
         match initial.unfit {
-            Some(Unfit::Unreachable { finger, error }) => {
-                Err(PlanError::Unreachable { finger, error })
-            }
-            Some(Unfit::PadMisfit { finger, misfit }) => {
-                Err(PlanError::PadMisfit { finger, misfit })
-            }
-            Some(Unfit::Unestimable { finger }) => Err(PlanError::Unestimable { finger }),
-            Some(Unfit::Infeasible) => Err(PlanError::Infeasible),
-            Some(Unfit::SolverFailed) => Err(PlanError::SolverFailed),
+            Some(unfit) => Err(unfit.into()),
             None => Ok(initial),
         }
+    }
+
+    /// One configuration as a plan's optimum is solved: evaluated with Clarabel's LP (the
+    /// centre of its optimal face, and ξ), with that LP. What [`Planner::plan_from`] ends
+    /// with, and how a stored plan (a grasp database's) is made executable again: the same
+    /// object, settings and configuration give the same evaluation, bit for bit.
+    pub fn solve(&mut self, config: &GraspConfig) -> Result<(Evaluation, OptimumLp), PlanError> {
+        self.best_lp = None;
+        self.solver.reset();
+        let eval = self.evaluate(config);
+        if let Some(unfit) = eval.unfit {
+            return Err(unfit.into());
+        }
+        let lp = self.best_lp.take().ok_or(PlanError::SolverFailed)?.2;
+        Ok((eval, lp))
     }
 
     /// Runs the alternating optimisation (44)–(45) from `start`.
@@ -723,13 +843,8 @@ impl<'a> Planner<'a> {
             }
         }
         // The searches compared values of the active-set LP; the optimum is solved again by
-        // Clarabel (the centre of its optimal face, and ξ), and that LP is kept.
-        self.best_lp = None;
-        best = self.evaluate(&best.config);
-        let optimum_lp = self
-            .best_lp
-            .map(|(_, _, lp)| lp)
-            .ok_or(PlanError::SolverFailed)?;
+        // Clarabel, and that LP is kept.
+        let (best, optimum_lp) = self.solve(&best.config)?;
         Ok(Plan {
             start: *start,
             synthesis: None,

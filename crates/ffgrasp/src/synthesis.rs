@@ -85,6 +85,9 @@ pub struct SynthesisReport {
     /// Candidates a finger reached but refused because its pad does not fit the part there
     /// ([`crate::pad_fit`]).
     pub pad_misfits: usize,
+    /// Contact sets refused because a finger's link meets the part on its approach
+    /// ([`crate::approach`]).
+    pub approach_collisions: usize,
     /// Contact sets scored by the LP.
     pub scored: usize,
     /// Of them, those that balance the load (V > −∞).
@@ -246,6 +249,7 @@ pub fn synthesise(
         poses: 0,
         reachable_poses: 0,
         pad_misfits: 0,
+        approach_collisions: 0,
         scored: 0,
         feasible: 0,
         starts: Vec::new(),
@@ -419,6 +423,9 @@ pub fn synthesise(
             };
             let e = planner.score(&Planner::config_of(&start));
             report.scored += 1;
+            if matches!(e.unfit, Some(crate::planner::Unfit::Collides { .. })) {
+                report.approach_collisions += 1;
+            }
             if e.v.is_finite() {
                 report.feasible += 1;
                 scored.push((e, start));
@@ -452,22 +459,28 @@ pub fn synthesise(
     Ok((starts, report))
 }
 
-/// What the pad-fit check refused, for a reason that names it (empty when it refused nothing).
+/// What the pad-fit and approach checks refused, for a reason that names it (empty when they
+/// refused nothing).
 fn misfit_note(report: &SynthesisReport, planner: &Planner) -> String {
-    let Some(pad) = planner.hand().finger(0).pad else {
-        return String::new();
-    };
-    if report.pad_misfits == 0 {
-        return String::new();
+    let mut note = String::new();
+    if let (Some(pad), true) = (planner.hand().finger(0).pad, report.pad_misfits > 0) {
+        let [hx, hy] = pad.half_size_mm;
+        note += &format!(
+            "; {} points a pad reached were refused because the {:.0} × {:.0} mm pad does not \
+             fit the part there (an edge, a rim or a step under its face)",
+            report.pad_misfits,
+            2.0 * hx,
+            2.0 * hy
+        );
     }
-    let [hx, hy] = pad.half_size_mm;
-    format!(
-        "; {} points a pad reached were refused because the {:.0} × {:.0} mm pad does not fit \
-         the part there (an edge, a rim or a step under its face)",
-        report.pad_misfits,
-        2.0 * hx,
-        2.0 * hy
-    )
+    if report.approach_collisions > 0 {
+        note += &format!(
+            "; {} contact sets were refused because a finger's link meets the part on the way \
+             to its contact (no collision-free approach)",
+            report.approach_collisions
+        );
+    }
+    note
 }
 
 /// Points `step` apart over [lo, hi], centred (none when the interval is empty).

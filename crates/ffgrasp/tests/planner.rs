@@ -202,3 +202,93 @@ fn an_unreachable_initial_grasp_is_refused_with_the_reason() {
     );
     assert!(err.to_string().contains("finger 0"));
 }
+
+/// The door mirror with a 12 mm cube added to its mesh where finger 0's distal link is at the
+/// paper's optimum, away from every contact: the contacts and the LP are as before, but that
+/// finger's approach runs through the cube.
+fn door_mirror_with_a_block_in_finger_0s_way(hand: &HandModel) -> (ObjectModel, Plan) {
+    let mut obj = object("door_mirror");
+    let plain = Planner::new(hand, &obj, PlannerSettings::default())
+        .plan()
+        .unwrap();
+    let e = &plain.optimal;
+    let f = hand.finger(0);
+    let (link, distal) = f
+        .collisions
+        .iter()
+        .find(|(l, _)| *l == ffkin::ChainLink::Link4)
+        .unwrap();
+    let centre_hand = f.base_in_hand * f.link_poses(&e.q[0])[link.index()] * distal.origin;
+    let pose = &e.config.pose;
+    let c = pose.r_hm.inverse() * (centre_hand.translation.vector - pose.p_m);
+    let mesh = obj.mesh.as_ref().unwrap();
+    let mut vertices = mesh.vertices().to_vec();
+    let mut indices = mesh.indices().to_vec();
+    let k = vertices.len() as u32;
+    for corner in 0..8 {
+        let at = |bit: usize, x: f64| if corner & bit == 0 { x - 6.0 } else { x + 6.0 };
+        vertices.push(parry3d_f64::math::Vector::new(
+            at(1, c.x),
+            at(2, c.y),
+            at(4, c.z),
+        ));
+    }
+    for [a, b, c2, d] in [
+        [0, 2, 3, 1],
+        [4, 5, 7, 6],
+        [0, 1, 5, 4],
+        [2, 6, 7, 3],
+        [0, 4, 6, 2],
+        [1, 3, 7, 5],
+    ] {
+        indices.push([k + a, k + b, k + c2]);
+        indices.push([k + a, k + c2, k + d]);
+    }
+    obj.mesh = Some(parry3d_f64::shape::TriMesh::new(vertices, indices).unwrap());
+    (obj, plain)
+}
+
+/// Without the approach check the planner keeps a plan whose finger passes through a block
+/// beside its way (the independent check finds a vertex of the block inside the distal link);
+/// with it the plan it gives, if any, has every approach clear, and a refusal names the
+/// collision.
+#[test]
+fn with_the_approach_checked_no_finger_passes_through_the_part() {
+    let hand = HandModel::default_hand();
+    let (blocked, plain) = door_mirror_with_a_block_in_finger_0s_way(&hand);
+    let unchecked = Planner::new(&hand, &blocked, PlannerSettings::default())
+        .plan()
+        .unwrap();
+    assert_eq!(unchecked.optimal.v.to_bits(), plain.optimal.v.to_bits());
+    let through = support::approach_meets(&hand, &blocked, &unchecked, 15.0);
+    assert!(
+        through
+            .as_deref()
+            .is_some_and(|w| w.contains("finger 0's Link4")),
+        "the unchecked plan's approach should meet the block: {through:?}"
+    );
+    let settings = PlannerSettings {
+        approach: Some(ffgrasp::ApproachSettings::default()),
+        ..PlannerSettings::default()
+    };
+    match Planner::new(&hand, &blocked, settings).plan() {
+        Ok(checked) => {
+            check_plan_independently(&hand, &blocked, &checked);
+            support::check_approach_clear(&hand, &blocked, &checked, 15.0);
+            println!(
+                "blocked door mirror: V {:.3} N with the check, {:.3} N without",
+                checked.optimal.v, unchecked.optimal.v
+            );
+        }
+        Err(e) => assert!(
+            matches!(e, PlanError::Collides { finger: 0, .. })
+                && e.to_string().contains("no collision-free approach"),
+            "{e}"
+        ),
+    }
+    // On the shipped part the check changes nothing: no approach of its plan meets it.
+    let obj = object("door_mirror");
+    let checked = Planner::new(&hand, &obj, settings).plan().unwrap();
+    assert_eq!(checked.optimal.v.to_bits(), plain.optimal.v.to_bits());
+    support::check_approach_clear(&hand, &obj, &checked, 15.0);
+}

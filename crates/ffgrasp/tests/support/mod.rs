@@ -455,3 +455,72 @@ pub fn check_pads_fit(hand: &HandModel, obj: &ObjectModel, plan: &Plan, flatness
         }
     }
 }
+
+/// No finger's link passes through the part on its approach (`ffgrasp::approach`), checked
+/// from scratch: at every millimetre of each finger's approach from the controller's stand-off
+/// (`ffkin::Finger::approach_start`, `standoff_mm`) to its contact, no vertex of the part's
+/// mesh lies inside a collision shape of the finger's links (each shape's own inside test on
+/// every vertex, not parry's).
+pub fn check_approach_clear(hand: &HandModel, obj: &ObjectModel, plan: &Plan, standoff_mm: f64) {
+    if let Some(what) = approach_meets(hand, obj, plan, standoff_mm) {
+        panic!("{what}");
+    }
+}
+
+/// What [`check_approach_clear`] finds: the first vertex of the part inside a link, named.
+pub fn approach_meets(
+    hand: &HandModel,
+    obj: &ObjectModel,
+    plan: &Plan,
+    standoff_mm: f64,
+) -> Option<String> {
+    use ffkin::CollisionShape;
+    let mesh = obj.mesh.as_ref()?;
+    let e = &plan.optimal;
+    let pose = &e.config.pose;
+    let vertices: Vec<Vec3> = mesh
+        .vertices()
+        .iter()
+        .map(|p| pose.p_m + pose.r_hm * Vec3::new(p.x, p.y, p.z))
+        .collect();
+    for i in 0..4 {
+        let f = hand.finger(i);
+        let (q_pre, standoff) = f.approach_start(
+            e.q[i].q1,
+            &e.contacts_hand[i],
+            &e.normals_hand[i].normalize(),
+            &e.q[i],
+            standoff_mm,
+        );
+        let steps = standoff.ceil().max(1.0) as usize;
+        for k in 0..=steps {
+            let q = ffkin::joint_line(&q_pre, &e.q[i], k as f64 / steps as f64);
+            let links = f.link_poses(&q);
+            for (link, c) in &f.collisions {
+                let to_shape = (f.base_in_hand * links[link.index()] * c.origin).inverse();
+                let inside = |v: &Vec3| {
+                    let p = (to_shape * nalgebra::Point3::from(*v)).coords;
+                    match c.shape {
+                        CollisionShape::Box { half_extents_mm: h } => {
+                            p.x.abs() < h.x && p.y.abs() < h.y && p.z.abs() < h.z
+                        }
+                        CollisionShape::Cylinder {
+                            radius_mm,
+                            half_length_mm,
+                        } => p.x.hypot(p.y) < radius_mm && p.z.abs() < half_length_mm,
+                        CollisionShape::Sphere { radius_mm } => p.norm() < radius_mm,
+                    }
+                };
+                if let Some(v) = vertices.iter().find(|v| inside(v)) {
+                    return Some(format!(
+                        "{}: finger {i}'s {link:?} ({}) holds the part's vertex {v:?} {:.1} mm before the contact",
+                        obj.name,
+                        c.name,
+                        standoff * (1.0 - k as f64 / steps as f64)
+                    ));
+                }
+            }
+        }
+    }
+    None
+}
