@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use clap::Args;
-use ffgrasp::{ObjectModel, Planner};
+use ffgrasp::{ObjectModel, Planner, PlannerSettings};
 use ffkin::HandModel;
 use rayon::prelude::*;
 use serde_json::{Value, json};
@@ -36,6 +36,11 @@ pub struct CatalogueArgs {
     /// Hand model URDF [default: the embedded config/hand.urdf].
     #[arg(long, value_name = "PATH")]
     hand: Option<PathBuf>,
+    /// Plan with the `[planner]` and `[controller]` settings of this daemon configuration, so
+    /// that a daemon run with it serves the database (`[planner] database`) [default: the
+    /// shipped config/ffd.toml].
+    #[arg(long, value_name = "ffd.toml")]
+    config: Option<PathBuf>,
 }
 
 /// One part's outcome.
@@ -47,15 +52,19 @@ struct Entry {
     reason: Option<String>,
 }
 
-/// Plans one part file.
-fn plan_part(hand: &HandModel, file: &Path) -> Entry {
+/// Plans one part file (absolute) with the daemon's `settings`: its plan is PLAN's.
+fn plan_part(hand: &HandModel, settings: &PlannerSettings, file: &Path) -> Entry {
     let stem = file
         .file_stem()
         .and_then(|s| s.to_str())
         .unwrap_or("?")
         .to_string();
     let started = Instant::now();
-    let object = match ObjectModel::load(file) {
+    let loaded = ObjectModel::load(file).and_then(|o| {
+        let spec = file.to_str().unwrap_or_default();
+        Ok((ObjectModel::content_digest(spec, None)?, o))
+    });
+    let (digest, object) = match loaded {
         Ok(o) => o,
         Err(e) => {
             let reason = format!("cannot load: {e}");
@@ -67,13 +76,11 @@ fn plan_part(hand: &HandModel, file: &Path) -> Entry {
             };
         }
     };
-    // The daemon's planner as shipped (config/ffd.toml): a catalogue's plans are PLAN's.
-    let shipped = crate::serve::config::DaemonConfig::default();
-    let settings = shipped.planner.planner_settings(&shipped.controller);
-    let result = Planner::new(hand, &object, settings).plan();
+    let result = Planner::new(hand, &object, *settings).plan();
     let plan_ms = started.elapsed().as_secs_f64() * 1e3;
     let base = json!({
         "file": file.display().to_string(),
+        "content_digest": crate::grasp_db::hex(&digest),
         "name": object.name,
         "mass_kg": object.mass_kg,
         "mu": object.mu,
@@ -119,10 +126,13 @@ fn plan_part(hand: &HandModel, file: &Path) -> Entry {
     }
 }
 
-/// The catalogue's part files, sorted by name.
+/// The catalogue's part files (absolute: the daemon reads a database's parts from them),
+/// sorted by name.
 fn part_files(dir: &Path) -> Result<Vec<PathBuf>, CliError> {
+    let dir = std::fs::canonicalize(dir)
+        .map_err(|e| CliError::input(format!("{}: {e}", dir.display())))?;
     let read =
-        std::fs::read_dir(dir).map_err(|e| CliError::input(format!("{}: {e}", dir.display())))?;
+        std::fs::read_dir(&dir).map_err(|e| CliError::input(format!("{}: {e}", dir.display())))?;
     let mut files: Vec<PathBuf> = read
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| p.extension().is_some_and(|x| x == "toml"))
@@ -189,6 +199,16 @@ fn gallery(entries: &[Entry]) -> String {
 /// Runs `ffd plan-catalogue`.
 pub fn run(args: CatalogueArgs) -> Result<(), CliError> {
     let hand = crate::kin::load_hand(args.hand.as_deref())?;
+    let daemon = match &args.config {
+        None => crate::serve::config::DaemonConfig::default(),
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .map_err(|e| CliError::input(format!("{}: {e}", path.display())))?;
+            crate::serve::config::DaemonConfig::parse(&text, &path.display().to_string())
+                .map_err(CliError::input)?
+        }
+    };
+    let settings = daemon.planner.planner_settings(&daemon.controller);
     let files = part_files(&args.dir)?;
     let jobs = args.jobs.unwrap_or_else(|| {
         std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get)
@@ -201,8 +221,12 @@ pub fn run(args: CatalogueArgs) -> Result<(), CliError> {
         .build()
         .map_err(|e| CliError::input(format!("cannot start {jobs} threads: {e}")))?;
     let started = Instant::now();
-    let entries: Vec<Entry> =
-        pool.install(|| files.par_iter().map(|f| plan_part(&hand, f)).collect());
+    let entries: Vec<Entry> = pool.install(|| {
+        files
+            .par_iter()
+            .map(|f| plan_part(&hand, &settings, f))
+            .collect()
+    });
     let wall_ms = started.elapsed().as_secs_f64() * 1e3;
     let planned = entries.iter().filter(|e| e.reason.is_none()).count();
     let errors = entries
@@ -210,6 +234,7 @@ pub fn run(args: CatalogueArgs) -> Result<(), CliError> {
         .filter(|e| e.json["status"] == "error")
         .count();
     let db = json!({
+        "header": crate::grasp_db::header(&hand, &settings),
         "catalogue": args.dir.display().to_string(),
         "jobs": jobs,
         "wall_ms": wall_ms,

@@ -19,6 +19,7 @@ mod client_cmd;
 mod demo;
 mod forces;
 mod foxglove;
+mod grasp_db;
 mod json_in;
 mod kin;
 mod plan;
@@ -108,9 +109,8 @@ struct ServeArgs {
 
 fn serve_main(args: ServeArgs) -> Result<(), CliError> {
     let config_path = serve::config::locate_config(args.config.as_deref());
-    let mut daemon =
-        serve::Daemon::load(config_path.as_deref()).map_err(|e| CliError::input(e.to_string()))?;
-    let mut cfg = daemon.config().clone();
+    let (mut cfg, text) = serve::Daemon::read_config(config_path.as_deref())
+        .map_err(|e| CliError::input(e.to_string()))?;
     if let Some(p) = args.prefix {
         cfg.prefix = p;
     }
@@ -121,8 +121,8 @@ fn serve_main(args: ServeArgs) -> Result<(), CliError> {
         cfg.foxglove.listen = a;
     }
     cfg.check().map_err(CliError::input)?;
-    let text = toml_text_of(config_path.as_deref());
-    daemon = serve::Daemon::from_config(cfg, text).map_err(|e| CliError::input(e.to_string()))?;
+    let daemon =
+        serve::Daemon::from_config(cfg, text).map_err(|e| CliError::input(e.to_string()))?;
     eprintln!(
         "ffd: serving under prefix {:?}{}",
         daemon.config().prefix,
@@ -160,11 +160,6 @@ fn serve_main(args: ServeArgs) -> Result<(), CliError> {
         }
         Err(e) => Err(CliError::domain(e.to_string())),
     }
-}
-
-fn toml_text_of(path: Option<&std::path::Path>) -> String {
-    path.and_then(|p| std::fs::read_to_string(p).ok())
-        .unwrap_or_default()
 }
 
 /// A failure with its exit status: 1 for a domain answer, 2 for bad input.

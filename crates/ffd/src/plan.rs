@@ -67,6 +67,10 @@ pub struct PlanArgs {
     /// controller's estimate cannot know; docs/architecture.md, "The robust margin").
     #[arg(long)]
     paper_margin: bool,
+    /// Do not check the fingers' approach for collisions of their links with the part
+    /// (docs/architecture.md, "A free approach"): the paper's contacts only.
+    #[arg(long)]
+    no_approach_check: bool,
     /// The starts to plan from: the part's hand-written `[initial]` grasp, the synthesis from
     /// its surface, or both with the higher margin kept.
     #[arg(long, value_enum, default_value_t = crate::serve::config::PlannerSection::default().start)]
@@ -121,6 +125,7 @@ pub fn run(args: PlanArgs) -> Result<(), CliError> {
     let section = crate::serve::config::PlannerSection {
         pad_flatness_mm: args.pad_flatness_mm,
         robust_margin: !args.paper_margin,
+        approach_check: !args.no_approach_check,
         start: args.start,
         ..shipped.planner
     };
@@ -145,6 +150,7 @@ pub fn run(args: PlanArgs) -> Result<(), CliError> {
         "full_pose": args.full_pose,
         "pad_flatness_mm": args.pad_flatness_mm,
         "margin": if args.paper_margin { "paper" } else { "robust" },
+        "approach_check": !args.no_approach_check,
         "start_choice": ffgrasp::StartChoice::from(args.start).name(),
         "start": start_json(&plan),
         "initial": evaluation_json(&plan.initial),
@@ -220,6 +226,7 @@ pub fn evaluation_json(e: &Evaluation) -> Value {
         "p_m": v3(&pose.p_m),
         "orientation_rpy_deg": [rpy.0.to_degrees(), rpy.1.to_degrees(), rpy.2.to_degrees()],
         "rotation_wxyz": [q.w, q.i, q.j, q.k],
+        "r_hm": crate::grasp_db::rotation_rows(&pose.r_hm),
         "contacts_object": e.config.contacts.iter().map(|c| v3(&c.point)).collect::<Vec<_>>(),
         "normals_object": e.config.contacts.iter().map(|c| v3(&c.normal)).collect::<Vec<_>>(),
         "contacts_hand": e.contacts_hand.iter().map(v3).collect::<Vec<_>>(),

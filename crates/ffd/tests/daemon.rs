@@ -34,6 +34,18 @@ fn serve(prefix: &str, dir: &Path, recording: Option<&Path>) -> Proc {
 
 /// [`serve`] with its part library in `objects`.
 fn serve_parts(prefix: &str, dir: &Path, recording: Option<&Path>, objects: &Path) -> Proc {
+    let cfg = serve_config(prefix, dir, recording, objects, "");
+    Proc::spawn(&["serve", "--config", cfg.to_str().unwrap()])
+}
+
+/// The configuration file of [`serve_parts`], with `more` appended.
+fn serve_config(
+    prefix: &str,
+    dir: &Path,
+    recording: Option<&Path>,
+    objects: &Path,
+    more: &str,
+) -> std::path::PathBuf {
     let cfg = dir.join(format!("{prefix}.toml"));
     let mut text = format!(
         "prefix = {prefix:?}\nobjects = {:?}\n[bus]\ntimeout_s = 0.5\n",
@@ -42,8 +54,26 @@ fn serve_parts(prefix: &str, dir: &Path, recording: Option<&Path>, objects: &Pat
     if let Some(r) = recording {
         text += &format!("[recording]\npath = {:?}\n", r.display().to_string());
     }
-    std::fs::write(&cfg, text).unwrap();
-    Proc::spawn(&["serve", "--config", cfg.to_str().unwrap()])
+    std::fs::write(&cfg, text + more).unwrap();
+    cfg
+}
+
+/// The flanged ring as `ring.toml` in `parts`, beside its mesh; the ring's file.
+fn ring_part(parts: &Path) -> std::path::PathBuf {
+    std::fs::create_dir_all(parts).unwrap();
+    let part = parts.join("ring.toml");
+    let text = std::fs::read_to_string(root("config/catalogue/flanged_ring.toml")).unwrap();
+    std::fs::write(
+        &part,
+        text.replace("name = \"flanged_ring\"", "name = \"ring\""),
+    )
+    .unwrap();
+    std::fs::copy(
+        root("config/catalogue/flanged_ring.stl"),
+        parts.join("flanged_ring.stl"),
+    )
+    .unwrap();
+    part
 }
 
 #[test]
@@ -99,19 +129,7 @@ fn a_part_planned_again_is_answered_from_the_plan_cache_until_its_file_changes()
     let p = unique("cache");
     let dir = tempdir("cache");
     let parts = dir.join("parts");
-    std::fs::create_dir_all(&parts).unwrap();
-    let part = parts.join("ring.toml");
-    let text = std::fs::read_to_string(root("config/catalogue/flanged_ring.toml")).unwrap();
-    std::fs::write(
-        &part,
-        text.replace("name = \"flanged_ring\"", "name = \"ring\""),
-    )
-    .unwrap();
-    std::fs::copy(
-        root("config/catalogue/flanged_ring.stl"),
-        parts.join("flanged_ring.stl"),
-    )
-    .unwrap();
+    let part = ring_part(&parts);
     let _sim = Proc::spawn(&[
         "sim",
         "--lockstep",
@@ -148,6 +166,170 @@ fn a_part_planned_again_is_answered_from_the_plan_cache_until_its_file_changes()
         s.phase == HOLD || s.phase == FAULT
     });
     assert_eq!(s.phase, HOLD, "reason {}", s.reason);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_catalogued_part_is_answered_from_the_grasp_database_until_its_file_changes() {
+    let p = unique("db");
+    let dir = tempdir("db");
+    let parts = dir.join("parts");
+    let part = ring_part(&parts);
+    // A part no hand can hold: the database keeps the planner's refusal.
+    std::fs::write(
+        parts.join("anvil.toml"),
+        "name = \"anvil\"\nmass_kg = 200.0\nmu = 0.2\nmesh = \"flanged_ring.stl\"\n",
+    )
+    .unwrap();
+    let db = dir.join("grasps.json");
+    let out = support::ffd(&[
+        "plan-catalogue",
+        parts.to_str().unwrap(),
+        "--db",
+        db.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stored: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&db).unwrap()).unwrap();
+    let ring = stored["parts"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|p| p["name"] == "ring")
+        .unwrap();
+    let _sim = Proc::spawn(&[
+        "sim",
+        "--lockstep",
+        "--prefix",
+        &p,
+        "--object",
+        part.to_str().unwrap(),
+    ]);
+    let more = format!("[planner]\ndatabase = {:?}\n", db.display().to_string());
+    let cfg = serve_config(&p, &dir, None, &parts, &more);
+    let daemon = Proc::spawn(&["serve", "--config", cfg.to_str().unwrap()]);
+    let c = connect(&p, 12);
+    c.acquire_lease().unwrap();
+    // The library's file has the content the catalogue planned (from another path): a lookup.
+    let request = PlanRequest::named("ring").unwrap();
+    let started = Instant::now();
+    let plan = c.plan(&request).unwrap();
+    let looked_up_s = started.elapsed().as_secs_f64();
+    assert_eq!(plan.message(), "source: database");
+    assert_eq!(
+        plan.d_min.to_bits(),
+        ring["d_min"].as_f64().unwrap().to_bits()
+    );
+    assert_eq!(
+        plan.q_s_mm.to_vec(),
+        serde_json::from_value::<Vec<f64>>(ring["plan"]["q_s"].clone()).unwrap()
+    );
+    eprintln!(
+        "a PLAN from the database: {:.1} ms round trip",
+        looked_up_s * 1e3
+    );
+    // The stored refusal is the planner's (the wire carries its first words), at once.
+    let anvil = stored["parts"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|p| p["name"] == "anvil")
+        .unwrap();
+    assert_eq!(anvil["status"], "no_grasp");
+    match c.plan(&PlanRequest::named("anvil").unwrap()) {
+        Err(ClientError::Rejected {
+            status, message, ..
+        }) => {
+            assert_eq!(status, response_status::PLAN_FAILED);
+            assert!(
+                message.starts_with("no grasp found")
+                    && anvil["reason"].as_str().unwrap().starts_with(&message),
+                "{message}"
+            );
+        }
+        other => panic!("{other:?}"),
+    }
+    // The stored plan is grasped to Hold (its LP follows gravity as a planned one's).
+    support::seat(&p, &plan);
+    c.grasp(plan.plan_id).unwrap();
+    let s = state_where(&c, Duration::from_secs(60), "Hold", |s| {
+        s.phase == HOLD || s.phase == FAULT
+    });
+    assert_eq!(s.phase, HOLD, "reason {}", s.reason);
+    c.release().unwrap();
+    // The file changed: the stored plan is not its plan any more; planned.
+    let mut text = std::fs::read_to_string(&part).unwrap();
+    text.push_str("# re-measured\n");
+    std::fs::write(&part, text).unwrap();
+    let changed = c.plan(&request).unwrap();
+    assert_eq!(changed.message(), "source: planned");
+    daemon.signal(libc::SIGTERM);
+    let out = daemon.wait(Duration::from_secs(30));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("grasp database") && err.contains("1 plans, 1 refusals served"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_grasp_database_planned_otherwise_is_refused_at_start_up_with_the_reason() {
+    let p = unique("dbbad");
+    let dir = tempdir("dbbad");
+    let parts = dir.join("parts");
+    ring_part(&parts);
+    let db = dir.join("grasps.json");
+    let out = support::ffd(&[
+        "plan-catalogue",
+        parts.to_str().unwrap(),
+        "--db",
+        db.to_str().unwrap(),
+    ]);
+    assert!(out.status.success());
+    let good: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&db).unwrap()).unwrap();
+    let serve_with = |what: &str, edit: &dyn Fn(&mut serde_json::Value), more: &str| {
+        let mut d = good.clone();
+        edit(&mut d);
+        let file = dir.join(format!("{what}.json"));
+        std::fs::write(&file, d.to_string()).unwrap();
+        let text = format!(
+            "prefix = {p:?}\n[planner]\ndatabase = {:?}\n{more}",
+            file.display().to_string()
+        );
+        let cfg = dir.join(format!("{what}.toml"));
+        std::fs::write(&cfg, text).unwrap();
+        let out = Command::new(FFD)
+            .args(["serve", "--config", cfg.to_str().unwrap()])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr).to_string();
+        assert_eq!(out.status.code(), Some(2), "{what}: {err}");
+        assert!(
+            err.lines().count() == 1 && err.contains("planner.database"),
+            "{what}: {err}"
+        );
+        err
+    };
+    // Other settings than the daemon's: pads as points.
+    let err = serve_with("settings", &|_| {}, "pad_flatness_mm = 0.0\n");
+    assert!(err.contains("other planner settings"), "{err}");
+    let err = serve_with(
+        "hand",
+        &|d| d["header"]["hand_digest"] = "0".repeat(64).into(),
+        "",
+    );
+    assert!(err.contains("another hand model"), "{err}");
+    // A stored plan that does not give its stored d_min here.
+    let err = serve_with("d_min", &|d| d["parts"][0]["d_min"] = 1.0.into(), "");
+    assert!(err.contains("the plan of ring gives d_min"), "{err}");
+    let err = serve_with("old", &|d| d["header"] = serde_json::Value::Null, "");
+    assert!(err.contains("no header"), "{err}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

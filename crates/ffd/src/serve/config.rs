@@ -286,6 +286,14 @@ pub struct PlannerSection {
     /// Which starts PLAN plans from: "initial", "synthesised" or "best" (both, the higher
     /// margin kept).
     pub start: StartName,
+    /// PLAN refuses a contact set where a finger's link (the URDF's collision shapes) meets
+    /// the part's mesh on the approach from its stand-off (`ffgrasp::approach`); false: the
+    /// contacts only.
+    pub approach_check: bool,
+    /// A grasp database `ffd plan-catalogue --db` wrote, served at start-up: a PLAN of a part
+    /// it holds (same content, no pose) is a lookup; refused when planned with another hand,
+    /// settings or version. "": none.
+    pub database: PathBuf,
 }
 
 impl PlannerSection {
@@ -315,6 +323,11 @@ impl PlannerSection {
             pad_fit: self.pad_fit(),
             estimator: self.estimator(controller),
             start: self.start.into(),
+            approach: self.approach_check.then(|| ffgrasp::ApproachSettings {
+                // The stand-off the controller backs off to (not configurable in [controller]).
+                standoff_mm: ffctl::ControllerConfig::default().standoff_mm,
+                ..ffgrasp::ApproachSettings::default()
+            }),
             ..ffgrasp::PlannerSettings::default()
         }
     }
@@ -329,6 +342,8 @@ impl Default for PlannerSection {
             robust_margin: true,
             bearing_uncertainty_mm: 2.0,
             start: StartName::Best,
+            approach_check: true,
+            database: PathBuf::new(),
         }
     }
 }

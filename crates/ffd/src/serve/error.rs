@@ -19,6 +19,9 @@ pub enum DaemonError {
     /// The configuration is refused; the message names the key.
     #[error("{0}")]
     Config(String),
+    /// `[planner] database` is refused.
+    #[error("planner.database: {0}")]
+    Database(#[from] crate::grasp_db::DatabaseError),
     /// The hand model is refused.
     #[error("hand: {0}")]
     Hand(#[from] ffkin::ModelError),

@@ -88,12 +88,14 @@ pub struct Daemon {
     config_text: String,
     hand_urdf: String,
     hand: HandModel,
+    /// `[planner] database`, loaded; the parts it left out (one line each).
+    database: (planner::PlanDatabase, Vec<String>),
 }
 
 impl Daemon {
-    /// Loads the configuration (`None`: the defaults) and the hand.
-    pub fn load(config_path: Option<&Path>) -> Result<Self, DaemonError> {
-        let (config, config_text) = match config_path {
+    /// Reads and checks the configuration (`None`: the defaults) and its text.
+    pub fn read_config(config_path: Option<&Path>) -> Result<(DaemonConfig, String), DaemonError> {
+        match config_path {
             Some(p) => {
                 let text = std::fs::read_to_string(p).map_err(|source| DaemonError::Read {
                     path: p.to_path_buf(),
@@ -101,11 +103,10 @@ impl Daemon {
                 })?;
                 let config = DaemonConfig::parse(&text, &p.display().to_string())
                     .map_err(DaemonError::Config)?;
-                (config, text)
+                Ok((config, text))
             }
-            None => (DaemonConfig::default(), String::new()),
-        };
-        Self::from_config(config, config_text)
+            None => Ok((DaemonConfig::default(), String::new())),
+        }
     }
 
     /// From a parsed configuration and its text (kept in recordings).
@@ -119,11 +120,18 @@ impl Daemon {
             })?
         };
         let hand = HandModel::from_urdf_str(&hand_urdf)?;
+        let database = if config.planner.database.as_os_str().is_empty() {
+            Default::default()
+        } else {
+            let settings = config.planner.planner_settings(&config.controller);
+            planner::PlanDatabase::load(&config.planner.database, &hand, &settings)?
+        };
         Ok(Self {
             config,
             config_text,
             hand_urdf,
             hand,
+            database,
         })
     }
 
@@ -210,6 +218,18 @@ pub fn run_until(daemon: Daemon, owner: InProcess<'_>) -> Result<ServeReport, Da
     let server = ControlServer::new(&node, &names)?;
     let controller_config = cfg.controller_config().map_err(DaemonError::Config)?;
     let controller = Controller::new(&daemon.hand, controller_config)?;
+    if !cfg.planner.database.as_os_str().is_empty() {
+        let ((planned, refused), left_out) = (daemon.database.0.len(), &daemon.database.1);
+        eprintln!(
+            "ffd: grasp database {}: {planned} plans, {refused} refusals served{}",
+            cfg.planner.database.display(),
+            if left_out.is_empty() {
+                String::new()
+            } else {
+                format!("; left out (PLAN plans them): {}", left_out.join("; "))
+            }
+        );
+    }
 
     if cfg.rt.mlockall {
         // SAFETY: mlockall(2) has no memory-safety preconditions.
@@ -370,6 +390,7 @@ pub fn run_until(daemon: Daemon, owner: InProcess<'_>) -> Result<ServeReport, Da
                 let stop = stop.clone();
                 let cfg = cfg.clone();
                 let hand = &daemon.hand;
+                let database = &daemon.database.0;
                 let counters = counters.clone();
                 std::thread::Builder::new()
                     .name("ffd-planner".into())
@@ -377,6 +398,7 @@ pub fn run_until(daemon: Daemon, owner: InProcess<'_>) -> Result<ServeReport, Da
                         PlannerThread {
                             hand,
                             cfg: &cfg,
+                            database,
                             status: planner_status_rx,
                             lockstep_due: due_rx,
                             counters: &counters,

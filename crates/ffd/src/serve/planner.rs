@@ -107,22 +107,196 @@ pub struct ExecutablePlan {
     pub scene: Arc<PlanScene>,
 }
 
+/// Where PLAN's answer came from (the response's message `source: <name>`, the JSON's
+/// `source`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PlanSource {
+    /// Planned for this request.
+    Planned,
+    /// The plan cache: the same part content, pose and options planned before.
+    Cache,
+    /// The grasp database loaded at start-up (`[planner] database`).
+    Database,
+}
+
+impl PlanSource {
+    /// Its name on the wire and in the JSON.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Planned => "planned",
+            Self::Cache => "cache",
+            Self::Database => "database",
+        }
+    }
+}
+
 impl ExecutablePlan {
-    /// The same plan under the id `plan_id`, answered from the plan cache: its JSON says
-    /// `"source": "cache"` and its response's message "source: cache".
-    fn cached_as(&self, plan_id: u32) -> Self {
+    /// The same plan under the id `plan_id`, answered from `source`.
+    fn answered_as(&self, plan_id: u32, source: PlanSource) -> Self {
         let mut p = self.clone();
         p.plan_id = plan_id;
         p.target.plan_id = plan_id;
         p.response.plan_id = plan_id;
-        p.response.message = ffipc::fixed_str_lossy("source: cache");
+        p.response.message = ffipc::fixed_str_lossy(&format!("source: {}", source.name()));
         p.json["plan_id"] = plan_id.into();
-        p.json["source"] = "cache".into();
+        p.json["source"] = source.name().into();
         p.scene = Arc::new(PlanScene {
             plan_id,
             ..(*self.scene).clone()
         });
         p
+    }
+
+    /// The plan `e` of `object` (named `name` in PLAN) with the LP it was scored with: no IK
+    /// or LP runs again. `extra` adds to the recording's JSON.
+    fn new(
+        plan_id: u32,
+        name: &str,
+        object: &ffgrasp::ObjectModel,
+        e: &ffgrasp::Evaluation,
+        lp: ffgrasp::OptimumLp,
+        extra: serde_json::Value,
+        source: PlanSource,
+    ) -> Self {
+        let polyhedra = lp
+            .polyhedra
+            .map(|p| MarginRows::from_rows((0..p.len()).map(|l| (*p.a(l), p.b(l)))));
+        let target = GraspTarget {
+            plan_id,
+            q_s_mm: e.config.pose.q_s_mm,
+            contacts_hand: e.contacts_hand,
+            normals_hand: e.normals_hand,
+            forces_hand: e.forces,
+            polyhedra,
+            contact_joints: Some(e.q),
+        };
+        let (xi, xi_eq) = e.disturbance.map_or((0.0, 0.0), |d| (d.xi, d.xi_eq));
+        let q = nalgebra::UnitQuaternion::from_rotation_matrix(&e.config.pose.r_hm);
+        let v = |x: &Vec3| [x.x, x.y, x.z];
+        let response = ControlResponse {
+            plan_id,
+            d_min: e.d_min,
+            xi,
+            xi_eq,
+            q_s_mm: e.config.pose.q_s_mm,
+            object_position_mm: v(&e.config.pose.p_m),
+            object_rotation_wxyz: [q.w, q.i, q.j, q.k],
+            contacts_hand_mm: e.contacts_hand.map(|c| v(&c)),
+            normals_hand: e.normals_hand.map(|c| v(&c)),
+            forces_hand: e.forces.map(|c| v(&c)),
+            message: ffipc::fixed_str_lossy(&format!("source: {}", source.name())),
+            ..ControlResponse::default()
+        };
+        let mut json = serde_json::json!({
+            "plan_id": plan_id, "object": name, "d_min": e.d_min, "robust_margin": e.robust_margin,
+            "xi": xi, "xi_eq": xi_eq, "q_s": e.config.pose.q_s_mm, "p_m": v(&e.config.pose.p_m),
+            "contacts_hand": e.contacts_hand.map(|c| v(&c)), "forces_hand": e.forces.map(|c| v(&c)),
+            "source": source.name(),
+        });
+        if let (Some(j), Some(extra)) = (json.as_object_mut(), extra.as_object()) {
+            j.extend(extra.clone());
+        }
+        let scene = Arc::new(PlanScene::new(
+            plan_id,
+            object,
+            &e.config.pose,
+            e.contacts_hand.map(|c| v(&c)),
+            e.normals_hand.map(|c| v(&c)),
+        ));
+        Self {
+            scene,
+            plan_id,
+            target,
+            contacts: lp.contacts,
+            mass_kg: object.mass_kg,
+            com: e.config.pose.p_m,
+            edges: object.edges,
+            response,
+            json,
+        }
+    }
+}
+
+/// The grasp database the daemon serves (`[planner] database`, written by `ffd
+/// plan-catalogue --db`): each stored part's plan made executable at start-up, by its
+/// content digest, or the planner's refusal of it. It answers a PLAN of a part with that
+/// content, whatever library its name finds it in, without a pose or `full_pose` (as the
+/// catalogue planned it).
+#[derive(Default)]
+pub struct PlanDatabase {
+    plans: std::collections::HashMap<[u8; 32], Result<ExecutablePlan, String>>,
+}
+
+impl PlanDatabase {
+    /// Reads the database at `path` (refused when planned by another version, hand or
+    /// settings: [`crate::grasp_db::read`]) and solves each stored plan again with `hand`
+    /// and `settings` (one evaluation per part, the LP the daemon then follows gravity with),
+    /// refused when one no longer gives its stored d_min. A part whose file is gone or no
+    /// longer has the stored content is left out (PLAN plans it) and named in the second
+    /// value, one line each.
+    pub fn load(
+        path: &Path,
+        hand: &HandModel,
+        settings: &PlannerSettings,
+    ) -> Result<(Self, Vec<String>), crate::grasp_db::DatabaseError> {
+        use crate::grasp_db::{DatabaseError, StoredOutcome};
+        let mut db = Self::default();
+        let mut left_out = Vec::new();
+        for part in crate::grasp_db::read(path, hand, settings)? {
+            let spec = part.file.to_str().unwrap_or_default();
+            let current = ffgrasp::ObjectModel::content_digest(spec, None);
+            if current.as_ref().ok() != Some(&part.digest) {
+                left_out.push(match current {
+                    Err(e) => format!("{}: {e}", part.name),
+                    Ok(_) => format!(
+                        "{}: {} changed since it was planned",
+                        part.name,
+                        part.file.display()
+                    ),
+                });
+                continue;
+            }
+            let answer = match part.outcome {
+                StoredOutcome::Refused(reason) => Err(reason),
+                StoredOutcome::Planned { config, d_min } => {
+                    let disagrees = |here: f64| DatabaseError::Disagrees {
+                        path: path.to_path_buf(),
+                        part: part.name.clone(),
+                        here,
+                        stored: d_min,
+                    };
+                    let object =
+                        ffgrasp::ObjectModel::load(&part.file).map_err(|_| disagrees(f64::NAN))?;
+                    let (e, lp) = Planner::new(hand, &object, *settings)
+                        .solve(&config)
+                        .map_err(|_| disagrees(f64::NAN))?;
+                    if (e.d_min - d_min).abs() > 1e-9 * d_min.abs().max(1.0) {
+                        return Err(disagrees(e.d_min));
+                    }
+                    Ok(ExecutablePlan::new(
+                        0,
+                        &part.name,
+                        &object,
+                        &e,
+                        lp,
+                        serde_json::Value::Null,
+                        PlanSource::Database,
+                    ))
+                }
+            };
+            db.plans.insert(part.digest, answer);
+        }
+        Ok((db, left_out))
+    }
+
+    /// Parts stored: (planned, refused).
+    pub fn len(&self) -> (usize, usize) {
+        let planned = self.plans.values().filter(|p| p.is_ok()).count();
+        (planned, self.plans.len() - planned)
+    }
+
+    fn get(&self, digest: &[u8; 32]) -> Option<&Result<ExecutablePlan, String>> {
+        self.plans.get(digest)
     }
 }
 
@@ -174,62 +348,20 @@ pub(super) fn plan_object(
     let plan = Planner::new(hand, &object, settings)
         .plan()
         .map_err(|e| (response_status::PLAN_FAILED, e.to_string()))?;
-    let e = plan.optimal;
-    // The LP and the joint solution the plan was scored with: no IK or LP runs again.
-    let lp = plan.optimum_lp;
-    let polyhedra = lp
-        .polyhedra
-        .map(|p| MarginRows::from_rows((0..p.len()).map(|l| (*p.a(l), p.b(l)))));
-    let target = GraspTarget {
-        plan_id,
-        q_s_mm: e.config.pose.q_s_mm,
-        contacts_hand: e.contacts_hand,
-        normals_hand: e.normals_hand,
-        forces_hand: e.forces,
-        polyhedra,
-        contact_joints: Some(e.q),
-    };
-    let (xi, xi_eq) = e.disturbance.map_or((0.0, 0.0), |d| (d.xi, d.xi_eq));
-    let q = nalgebra::UnitQuaternion::from_rotation_matrix(&e.config.pose.r_hm);
-    let v = |x: &Vec3| [x.x, x.y, x.z];
-    let response = ControlResponse {
-        plan_id,
-        d_min: e.d_min,
-        xi,
-        xi_eq,
-        q_s_mm: e.config.pose.q_s_mm,
-        object_position_mm: v(&e.config.pose.p_m),
-        object_rotation_wxyz: [q.w, q.i, q.j, q.k],
-        contacts_hand_mm: e.contacts_hand.map(|c| v(&c)),
-        normals_hand: e.normals_hand.map(|c| v(&c)),
-        forces_hand: e.forces.map(|c| v(&c)),
-        message: ffipc::fixed_str_lossy("source: planned"),
-        ..ControlResponse::default()
-    };
-    let json = serde_json::json!({
-        "plan_id": plan_id, "object": name, "d_min": e.d_min, "robust_margin": e.robust_margin,
-        "xi": xi, "xi_eq": xi_eq, "initial_d_min": plan.initial.d_min, "q_s": e.config.pose.q_s_mm, "p_m": v(&e.config.pose.p_m),
-        "contacts_hand": e.contacts_hand.map(|c| v(&c)), "forces_hand": e.forces.map(|c| v(&c)),
-        "iterations": plan.iterations, "evaluations": plan.evaluations, "source": "planned",
+    let extra = serde_json::json!({
+        "initial_d_min": plan.initial.d_min,
+        "iterations": plan.iterations,
+        "evaluations": plan.evaluations,
     });
-    let scene = Arc::new(PlanScene::new(
+    Ok(ExecutablePlan::new(
         plan_id,
+        name,
         &object,
-        &e.config.pose,
-        e.contacts_hand.map(|c| v(&c)),
-        e.normals_hand.map(|c| v(&c)),
-    ));
-    Ok(ExecutablePlan {
-        scene,
-        plan_id,
-        target,
-        contacts: lp.contacts,
-        mass_kg: object.mass_kg,
-        com: e.config.pose.p_m,
-        edges: object.edges,
-        response,
-        json,
-    })
+        &plan.optimal,
+        plan.optimum_lp,
+        extra,
+        PlanSource::Planned,
+    ))
 }
 
 /// The planner thread: ffgrasp's plan for each PLAN, and while a grasp is held the force
@@ -240,6 +372,8 @@ pub(super) fn plan_object(
 pub(super) struct PlannerThread<'a> {
     pub hand: &'a HandModel,
     pub cfg: &'a DaemonConfig,
+    /// The grasp database (empty without `[planner] database`).
+    pub database: &'a PlanDatabase,
     /// The RT thread's latest state, in process.
     pub status: rtrb::Consumer<HandState>,
     /// Lockstep: the states of the cycles whose re-solve is due (the RT thread waits for
@@ -266,6 +400,7 @@ struct Follower<'a> {
     solved_for: Option<Vec3>,
     /// Plans made, least recently used first (at most [`PLAN_CACHE_ENTRIES`]).
     cache: VecDeque<(PlanKey, Arc<ExecutablePlan>)>,
+    database: &'a PlanDatabase,
 }
 
 impl Follower<'_> {
@@ -278,18 +413,28 @@ impl Follower<'_> {
                 full_pose,
             } => {
                 // A part already planned with the same content, pose and options is answered
-                // from the cache; one whose files cannot be read is planned (and refused with
-                // the reason there).
+                // from the cache, one the grasp database holds (as the catalogue planned it:
+                // no pose, no full_pose) from there; one whose files cannot be read is
+                // planned (and refused with the reason there).
                 let key = PlanKey::new(&self.cfg.objects, &object, pose, full_pose);
                 let hit = key.and_then(|k| self.cache.iter().position(|(c, _)| *c == k));
-                let result = match hit {
-                    Some(i) => {
+                let stored = key
+                    .filter(|k| k.pose.is_none() && !k.full_pose)
+                    .and_then(|k| self.database.get(&k.digest));
+                let result = match (hit, stored) {
+                    (Some(i), _) => {
                         let entry = self.cache.remove(i).expect("found");
-                        let plan = Arc::new(entry.1.cached_as(plan_id));
+                        let plan = Arc::new(entry.1.answered_as(plan_id, PlanSource::Cache));
                         self.cache.push_back(entry);
                         Ok(plan)
                     }
-                    None => plan_object(
+                    (None, Some(Ok(plan))) => {
+                        Ok(Arc::new(plan.answered_as(plan_id, PlanSource::Database)))
+                    }
+                    (None, Some(Err(reason))) => {
+                        Err((response_status::PLAN_FAILED, reason.clone()))
+                    }
+                    (None, None) => plan_object(
                         self.hand,
                         &self.cfg.objects,
                         plan_id,
@@ -300,7 +445,7 @@ impl Follower<'_> {
                     )
                     .map(Arc::new),
                 };
-                if let (None, Some(k), Ok(plan)) = (hit, key, &result) {
+                if let (None, None, Some(k), Ok(plan)) = (hit, stored, key, &result) {
                     if self.cache.len() == PLAN_CACHE_ENTRIES {
                         self.cache.pop_front();
                     }
@@ -374,6 +519,7 @@ impl PlannerThread<'_> {
         let PlannerThread {
             hand,
             cfg,
+            database,
             mut status,
             mut lockstep_due,
             counters,
@@ -392,6 +538,7 @@ impl PlannerThread<'_> {
             solver: None,
             solved_for: None,
             cache: VecDeque::new(),
+            database,
         };
         let mut latest = HandState::default();
         let mut next = Instant::now();
