@@ -42,6 +42,10 @@ enum ClientCommand {
         /// Optimise the full pose (orientation and p_m,y too).
         #[arg(long)]
         full_pose: bool,
+        /// Ask N times from this one client (the first answer planned, the rest from the
+        /// daemon's plan cache or database); prints the last plan with every round trip.
+        #[arg(long, value_name = "N", default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
+        repeat: u32,
     },
     /// Execute plan ID (takes the lease if it is free).
     Grasp {
@@ -167,6 +171,7 @@ pub fn run(args: ClientArgs) -> Result<(), CliError> {
             object,
             pose,
             full_pose,
+            repeat,
         } => {
             let object = ObjectName::new(&object).ok_or_else(|| {
                 CliError::input(format!(
@@ -177,14 +182,26 @@ pub fn run(args: ClientArgs) -> Result<(), CliError> {
                 position_mm: [p[0], p[1], p[2]],
                 rotation_wxyz: [p[3], p[4], p[5], p[6]],
             });
-            let r = client
-                .plan(&PlanRequest {
-                    object,
-                    pose,
-                    full_pose,
-                })
-                .map_err(err)?;
-            print_json(&plan_json(&r))
+            let request = PlanRequest {
+                object,
+                pose,
+                full_pose,
+            };
+            let mut round_trips_ms = Vec::new();
+            let mut last = None;
+            for _ in 0..repeat {
+                let asked = std::time::Instant::now();
+                last = Some(client.plan(&request).map_err(err)?);
+                // The request to its answer (the planning, or the cache's or the database's
+                // lookup).
+                round_trips_ms.push(asked.elapsed().as_secs_f64() * 1e3);
+            }
+            let mut j = plan_json(&last.expect("repeat is at least 1"));
+            j["round_trip_ms"] = round_trips_ms.last().copied().into();
+            if repeat > 1 {
+                j["round_trips_ms"] = round_trips_ms.into();
+            }
+            print_json(&j)
         }
         ClientCommand::Grasp { plan_id } => {
             ensure_lease(&client)?;

@@ -170,8 +170,9 @@ pub struct PlanScene {
     /// Inward contact normals, hand frame.
     pub normals_hand: [[f64; 3]; FINGERS],
     /// The part's mesh as a binary STL in metres, part frame, base64; `None` for a part
-    /// without a mesh.
-    pub mesh_stl_base64: Option<String>,
+    /// without a mesh. Shared: a plan answered again (cache, database) copies megabytes of a
+    /// large mesh otherwise.
+    pub mesh_stl_base64: Option<std::sync::Arc<str>>,
 }
 
 impl PlanScene {
@@ -192,10 +193,11 @@ impl PlanScene {
             object_rotation: UnitQuaternion::from_rotation_matrix(&pose.r_hm),
             contacts_hand_mm,
             normals_hand,
-            mesh_stl_base64: object
-                .mesh
-                .as_ref()
-                .map(|m| base64::engine::general_purpose::STANDARD.encode(binary_stl_m(m))),
+            mesh_stl_base64: object.mesh.as_ref().map(|m| {
+                base64::engine::general_purpose::STANDARD
+                    .encode(binary_stl_m(m))
+                    .into()
+            }),
         }
     }
 }
@@ -556,7 +558,7 @@ fn part_scene(ns: u64, plan: &PlanScene) -> Value {
             "models",
             vec![json!({
                 "pose": at_origin, "scale": vec3(&Vector3::repeat(1.0)), "color": grey,
-                "override_color": true, "url": "", "media_type": "model/stl", "data": stl,
+                "override_color": true, "url": "", "media_type": "model/stl", "data": &**stl,
             })],
         )],
         None => vec![(

@@ -167,8 +167,14 @@ impl ControlThread<'_> {
         let mut plans: HashMap<u32, Arc<ExecutablePlan>> = HashMap::new();
         let mut next_plan_id = 1u32;
         let mut waiting: Vec<(u32, ffipc::ControlIncoming, ControlResponse)> = Vec::new();
+        // A planner answer taken while waiting for one (below), handled first.
+        let mut early: Option<PlanDone> = None;
         while !stop.load(Ordering::Acquire) {
-            while let Ok(d) = done.try_recv() {
+            let answers_in = early
+                .take()
+                .into_iter()
+                .chain(std::iter::from_fn(|| done.try_recv().ok()));
+            for d in answers_in {
                 if let Some(pos) = waiting.iter().position(|(id, _, _)| *id == d.plan_id) {
                     let (_, incoming, base) = waiting.swap_remove(pos);
                     let resp = match d.result {
@@ -201,7 +207,28 @@ impl ControlThread<'_> {
             if lease.expire(|o| server.is_connected(o)) {
                 let _ = to_rt.push(RtMessage::Lease(0));
             }
-            let incoming = match server.wait(Duration::from_millis(5)) {
+            // While a PLAN is out, wait on the planner's answer (one from the cache or the
+            // database comes within a millisecond) and look for requests between: the
+            // listener's wait, measured, oversleeps a short timeout by milliseconds.
+            let next = if waiting.is_empty() {
+                server.wait(Duration::from_millis(5))
+            } else {
+                match server.try_receive() {
+                    Ok(None) => {
+                        match done.recv_timeout(Duration::from_millis(1)) {
+                            Ok(d) => early = Some(d),
+                            Err(mpsc::RecvTimeoutError::Timeout) => {}
+                            // The planner is gone (the daemon is stopping): no busy loop.
+                            Err(mpsc::RecvTimeoutError::Disconnected) => {
+                                std::thread::sleep(Duration::from_millis(1));
+                            }
+                        }
+                        continue;
+                    }
+                    other => other,
+                }
+            };
+            let incoming = match next {
                 Ok(Some(i)) => i,
                 Ok(None) => continue,
                 Err(_) => {
