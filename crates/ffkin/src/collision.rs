@@ -7,9 +7,7 @@
 //! which is what touches the part. A mesh collision is refused: the check has no shape for it.
 
 use crate::error::ModelError;
-use crate::joints::FingerJoints;
 use crate::math::{Iso3, MM_PER_M, Vec3};
-use crate::model::Finger;
 
 /// A collision primitive, mm. A cylinder's axis is its frame's Z (URDF's convention).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -44,7 +42,7 @@ pub struct Collision {
     pub shape: CollisionShape,
 }
 
-/// A link of a finger's chain, by the joint that moves it ([`Finger::link_poses`]).
+/// A link of a finger's chain, by the joint that moves it (`Finger::link_poses`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ChainLink {
     /// `finger<i>_base`, fixed to the hand (Σi0).
@@ -72,35 +70,9 @@ impl ChainLink {
         Self::Pad,
     ];
 
-    /// Its index in [`Finger::link_poses`].
+    /// Its index in `Finger::link_poses`.
     pub fn index(self) -> usize {
         self as usize
-    }
-}
-
-impl Finger {
-    /// Pose of each link frame of [`ChainLink::ALL`] in Σi0 (mm) at joints `q`: the URDF's link
-    /// frames, from the same products as eq. (1) (link 1 at (0, 0, q1), links 2 and 3 at the
-    /// intersection of joints 2 and 3, link 4 at joint 4, the pad at the fingertip).
-    pub fn link_poses(&self, q: &FingerJoints) -> [Iso3; 6] {
-        let fr = self.link_frames(q);
-        let iso = |o: Vec3, r: crate::math::Mat3| {
-            Iso3::from_parts(
-                o.into(),
-                nalgebra::UnitQuaternion::from_rotation_matrix(
-                    &nalgebra::Rotation3::from_matrix_unchecked(r),
-                ),
-            )
-        };
-        let q1 = self.effective_q1(q.q1);
-        [
-            Iso3::identity(),
-            Iso3::translation(0.0, 0.0, q1),
-            iso(fr.o2, fr.r2),
-            iso(fr.o2, fr.r3),
-            iso(fr.o4, fr.r4),
-            iso(fr.p, fr.r5),
-        ]
     }
 }
 

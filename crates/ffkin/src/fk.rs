@@ -1,7 +1,7 @@
 //! Forward kinematics of eq. (1) and the pad axes of eq. (2).
 
 use crate::joints::FingerJoints;
-use crate::math::{Mat3, Vec3, rot_y, rot_z};
+use crate::math::{Iso3, Mat3, Vec3, rot_y, rot_z};
 use crate::model::{Finger, FingerKind};
 
 /// Position and axes of the 5th frame (the pad) in the finger base frame Σi0.
@@ -132,6 +132,30 @@ impl Finger {
             p,
             r5,
         }
+    }
+
+    /// Pose of each link frame of `ChainLink::ALL` in Σi0 (mm) at joints `q`: the URDF's link
+    /// frames, from the same products as eq. (1) (link 1 at (0, 0, q1), links 2 and 3 at the
+    /// intersection of joints 2 and 3, link 4 at joint 4, the pad at the fingertip).
+    pub fn link_poses(&self, q: &FingerJoints) -> [Iso3; 6] {
+        let fr = self.link_frames(q);
+        let iso = |o: Vec3, r: Mat3| {
+            Iso3::from_parts(
+                o.into(),
+                nalgebra::UnitQuaternion::from_rotation_matrix(
+                    &nalgebra::Rotation3::from_matrix_unchecked(r),
+                ),
+            )
+        };
+        let q1 = self.effective_q1(q.q1);
+        [
+            Iso3::identity(),
+            Iso3::translation(0.0, 0.0, q1),
+            iso(fr.o2, fr.r2),
+            iso(fr.o2, fr.r3),
+            iso(fr.o4, fr.r4),
+            iso(fr.p, fr.r5),
+        ]
     }
 }
 
