@@ -58,6 +58,24 @@ fn serve_config(
     cfg
 }
 
+/// `ffd plan-catalogue parts --db <dir>/grasps.json` as shipped: the database's path and text.
+fn plan_catalogue(parts: &Path, dir: &Path) -> (std::path::PathBuf, serde_json::Value) {
+    let db = dir.join("grasps.json");
+    let out = support::ffd(&[
+        "plan-catalogue",
+        parts.to_str().unwrap(),
+        "--db",
+        db.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = std::fs::read_to_string(&db).unwrap();
+    (db, serde_json::from_str(&text).unwrap())
+}
+
 /// The flanged ring as `ring.toml` in `parts`, beside its mesh; the ring's file.
 fn ring_part(parts: &Path) -> std::path::PathBuf {
     std::fs::create_dir_all(parts).unwrap();
@@ -181,20 +199,7 @@ fn a_catalogued_part_is_answered_from_the_grasp_database_until_its_file_changes(
         "name = \"anvil\"\nmass_kg = 200.0\nmu = 0.2\nmesh = \"flanged_ring.stl\"\n",
     )
     .unwrap();
-    let db = dir.join("grasps.json");
-    let out = support::ffd(&[
-        "plan-catalogue",
-        parts.to_str().unwrap(),
-        "--db",
-        db.to_str().unwrap(),
-    ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let stored: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&db).unwrap()).unwrap();
+    let (db, stored) = plan_catalogue(&parts, &dir);
     let ring = stored["parts"]
         .as_array()
         .unwrap()
@@ -283,16 +288,7 @@ fn a_grasp_database_planned_otherwise_is_refused_at_start_up_with_the_reason() {
     let dir = tempdir("dbbad");
     let parts = dir.join("parts");
     ring_part(&parts);
-    let db = dir.join("grasps.json");
-    let out = support::ffd(&[
-        "plan-catalogue",
-        parts.to_str().unwrap(),
-        "--db",
-        db.to_str().unwrap(),
-    ]);
-    assert!(out.status.success());
-    let good: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&db).unwrap()).unwrap();
+    let (_, good) = plan_catalogue(&parts, &dir);
     let serve_with = |what: &str, edit: &dyn Fn(&mut serde_json::Value), more: &str| {
         let mut d = good.clone();
         edit(&mut d);
