@@ -63,6 +63,11 @@ pub struct PlanArgs {
     /// can face.
     #[arg(long, value_name = "MM", default_value_t = crate::serve::config::PlannerSection::default().pad_flatness_mm)]
     pad_flatness_mm: f64,
+    /// With the pad-fit check: the part's surface under the pad faces it within this angle of
+    /// the contact normal, degrees (docs/architecture.md, "Where a pad fits": θ̄, so that a
+    /// tube narrower than the pad is refused); 90: not checked.
+    #[arg(long, value_name = "DEG", default_value_t = crate::serve::config::PlannerSection::default().pad_max_turn_deg)]
+    pad_max_turn_deg: f64,
     /// Maximise the paper's d_min instead of the robust margin (d_min less what the
     /// controller's estimate cannot know; docs/architecture.md, "The robust margin").
     #[arg(long)]
@@ -120,10 +125,17 @@ pub fn run(args: PlanArgs) -> Result<(), CliError> {
             args.pad_flatness_mm
         )));
     }
+    if !(args.pad_max_turn_deg > 0.0 && args.pad_max_turn_deg <= 90.0) {
+        return Err(CliError::input(format!(
+            "--pad-max-turn-deg {}: must be in (0, 90] degrees (90: the surface's turn not checked)",
+            args.pad_max_turn_deg
+        )));
+    }
     // The daemon's planner as shipped (config/ffd.toml), with the flags' changes.
     let shipped = crate::serve::config::DaemonConfig::default();
     let section = crate::serve::config::PlannerSection {
         pad_flatness_mm: args.pad_flatness_mm,
+        pad_max_turn_deg: args.pad_max_turn_deg,
         robust_margin: !args.paper_margin,
         approach_check: !args.no_approach_check,
         start: args.start,
@@ -149,6 +161,7 @@ pub fn run(args: PlanArgs) -> Result<(), CliError> {
         "edges": object.edges,
         "full_pose": args.full_pose,
         "pad_flatness_mm": args.pad_flatness_mm,
+        "pad_max_turn_deg": args.pad_max_turn_deg,
         "margin": if args.paper_margin { "paper" } else { "robust" },
         "approach_check": !args.no_approach_check,
         "start_choice": ffgrasp::StartChoice::from(args.start).name(),

@@ -1,7 +1,7 @@
 //! `ffd bench-picks` end to end: two parts (the door mirror by name, the catalogue's clip by
 //! file) × two perturbed trials, twice with the same seed. The JSON is the same both times but
-//! for `timing`, the door mirror is held, every failure names its phase and reason, and the SVG
-//! draws both parts. And one nominal pick of the door mirror on MuJoCo, compared with the
+//! for `timing`, the door mirror is held, every failure names its phase and reason, the clip is
+//! refused by the planner with its reason and no trial, and the SVG draws both parts. And one nominal pick of the door mirror on MuJoCo, compared with the
 //! same trial on ffsim. Run from `/`, so nothing is found relative to the repository.
 
 mod support;
@@ -80,6 +80,10 @@ fn the_same_seed_gives_the_same_benchmark_and_every_failure_is_named() {
         }
     }
     assert!(parts[0]["succeeded"].as_u64().unwrap() >= 1, "{a:#}");
+    // The clip's pads would sit on its 14 mm ring: refused, not tried.
+    let refused = parts[1]["refused"].as_str().unwrap_or_default();
+    assert!(refused.contains("too curved for a flat pad"), "{a:#}");
+    assert_eq!(parts[1]["trials"], 0, "{a:#}");
     let picture = std::fs::read_to_string(&svg).unwrap();
     assert!(picture.contains("door_mirror") && picture.contains("clip"));
     let mut b = bench(&svg);

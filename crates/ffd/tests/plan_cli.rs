@@ -320,7 +320,7 @@ fn plan_catalogue_writes_the_grasp_database_and_the_gallery() {
     // A part no hand can hold (its reason is an entry, not an error) and a broken file.
     std::fs::write(
         dir.join("anvil.toml"),
-        "name = \"anvil\"\nmass_kg = 200.0\nmu = 0.2\nmesh = \"clip.stl\"\n",
+        "name = \"anvil\"\nmass_kg = 200.0\nmu = 0.2\nmesh = \"flanged_ring.stl\"\n",
     )
     .unwrap();
     std::fs::write(dir.join("broken.toml"), "name = \"broken\"\n").unwrap();
@@ -354,12 +354,15 @@ fn plan_catalogue_writes_the_grasp_database_and_the_gallery() {
         [
             ("anvil", "no_grasp"),
             ("broken", "error"),
-            ("clip", "planned"),
+            ("clip", "no_grasp"),
             ("flanged_ring", "planned")
         ]
     );
     assert!(parts[0]["reason"].as_str().unwrap().contains("200.000 kg"));
-    for p in &parts[2..] {
+    // The clip's pads would sit on its 14 mm ring, too curved for a flat pad.
+    let clip = parts[2]["reason"].as_str().unwrap();
+    assert!(clip.contains("too curved for a flat pad"), "{clip}");
+    for p in &parts[3..] {
         assert!(p["d_min"].as_f64().unwrap() > 0.0 && p["xi"].as_f64().unwrap() > 0.0);
         assert!(p["plan_ms"].as_f64().unwrap() > 0.0);
         assert_eq!(p["plan"]["q"].as_array().unwrap().len(), 4);
@@ -407,4 +410,33 @@ fn as_shipped_the_l_bracket_is_refused_with_the_pads_reason() {
     let out = ffd(&["plan", "--object", bracket, "--pad-flatness-mm=-1"]);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("--pad-flatness-mm"));
+}
+
+#[test]
+fn as_shipped_the_clip_is_refused_because_its_ring_is_too_curved_for_a_pad() {
+    let clip = catalogue().join("clip.toml");
+    let clip = clip.to_str().unwrap();
+    let out = ffd(&["plan", "--object", clip]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("too curved for a flat pad") && err.lines().count() == 1,
+        "{err}"
+    );
+    // Without the turn bound (90°) its pads go on the ring's flanks, and the JSON says so.
+    let d = plan_json(&[
+        "plan",
+        "--object",
+        clip,
+        "--pad-max-turn-deg",
+        "90",
+        "--json",
+    ]);
+    assert_eq!(d["pad_max_turn_deg"], 90.0);
+    assert!(d["optimal"]["d_min"].as_f64().unwrap() > 0.0, "{d:#}");
+    for bad in ["0", "91", "nan"] {
+        let out = ffd(&["plan", "--object", clip, "--pad-max-turn-deg", bad]);
+        assert_eq!(out.status.code(), Some(2), "{bad}");
+        assert!(String::from_utf8_lossy(&out.stderr).contains("--pad-max-turn-deg"));
+    }
 }

@@ -43,7 +43,7 @@ pub use object::{
     FullPoseBounds, InitialContact, InitialGrasp, ObjectError, ObjectModel, ObjectPose,
     SurfacePoint, shipped_names,
 };
-pub use pad_fit::{PadFitSettings, PadMisfit, check_pad_fit};
+pub use pad_fit::{PadFitSettings, PadMisfit, PadMisfitCounts, check_pad_fit};
 pub use planner::{
     Evaluation, GraspConfig, HalfStep, OptimumLp, Plan, PlanError, Planner, PlannerSettings,
     StartChoice, Unfit, grasp_contacts,

@@ -28,6 +28,7 @@ use ffkin::{FingerJoints, Joint, Vec3};
 use nalgebra::{Matrix3, Rotation3};
 
 use crate::object::{InitialContact, InitialGrasp, ObjectPose, SurfacePoint};
+use crate::pad_fit::PadMisfitCounts;
 use crate::planner::{Evaluation, Plan, PlanError, Planner};
 
 /// Settings of the synthesis.
@@ -83,8 +84,8 @@ pub struct SynthesisReport {
     /// Poses at which all four fingers reached the surface.
     pub reachable_poses: usize,
     /// Candidates a finger reached but refused because its pad does not fit the part there
-    /// ([`crate::pad_fit`]).
-    pub pad_misfits: usize,
+    /// ([`crate::pad_fit`]), by kind.
+    pub pad_misfits: PadMisfitCounts,
     /// Contact sets refused because a finger's link meets the part on its approach
     /// ([`crate::approach`]).
     pub approach_collisions: usize,
@@ -248,7 +249,7 @@ pub fn synthesise(
     let mut report = SynthesisReport {
         poses: 0,
         reachable_poses: 0,
-        pad_misfits: 0,
+        pad_misfits: PadMisfitCounts::default(),
         approach_collisions: 0,
         scored: 0,
         feasible: 0,
@@ -325,7 +326,7 @@ pub fn synthesise(
                 &q1_centre_z,
                 settings,
             );
-            report.pad_misfits += misfits;
+            report.pad_misfits.merge(&misfits);
             if fingers[i].is_empty() {
                 return None;
             }
@@ -463,12 +464,13 @@ pub fn synthesise(
 /// refused nothing).
 fn misfit_note(report: &SynthesisReport, planner: &Planner) -> String {
     let mut note = String::new();
-    if let (Some(pad), true) = (planner.hand().finger(0).pad, report.pad_misfits > 0) {
+    let misfits = &report.pad_misfits;
+    if let (Some(pad), true) = (planner.hand().finger(0).pad, misfits.total() > 0) {
         let [hx, hy] = pad.half_size_mm;
         note += &format!(
             "; {} points a pad reached were refused because the {:.0} × {:.0} mm pad does not \
-             fit the part there (an edge, a rim or a step under its face)",
-            report.pad_misfits,
+             fit the part there ({misfits})",
+            misfits.total(),
             2.0 * hx,
             2.0 * hy
         );
@@ -513,9 +515,9 @@ fn finger_candidates(
     reach: &(Vec3, Vec3),
     q1_centre_z: &[f64; 4],
     settings: &SynthesisSettings,
-) -> (Vec<Candidate>, usize) {
+) -> (Vec<Candidate>, PadMisfitCounts) {
     let (turned, admissible) = (&turn.turned, &turn.admissible[i]);
-    let mut misfits = 0;
+    let mut misfits = PadMisfitCounts::default();
     let f = planner.hand().finger(i);
     let theta_bar = planner.object().theta_bar;
     let middle = f.middle_joints();
@@ -542,10 +544,12 @@ fn finger_candidates(
         let best = f
             .ik_nearest(q1, &p_base, &n_base, theta_bar, &middle)
             .ok()
-            .filter(|q| {
-                let fits = planner.pad_fit(i, &turn.r, &points[k], q).is_ok();
-                misfits += usize::from(!fits);
-                fits
+            .filter(|q| match planner.pad_fit(i, &turn.r, &points[k], q) {
+                Ok(()) => true,
+                Err(misfit) => {
+                    misfits.add(&misfit);
+                    false
+                }
             })
             .map(|q| Candidate {
                 point: k,
@@ -586,8 +590,7 @@ pub(crate) fn plan_synthesised(planner: &mut Planner) -> Result<Plan, PlanError>
         }
     }
     // Each plan carries its own optimum's LP.
-    let mut plan = best.expect("synthesise returns at least one start");
-    // d_min < 0: the best forces leave a friction or torque constraint (eq. 36) — no grasp.
+    let mut plan = best.expect("synthesise returns at least one start"); // d_min < 0: the best forces leave a friction or torque constraint (eq. 36) — no grasp.
     if plan.optimal.v <= 0.0 {
         let object = planner.object();
         return Err(PlanError::NoGrasp(NoGrasp(format!(

@@ -1,4 +1,4 @@
-//! Closed triangle meshes for the unit tests: boxes, outward-wound.
+//! Closed triangle meshes for the unit tests: boxes and rods, outward-wound.
 
 use parry3d_f64::math::Vector as PVec;
 use parry3d_f64::shape::TriMesh;
@@ -30,6 +30,27 @@ pub fn cuboid(lo: [f64; 3], hi: [f64; 3]) -> Vec<Triangle> {
         .collect()
 }
 
+/// A rod of `radius_mm` along x from `x0` to `x1` (mm), its axis through the origin, as a
+/// closed mesh of `sides` facets around, outward-wound.
+pub fn rod_x(radius_mm: f64, x0: f64, x1: f64, sides: usize) -> Vec<Triangle> {
+    let at = |k: usize, x: f64| {
+        let a = std::f64::consts::TAU * k as f64 / sides as f64;
+        [x, radius_mm * a.cos(), radius_mm * a.sin()]
+    };
+    let mut out = Vec::with_capacity(4 * sides);
+    for k in 0..sides {
+        let (a0, a1) = (at(k, x0), at(k + 1, x0));
+        let (b0, b1) = (at(k, x1), at(k + 1, x1));
+        // The side (normal outward: the facets run counter-clockwise about +x) and both caps.
+        out.push((a0, a1, b1));
+        out.push((a0, b1, b0));
+        out.push(([x0, 0.0, 0.0], a1, a0));
+        out.push(([x1, 0.0, 0.0], b0, b1));
+    }
+    out
+}
+
+/// The parts as one mesh.
 pub fn mesh(parts: &[Vec<Triangle>]) -> TriMesh {
     let mut vertices = Vec::new();
     let mut indices = Vec::new();

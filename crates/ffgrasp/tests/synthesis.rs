@@ -116,28 +116,59 @@ fn pad_fit_settings() -> PlannerSettings {
 }
 
 #[test]
-fn with_the_pad_fit_check_every_catalogue_part_but_the_l_bracket_gets_pads_that_fit() {
+fn with_the_pad_fit_check_every_catalogue_part_but_the_l_bracket_and_the_clip_gets_pads_that_fit() {
     let hand = HandModel::default_hand();
     let files = catalogue_files();
-    let flatness = ffgrasp::PadFitSettings::default().flatness_mm;
+    let fit = ffgrasp::PadFitSettings::default();
     for file in &files {
         let obj = ObjectModel::load(file).unwrap_or_else(|e| panic!("{e}"));
         let result = Planner::new(&hand, &obj, pad_fit_settings()).plan();
-        if obj.name == "l_bracket" {
-            // Its legs are 6 mm plates: the four pads meet it together only on their edges.
-            let err = result.unwrap_err();
-            assert!(err.to_string().contains("pad does not fit"), "{err}");
-            continue;
+        match obj.name.as_str() {
+            "l_bracket" => {
+                // Its legs are 6 mm plates: the four pads meet it together only on their edges.
+                let err = result.unwrap_err();
+                assert!(err.to_string().contains("pad does not fit"), "{err}");
+                continue;
+            }
+            "clip" => {
+                // Four pads meet it together only with two of them on its 14 mm ring, which
+                // turns 35° under the pad's core.
+                let err = result.unwrap_err().to_string();
+                assert!(err.contains("too curved for a flat pad"), "{err}");
+                continue;
+            }
+            _ => {}
         }
         let p = result.unwrap_or_else(|e| panic!("{}: {e}", obj.name));
         check_plan_independently(&hand, &obj, &p);
-        check_pads_fit(&hand, &obj, &p, flatness);
+        check_pads_fit(&hand, &obj, &p, &fit);
     }
+    // Without the turn bound the clip is planned, with two pads on the ring's flanks.
+    let clip = ObjectModel::load(config_dir("catalogue").join("clip.toml")).unwrap();
+    let flat_only = PlannerSettings {
+        pad_fit: Some(ffgrasp::PadFitSettings {
+            max_turn_deg: 90.0,
+            ..fit
+        }),
+        ..PlannerSettings::default()
+    };
+    let p = Planner::new(&hand, &clip, flat_only).plan().unwrap();
+    check_plan_independently(&hand, &clip, &p);
+    // The foot is a box: a contact whose normal is 20° off every axis of the part is on the
+    // ring.
+    let on_ring = p.optimal.config.contacts.iter().filter(|c| {
+        let n = c.normal.normalize();
+        n.iter().all(|x| x.abs() < 20f64.to_radians().cos())
+    });
+    assert!(
+        on_ring.count() >= 1,
+        "the clip's flatness-only plan keeps off its ring"
+    );
     // The paper's point contacts put some pad of the door handle where it does not fit (its
     // fourth pad at the grip's end): the check is what moves it.
     let handle = ObjectModel::load(config_dir("catalogue").join("door_handle.toml")).unwrap();
     let p = plan(&hand, &handle).unwrap();
-    let unfit = std::panic::catch_unwind(|| check_pads_fit(&hand, &handle, &p, flatness));
+    let unfit = std::panic::catch_unwind(|| check_pads_fit(&hand, &handle, &p, &fit));
     assert!(
         unfit.is_err(),
         "the door handle's point-contact plan fits its pads"
@@ -247,7 +278,7 @@ fn a_part_no_hand_can_hold_gets_a_reason() {
 fn the_door_mirror_s_finger_0_contact_moves_off_its_ridge_to_where_the_pad_fits() {
     let hand = HandModel::default_hand();
     let obj = ObjectModel::load(config_dir("objects").join("door_mirror.toml")).unwrap();
-    let flatness = ffgrasp::PadFitSettings::default().flatness_mm;
+    let fit = ffgrasp::PadFitSettings::default();
     // The hand-written finger-0 contact is 2 mm from a ridge: the start does not fit.
     let written = plan(&hand, &obj).unwrap();
     assert_eq!(
@@ -262,8 +293,8 @@ fn the_door_mirror_s_finger_0_contact_moves_off_its_ridge_to_where_the_pad_fits(
         p.start.contacts[0].point
     );
     check_plan_independently(&hand, &obj, &p);
-    check_pads_fit(&hand, &obj, &p, flatness);
-    let unfit = std::panic::catch_unwind(|| check_pads_fit(&hand, &obj, &written, flatness));
+    check_pads_fit(&hand, &obj, &p, &fit);
+    let unfit = std::panic::catch_unwind(|| check_pads_fit(&hand, &obj, &written, &fit));
     assert!(
         unfit.is_err(),
         "the point-contact plan of the door mirror fits its pads"

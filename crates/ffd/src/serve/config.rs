@@ -276,6 +276,10 @@ pub struct PlannerSection {
     /// distance of the contact's tangent plane, mm (`ffgrasp::pad_fit`); 0: the paper's point
     /// contacts, any sample the pad can face.
     pub pad_flatness_mm: f64,
+    /// With the pad-fit check on: the part's surface under the pad's face faces it within
+    /// this angle of the contact normal, degrees (a tube too narrow for a flat pad is
+    /// refused); 90: not checked.
+    pub pad_max_turn_deg: f64,
     /// PLAN maximises the robust margin: d_min less what the controller's estimate cannot
     /// know (eq. 48's friction interval of `[controller]`, the effort noise, where on the pad
     /// the force acts; `ffgrasp::uncertainty`); false: the paper's d_min.
@@ -299,7 +303,12 @@ pub struct PlannerSection {
 impl PlannerSection {
     /// The pad-fit check PLAN runs.
     pub fn pad_fit(&self) -> Option<ffgrasp::PadFitSettings> {
-        ffgrasp::PadFitSettings::with_flatness(self.pad_flatness_mm)
+        ffgrasp::PadFitSettings::with_flatness(self.pad_flatness_mm).map(|s| {
+            ffgrasp::PadFitSettings {
+                max_turn_deg: self.pad_max_turn_deg,
+                ..s
+            }
+        })
     }
 
     /// The estimate the robust margin is measured against: the joint-friction interval of
@@ -339,6 +348,7 @@ impl Default for PlannerSection {
             replan_hz: 50.0,
             replan_min_angle_deg: 0.2,
             pad_flatness_mm: 3.0,
+            pad_max_turn_deg: ffgrasp::PadFitSettings::default().max_turn_deg,
             robust_margin: true,
             bearing_uncertainty_mm: 2.0,
             start: StartName::Best,
@@ -588,6 +598,12 @@ impl DaemonConfig {
         if !(self.planner.pad_flatness_mm.is_finite() && self.planner.pad_flatness_mm >= 0.0) {
             return Err("planner.pad_flatness_mm must be ≥ 0 (0: no pad-fit check)".into());
         }
+        let turn = self.planner.pad_max_turn_deg;
+        if !(turn > 0.0 && turn <= 90.0) {
+            return Err(format!(
+                "planner.pad_max_turn_deg = {turn} must be in (0, 90] degrees (90: the surface's turn not checked)"
+            ));
+        }
         if !(self.planner.bearing_uncertainty_mm.is_finite()
             && self.planner.bearing_uncertainty_mm >= 0.0)
         {
@@ -712,7 +728,10 @@ mod tests {
     fn the_pad_fit_check_is_on_as_shipped_and_off_at_zero() {
         let shipped = DaemonConfig::default().planner.pad_fit().unwrap();
         assert_eq!(shipped.flatness_mm, 3.0);
+        assert_eq!(shipped.max_turn_deg, 30.0);
         assert_eq!(shipped.cells, ffgrasp::PadFitSettings::default().cells);
+        let c = DaemonConfig::parse("[planner]\npad_max_turn_deg = 90", "t").unwrap();
+        assert_eq!(c.planner.pad_fit().unwrap().max_turn_deg, 90.0);
         let c = DaemonConfig::parse("[planner]\npad_flatness_mm = 0", "t").unwrap();
         assert_eq!(c.planner.pad_fit(), None);
     }
@@ -827,6 +846,14 @@ mod tests {
             (
                 "[planner]\npad_flatness_mm = nan",
                 "planner.pad_flatness_mm",
+            ),
+            (
+                "[planner]\npad_max_turn_deg = 0",
+                "planner.pad_max_turn_deg",
+            ),
+            (
+                "[planner]\npad_max_turn_deg = 120",
+                "planner.pad_max_turn_deg",
             ),
             (
                 "[planner]\nbearing_uncertainty_mm = -2",

@@ -388,13 +388,25 @@ fn plan_has_estimator(lp: &ffgrasp::OptimumLp) -> bool {
 /// left to that rounding, mm (11.7 mm from the centre × sin 2.5°, rounded up).
 const TURN_BIN_SLACK_MM: f64 = 0.6;
 
+/// Between the planner's cell middles and the grid points here, a meshed curve's facets may
+/// turn it this much more, degrees.
+const FACET_SLACK_DEG: f64 = 3.0;
+
 /// Every pad of the plan has the part's surface under its face (`ffgrasp::pad_fit`), checked
 /// from scratch: the core of the face that the planner's cells span (their middles), shrunk by
 /// [`TURN_BIN_SLACK_MM`], laid on each contact's tangent plane with the pad's own X5 from FK,
 /// and a ray along the inward normal through each point of an 11 × 7 grid over it tested
-/// against every triangle of the mesh (Möller–Trumbore), not parry's tree.
-pub fn check_pads_fit(hand: &HandModel, obj: &ObjectModel, plan: &Plan, flatness_mm: f64) {
-    let cells = ffgrasp::PadFitSettings::default().cells;
+/// against every triangle of the mesh (Möller–Trumbore), not parry's tree: the nearest
+/// crossing lies within the flatness of the plane, and the circle through each hit, its mirror
+/// image's across the face's middle line and the middle line's hit turns at most the bound
+/// (+ [`FACET_SLACK_DEG`]) where the hits are.
+pub fn check_pads_fit(
+    hand: &HandModel,
+    obj: &ObjectModel,
+    plan: &Plan,
+    settings: &ffgrasp::PadFitSettings,
+) {
+    let (cells, flatness_mm) = (settings.cells, settings.flatness_mm);
     let Some(mesh) = &obj.mesh else { return };
     let v: Vec<Vec3> = mesh
         .vertices()
@@ -438,18 +450,53 @@ pub fn check_pads_fit(hand: &HandModel, obj: &ObjectModel, plan: &Plan, flatness
         let e2 = n.cross(&e1);
         let [hx, hy] =
             [0, 1].map(|k| pad.half_size_mm[k] * (1.0 - 1.0 / cells[k] as f64) - TURN_BIN_SLACK_MM);
-        for a in 0..11 {
-            for b in 0..7 {
-                let (u, w) = (hx * (a as f64 / 5.0 - 1.0), hy * (b as f64 / 3.0 - 1.0));
+        let mut offset = [[0.0; 7]; 11];
+        let face = |a: usize, b: usize| (hx * (a as f64 / 5.0 - 1.0), hy * (b as f64 / 3.0 - 1.0));
+        for (a, row) in offset.iter_mut().enumerate() {
+            for (b, cell) in row.iter_mut().enumerate() {
+                let (u, w) = face(a, b);
                 let clearance = 10.0;
                 let o = c.point + e1 * u + e2 * w - n * clearance;
-                let hit = first_hit(o, n);
-                let off = hit.map(|t| t - clearance);
+                let off = first_hit(o, n).map(|t| t - clearance);
                 assert!(
                     off.is_some_and(|off| off.abs() <= flatness_mm + TURN_BIN_SLACK_MM),
                     "{}: finger {i}'s pad: the surface at ({u:.1}, {w:.1}) mm on its face lies \
                      {off:?} mm off the contact's plane",
                     obj.name
+                );
+                *cell = off.unwrap_or_default();
+            }
+        }
+        if settings.max_turn_deg >= 90.0 {
+            continue;
+        }
+        // The circle through a hit, its mirror image's and the middle line's between them.
+        let turn_deg = |d: f64, sag: f64| -> f64 {
+            if sag <= 0.0 {
+                return 0.0;
+            }
+            (d * 2.0 * sag / (d * d + sag * sag))
+                .min(1.0)
+                .asin()
+                .to_degrees()
+        };
+        for a in 0..11 {
+            for b in 0..7 {
+                let (u, w) = face(a, b);
+                let along = turn_deg(
+                    u.abs(),
+                    0.5 * (offset[a][b] + offset[10 - a][b]) - offset[5][b],
+                );
+                let across = turn_deg(
+                    w.abs(),
+                    0.5 * (offset[a][b] + offset[a][6 - b]) - offset[a][3],
+                );
+                assert!(
+                    along.max(across) <= settings.max_turn_deg + FACET_SLACK_DEG,
+                    "{}: finger {i}'s pad: the surface at ({u:.1}, {w:.1}) mm on its face turns \
+                     {:.1}° from the contact normal",
+                    obj.name,
+                    along.max(across)
                 );
             }
         }
