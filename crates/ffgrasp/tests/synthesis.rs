@@ -103,7 +103,8 @@ fn every_catalogue_part_gets_a_grasp_or_a_reason() {
             Err(e) => panic!("{}: {e}", obj.name),
         }
     }
-    // Today every part of the shipped catalogue gets a grasp (README.md's table).
+    // With the paper's point contacts every catalogue part gets a grasp (the shipped planner,
+    // its pads fitted, refuses the clip and the L bracket: README.md's table).
     assert_eq!(planned, files.len(), "catalogue parts with a grasp");
 }
 
