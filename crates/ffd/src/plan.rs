@@ -63,8 +63,8 @@ pub struct PlanArgs {
     /// can face.
     #[arg(long, value_name = "MM", default_value_t = crate::serve::config::PlannerSection::default().pad_flatness_mm)]
     pad_flatness_mm: f64,
-    /// With the pad-fit check: the part's surface under the pad faces it within this angle of
-    /// the contact normal, degrees (docs/architecture.md, "Where a pad fits": θ̄, so that a
+    /// With the pad-fit check: the part's surface under the pad turns away from the contact
+    /// normal by at most this, degrees (docs/architecture.md, "Where a pad fits": θ̄, so that a
     /// tube narrower than the pad is refused); 90: not checked.
     #[arg(long, value_name = "DEG", default_value_t = crate::serve::config::PlannerSection::default().pad_max_turn_deg)]
     pad_max_turn_deg: f64,
@@ -125,7 +125,7 @@ pub fn run(args: PlanArgs) -> Result<(), CliError> {
             args.pad_flatness_mm
         )));
     }
-    if !(args.pad_max_turn_deg > 0.0 && args.pad_max_turn_deg <= 90.0) {
+    if !crate::serve::config::PlannerSection::pad_max_turn_ok(args.pad_max_turn_deg) {
         return Err(CliError::input(format!(
             "--pad-max-turn-deg {}: must be in (0, 90] degrees (90: the surface's turn not checked)",
             args.pad_max_turn_deg

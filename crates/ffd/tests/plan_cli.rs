@@ -385,17 +385,19 @@ fn plan_catalogue_writes_the_grasp_database_and_the_gallery() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// `ffd plan --object PART` as shipped exits 1 (no grasp) with one line naming `reason`.
+fn assert_refused(part: &str, reason: &str) {
+    let out = ffd(&["plan", "--object", part]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains(reason) && err.lines().count() == 1, "{err}");
+}
+
 #[test]
 fn as_shipped_the_l_bracket_is_refused_with_the_pads_reason() {
     let bracket = catalogue().join("l_bracket.toml");
     let bracket = bracket.to_str().unwrap();
-    let out = ffd(&["plan", "--object", bracket]);
-    assert_eq!(out.status.code(), Some(1));
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(
-        err.contains("pad does not fit") && err.lines().count() == 1,
-        "{err}"
-    );
+    assert_refused(bracket, "pad does not fit");
     // With the paper's point contacts (0) it is planned, and the JSON says so.
     let d = plan_json(&[
         "plan",
@@ -416,13 +418,7 @@ fn as_shipped_the_l_bracket_is_refused_with_the_pads_reason() {
 fn as_shipped_the_clip_is_refused_because_its_ring_is_too_curved_for_a_pad() {
     let clip = catalogue().join("clip.toml");
     let clip = clip.to_str().unwrap();
-    let out = ffd(&["plan", "--object", clip]);
-    assert_eq!(out.status.code(), Some(1));
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(
-        err.contains("too curved for a flat pad") && err.lines().count() == 1,
-        "{err}"
-    );
+    assert_refused(clip, "too curved for a flat pad");
     // Without the turn bound (90°) its pads go on the ring's flanks, and the JSON says so.
     let d = plan_json(&[
         "plan",

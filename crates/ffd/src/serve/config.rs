@@ -276,9 +276,10 @@ pub struct PlannerSection {
     /// distance of the contact's tangent plane, mm (`ffgrasp::pad_fit`); 0: the paper's point
     /// contacts, any sample the pad can face.
     pub pad_flatness_mm: f64,
-    /// With the pad-fit check on: the part's surface under the pad's face faces it within
-    /// this angle of the contact normal, degrees (a tube too narrow for a flat pad is
-    /// refused); 90: not checked.
+    /// With the pad-fit check on: the part's surface under the pad's face turns away (convex)
+    /// from the contact normal by at most this, degrees (`ffgrasp::pad_fit`; a tube too
+    /// narrow for a flat pad is refused); 90: not checked. In (0, 90]
+    /// ([`PlannerSection::pad_max_turn_ok`]).
     pub pad_max_turn_deg: f64,
     /// PLAN maximises the robust margin: d_min less what the controller's estimate cannot
     /// know (eq. 48's friction interval of `[controller]`, the effort noise, where on the pad
@@ -301,6 +302,11 @@ pub struct PlannerSection {
 }
 
 impl PlannerSection {
+    /// Whether `deg` is a turn bound the pad-fit check takes: in (0, 90] degrees.
+    pub fn pad_max_turn_ok(deg: f64) -> bool {
+        deg > 0.0 && deg <= 90.0
+    }
+
     /// The pad-fit check PLAN runs.
     pub fn pad_fit(&self) -> Option<ffgrasp::PadFitSettings> {
         ffgrasp::PadFitSettings::with_flatness(self.pad_flatness_mm).map(|s| {
@@ -599,7 +605,7 @@ impl DaemonConfig {
             return Err("planner.pad_flatness_mm must be ≥ 0 (0: no pad-fit check)".into());
         }
         let turn = self.planner.pad_max_turn_deg;
-        if !(turn > 0.0 && turn <= 90.0) {
+        if !PlannerSection::pad_max_turn_ok(turn) {
             return Err(format!(
                 "planner.pad_max_turn_deg = {turn} must be in (0, 90] degrees (90: the surface's turn not checked)"
             ));
